@@ -1,0 +1,69 @@
+cmake_minimum_required(VERSION 3.25)
+project(gf VERSION 0.1.0 LANGUAGES C CXX
+        DESCRIPTION "Multiresolution Green's function toolchain for interactive elastostatics")
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(GF_NATIVE "Optimise for this machine's CPU (-march=native)" ON)
+option(GF_BUILD_TESTS "Build the tests" ON)
+option(GF_BUILD_BENCH "Build the benchmarks" ON)
+option(GF_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+# Release: fast, but IEEE-exact (no -ffast-math: golden files and round-off tests need it).
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+if(GF_NATIVE AND NOT GF_SANITIZE)
+  add_compile_options($<$<CONFIG:Release>:-march=native>)
+endif()
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+if(GF_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+include(GNUInstallDirs)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(CLI11 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(CGAL REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+find_package(Threads REQUIRED)
+set(BLA_VENDOR OpenBLAS)
+find_package(BLAS REQUIRED)
+find_package(LAPACK REQUIRED)
+
+add_subdirectory(lib)
+add_subdirectory(tools)
+
+if(GF_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(GF_BUILD_BENCH)
+  find_package(benchmark QUIET)
+  if(benchmark_FOUND)
+    add_subdirectory(bench)
+  endif()
+endif()
+
+# Package config: find_package(gf) gives the imported target gf::gf.
+include(CMakePackageConfigHelpers)
+install(EXPORT gfTargets NAMESPACE gf:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/gf)
+configure_package_config_file(cmake/gfConfig.cmake.in ${CMAKE_BINARY_DIR}/gfConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/gf)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/gfConfigVersion.cmake
+  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/gfConfig.cmake ${CMAKE_BINARY_DIR}/gfConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/gf)
+install(DIRECTORY formats/ DESTINATION ${CMAKE_INSTALL_DOCDIR}/formats FILES_MATCHING PATTERN "*.md")

@@ -1,0 +1,15 @@
+// A human-readable summary of a multiresolution mesh and its support: per-level faces and
+// vertices, and the per-level domain sizes of paper Table I.
+#pragma once
+#include <optional>
+#include <string>
+
+#include "gf/closed_manifold.h"
+#include "gf/multires_mesh.h"
+#include "gf/support.h"
+
+namespace gf {
+
+std::string mesh_summary(const MultiresMesh& mesh, const MeshTopology& topology, const Support* support);
+
+}  // namespace gf

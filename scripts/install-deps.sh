@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages gf needs, only those that are missing. Idempotent; run as root.
+set -euo pipefail
+
+packages=(
+  build-essential cmake pkg-config
+  libeigen3-dev      # dense and sparse linear algebra at every interface
+  libcli11-dev       # command-line parsing in tools/
+  libhdf5-dev hdf5-tools  # the binary file formats; h5dump/h5diff for inspection and diffs
+  libcgal-dev        # mesh readers (OBJ/OFF/PLY/STL), simplification, AABB trees, Loop reference
+  libfmt-dev         # formatted messages and reports
+  libopenblas-dev liblapack-dev liblapacke-dev  # threaded dense LU (dgetrf/dgetrs)
+  libsuitesparse-dev # CHOLMOD sparse Cholesky (finite element backend)
+  libssl-dev         # SHA-256 of input files (provenance attributes)
+  libgtest-dev googletest  # unit and regression tests under CTest
+  libbenchmark-dev   # bench/ targets
+  libtet1.5-dev tetgen calculix-ccx  # tetrahedral meshes and the independent reference solver
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#packages[@]} packages present" >&2
+  exit 0
+fi
+
+echo "install-deps: installing ${missing[*]}" >&2
+if [ "$(id -u)" -ne 0 ]; then
+  echo "install-deps: need root to install packages (run with sudo)" >&2
+  exit 1
+fi
+export DEBIAN_FRONTEND=noninteractive
+apt-get update -qq
+apt-get install -y -qq --no-install-recommends "${missing[@]}"

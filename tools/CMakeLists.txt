@@ -1,0 +1,8 @@
+# One thin executable per tools/gf-*.cpp: parse flags, read, call libgf, write.
+file(GLOB GF_TOOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/gf-*.cpp)
+foreach(src ${GF_TOOL_SOURCES})
+  get_filename_component(tool ${src} NAME_WE)
+  add_executable(${tool} ${src})
+  target_link_libraries(${tool} PRIVATE gf CLI11::CLI11)
+  install(TARGETS ${tool} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endforeach()

@@ -1,0 +1,62 @@
+// gf-subdivide: a closed triangle mesh -> a multiresolution Loop mesh with its support (gf-mesh).
+#include <string>
+#include <vector>
+
+#include "formats/mesh_file.h"
+#include "gf/closed_manifold.h"
+#include "gf/loop_subdivide.h"
+#include "gf/mesh_io.h"
+#include "gf/mesh_summary.h"
+#include "gf/sha256.h"
+#include "gf/atomic_file.h"
+#include "tool_main.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"Loop-subdivide a closed triangle mesh into a multiresolution mesh and choose its support.\n\n"
+               "Examples:\n"
+               "  gf-subdivide examples/sphere.obj --levels 3 --fix 'z<-0.7' -o sphere3.h5\n"
+               "  gf-subdivide base.off --levels 2 --fix lowest:0.1 -o - | gf-precompute - -o model.h5\n"
+               "  gf-subdivide torus.obj --levels 2 --export-mesh torus2.obj -o torus2.h5",
+               "gf-subdivide"};
+  std::string input, output, export_mesh, weights = "loop";
+  int levels = 2;
+  std::vector<std::string> fix;
+  app.add_option("input", input, "Closed triangle mesh: OBJ, OFF, PLY or STL ('-' reads stdin)")->required();
+  app.add_option("-o,--output", output, "Output gf-mesh file (HDF5; '-' writes stdout)")->required();
+  app.add_option("-l,--levels", levels, "Subdivision levels L (0 keeps the input mesh)")->check(CLI::Range(0, 10));
+  app.add_option("--weights", weights, "Even-vertex rule: loop (Loop's original, as CGAL) or warren")
+      ->check(CLI::IsMember({"loop", "warren"}));
+  app.add_option("--fix", fix,
+                 "Fixed-vertex predicate (repeatable, united): 'z<0.1', box:X0,Y0,Z0,X1,Y1,Z1, "
+                 "sphere:CX,CY,CZ,R, lowest:FRACTION[,AXIS], highest:FRACTION[,AXIS], file:PATH");
+  app.add_option("--export-mesh", export_mesh, "Also write the finest mesh (OBJ, OFF, PLY or STL) in gf's vertex order");
+
+  return gf::tool::run(app, argc, argv, [&] {
+    const std::string bytes = gf::read_file_bytes(input);
+    const gf::PolygonSoup soup = gf::parse_polygon_soup(bytes, input);
+
+    gf::formats::MeshFile file;
+    const gf::TriMesh base = gf::make_closed_manifold(soup, input, &file.topology);
+    file.mesh = gf::loop_subdivide(base, levels, gf::loop_weights_from_string(weights));
+    if (!fix.empty()) {
+      file.support = gf::select_support(file.mesh, fix, input);
+    } else {
+      gf::notice("{}: no --fix given: the file has no support, so gf-precompute will refuse it", input);
+    }
+
+    gf::h5::Provenance prov;
+    prov.writer = gf::tool::writer_name("gf-subdivide");
+    prov.command_line = gf::tool::command_line(argc, argv);
+    prov.parameters = gf::h5::JsonObject()
+                          .add("levels", levels)
+                          .add("weights", weights)
+                          .add("fix", fix)
+                          .str();
+    prov.inputs.emplace_back(input, gf::sha256_hex(bytes));
+
+    if (!export_mesh.empty()) gf::write_mesh(export_mesh, file.mesh.finest_mesh());
+    gf::formats::write_mesh_file(output, file, prov);
+    if (gf::verbosity() >= gf::Verbosity::normal)
+      fmt::print(stderr, "{}", gf::mesh_summary(file.mesh, file.topology, file.support ? &*file.support : nullptr));
+  });
+}

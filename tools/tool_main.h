@@ -1,0 +1,71 @@
+// What every gf tool shares: --version, -q/-v, the command line for provenance, and the mapping
+// of errors to exit codes (0 success, 1 failure, 2 usage). Not an algorithm: tools stay thin.
+#pragma once
+#include <exception>
+#include <functional>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <fmt/core.h>
+
+#include "gf/error.h"
+#include "gf/log.h"
+#include "gf/version.h"
+
+namespace gf::tool {
+
+inline std::string command_line(int argc, char** argv) {
+  std::string s;
+  for (int i = 0; i < argc; ++i) {
+    std::string a = argv[i];
+    const bool quote = a.empty() || a.find_first_of(" \t\"'<>|&;$*?") != std::string::npos;
+    if (quote) {
+      std::string q = "'";
+      for (char c : a) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+      a = q + "'";
+    }
+    s += (i ? " " : "") + a;
+  }
+  return s;
+}
+
+inline std::string writer_name(const char* tool) { return fmt::format("{} {}", tool, gf::version_string); }
+
+// Adds --version, --quiet, --verbose; runs `body` after parsing; maps exceptions to exit codes.
+inline int run(CLI::App& app, int argc, char** argv, const std::function<void()>& body) {
+  bool quiet = false, verbose = false;
+  app.set_version_flag("--version", std::string(app.get_name()) + " " + gf::version_string);
+  app.add_flag("-q,--quiet", quiet, "No notices or progress bars on stderr");
+  app.add_flag("-v,--verbose", verbose, "More detail on stderr");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    fmt::print(stderr, "{}: {}\nRun with --help for usage.\n", app.get_name(), e.what());
+    return 2;
+  }
+  set_verbosity(quiet ? Verbosity::quiet : verbose ? Verbosity::verbose : Verbosity::normal);
+  try {
+    body();
+    return 0;
+  } catch (const gf::UsageError& e) {
+    fmt::print(stderr, "{}: {}\nRun with --help for usage.\n", app.get_name(), e.what());
+    return 2;
+  } catch (const gf::Error& e) {
+    fmt::print(stderr, "{}: {}\n", app.get_name(), e.what());
+    return 1;
+  } catch (const std::bad_alloc&) {
+    fmt::print(stderr, "{}: out of memory\n", app.get_name());
+    return 1;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "{}: internal error: {}\n", app.get_name(), e.what());
+    return 1;
+  }
+}
+
+}  // namespace gf::tool
