@@ -19,6 +19,10 @@ target_link_libraries(gf
   PUBLIC Eigen3::Eigen fmt::fmt
   PRIVATE CGAL::CGAL ${HDF5_C_LIBRARIES} OpenSSL::Crypto ${LAPACK_LIBRARIES} ${BLAS_LIBRARIES} Threads::Threads)
 target_compile_definitions(gf PRIVATE ${HDF5_DEFINITIONS} CGAL_DISABLE_ROUNDING_MATH_CHECK)
+# Eigen types cross the library interface: fix their alignment (64 bytes, the largest any x86
+# vector extension asks for; Eigen never aligns less than its packets) so that programs built without
+# -march=native (or with other vector extensions) agree with libgf on the layout of every type.
+target_compile_definitions(gf PUBLIC EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES=64)
 
 find_library(CHOLMOD_LIBRARY cholmod)
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse)

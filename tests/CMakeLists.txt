@@ -16,3 +16,6 @@ foreach(src ${GF_TEST_SOURCES})
     CGAL_DISABLE_ROUNDING_MATH_CHECK)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "GF_SHARED_MODELS=${GF_SHARED_MODELS}")
 endforeach()
+
+# find_package(gf) from an installed tree, in a program built without the project's flags.
+add_test(NAME InstallAndFindPackage COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer/run.sh ${CMAKE_BINARY_DIR})

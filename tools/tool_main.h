@@ -34,7 +34,13 @@ inline std::string writer_name(const char* tool) { return fmt::format("{} {}", t
 // Adds --version, --quiet, --verbose; runs `body` after parsing; maps exceptions to exit codes.
 inline int run(CLI::App& app, int argc, char** argv, const std::function<void()>& body) {
   bool quiet = false, verbose = false;
-  app.set_version_flag("--version", std::string(app.get_name()) + " " + gf::version_string);
+  app.add_flag_callback(
+      "--version",
+      [&app] {
+        fmt::print("{} {}\n", app.get_name(), gf::version_string);
+        throw CLI::Success();
+      },
+      "Print the version and exit");
   app.add_flag("-q,--quiet", quiet, "No notices or progress bars on stderr");
   app.add_flag("-v,--verbose", verbose, "More detail on stderr");
   try {
@@ -43,8 +49,8 @@ inline int run(CLI::App& app, int argc, char** argv, const std::function<void()>
     return app.exit(e);
   } catch (const CLI::CallForAllHelp& e) {
     return app.exit(e);
-  } catch (const CLI::CallForVersion& e) {
-    return app.exit(e);
+  } catch (const CLI::Success&) {
+    return 0;
   } catch (const CLI::ParseError& e) {
     fmt::print(stderr, "{}: {}\nRun with --help for usage.\n", app.get_name(), e.what());
     return 2;
