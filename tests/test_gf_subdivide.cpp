@@ -1,6 +1,8 @@
 // gf-subdivide as users run it: exit codes, messages, no output on failure, pipes, determinism.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "formats/mesh_file.h"
 #include "gf/mesh_io.h"
 #include "gf/shapes.h"
@@ -125,4 +127,24 @@ TEST(GfSubdivide, VersionAndHelp) {
   r = run(sub + " --help");
   EXPECT_EQ(r.exit_code, 0);
   EXPECT_NE(r.out.find("Examples:"), std::string::npos);
+}
+
+TEST(GfSubdivide, FitsAScanAndRecordsTheReport) {
+  // A bumpy, finely refined sphere stands in for a scan (always available).
+  TriMesh scan = make_icosphere(4);
+  for (Eigen::Index i = 0; i < scan.V.rows(); ++i) scan.V.row(i) *= 1.0 + 0.05 * std::sin(3 * scan.V(i, 0)) * std::cos(2 * scan.V(i, 1));
+  const std::string in = write_shape("scan.obj", scan), out = scratch("scan_fit.h5");
+  const auto r = run(sub + " " + in + " --fit --base-vertices 42 --levels 2 --fix lowest:0.1 -o " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("fit: scan to fitted surface"), std::string::npos) << r.err;
+  const auto m = formats::read_mesh_file(out);
+  EXPECT_EQ(m.mesh.num_vertices(), 4 * 4 * (42 - 2) + 2);
+  ASSERT_TRUE(m.fit);
+  EXPECT_EQ(m.fit->flipped_triangles, 0);
+  EXPECT_EQ(m.fit->base_vertices, 42);
+  // 42 base vertices resolve the 5% bumps to about a percent of the diagonal (chord error).
+  EXPECT_LT(m.fit->max_scan_distance, 0.02);
+  const auto bad = run(sub + " " + in + " --fit --base-vertices 3 -o " + scratch("scan_bad.h5"));
+  EXPECT_EQ(bad.exit_code, 2) << bad.err;
+  EXPECT_FALSE(test::file_exists(scratch("scan_bad.h5")));
 }

@@ -4,6 +4,7 @@
 
 #include "formats/mesh_file.h"
 #include "gf/closed_manifold.h"
+#include "gf/fit_subdivision.h"
 #include "gf/loop_subdivide.h"
 #include "gf/mesh_io.h"
 #include "gf/mesh_summary.h"
@@ -16,10 +17,13 @@ int main(int argc, char** argv) {
                "Examples:\n"
                "  gf-subdivide examples/sphere.obj --levels 3 --fix 'z<-0.7' -o sphere3.h5\n"
                "  gf-subdivide base.off --levels 2 --fix lowest:0.1 -o - | gf-precompute - -o model.h5\n"
-               "  gf-subdivide torus.obj --levels 2 --export-mesh torus2.obj -o torus2.h5",
+               "  gf-subdivide torus.obj --levels 2 --export-mesh torus2.obj -o torus2.h5\n"
+               "  gf-subdivide bunny_scan.obj --fit --base-vertices 12 --levels 4 --fix lowest:0.1,y -o rabbit4.h5",
                "gf-subdivide"};
   std::string input, output, export_mesh, weights = "loop";
   int levels = 2;
+  bool fit = false;
+  std::int64_t base_vertices = 100;
   std::vector<std::string> fix;
   app.add_option("input", input, "Closed triangle mesh: OBJ, OFF, PLY or STL ('-' reads stdin)")->required();
   app.add_option("-o,--output", output, "Output gf-mesh file (HDF5; '-' writes stdout)")->required();
@@ -29,6 +33,11 @@ int main(int argc, char** argv) {
   app.add_option("--fix", fix,
                  "Fixed-vertex predicate (repeatable, united): 'z<0.1', box:X0,Y0,Z0,X1,Y1,Z1, "
                  "sphere:CX,CY,CZ,R, lowest:FRACTION[,AXIS], highest:FRACTION[,AXIS], file:PATH");
+  app.add_flag("--fit", fit,
+               "Reparameterise a dense scan: simplify it to a base mesh, subdivide, move the new vertices onto "
+               "the scan, report the fit");
+  app.add_option("--base-vertices", base_vertices, "With --fit: vertices of the base mesh (V_L = 4^L (V_0 - chi) + chi)")
+      ->check(CLI::Range(std::int64_t{4}, std::int64_t{10000000}));
   app.add_option("--export-mesh", export_mesh, "Also write the finest mesh (OBJ, OFF, PLY or STL) in gf's vertex order");
 
   return gf::tool::run(app, argc, argv, [&] {
@@ -37,7 +46,18 @@ int main(int argc, char** argv) {
 
     gf::formats::MeshFile file;
     const gf::TriMesh base = gf::make_closed_manifold(soup, input, &file.topology);
-    file.mesh = gf::loop_subdivide(base, levels, gf::loop_weights_from_string(weights));
+    if (fit) {
+      gf::FitOptions options;
+      options.base_vertices = base_vertices;
+      options.levels = levels;
+      options.weights = gf::loop_weights_from_string(weights);
+      gf::FitResult fitted = gf::fit_subdivision_mesh(base, input, options);
+      file.mesh = std::move(fitted.mesh);
+      file.topology = fitted.topology;
+      file.fit = fitted.report;
+    } else {
+      file.mesh = gf::loop_subdivide(base, levels, gf::loop_weights_from_string(weights));
+    }
     if (!fix.empty()) {
       file.support = gf::select_support(file.mesh, fix, input);
     } else {
@@ -51,12 +71,16 @@ int main(int argc, char** argv) {
                           .add("levels", levels)
                           .add("weights", weights)
                           .add("fix", fix)
+                          .add("fit", fit)
+                          .add("base_vertices", fit ? base_vertices : std::int64_t{0})
                           .str();
     prov.inputs.emplace_back(input, gf::sha256_hex(bytes));
 
     if (!export_mesh.empty()) gf::write_mesh(export_mesh, file.mesh.finest_mesh());
     gf::formats::write_mesh_file(output, file, prov);
-    if (gf::verbosity() >= gf::Verbosity::normal)
+    if (gf::verbosity() >= gf::Verbosity::normal) {
+      if (file.fit) fmt::print(stderr, "{}", gf::fit_summary(*file.fit));
       fmt::print(stderr, "{}", gf::mesh_summary(file.mesh, file.topology, file.support ? &*file.support : nullptr));
+    }
   });
 }

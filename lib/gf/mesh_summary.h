@@ -5,11 +5,14 @@
 #include <string>
 
 #include "gf/closed_manifold.h"
+#include "gf/fit_report.h"
 #include "gf/multires_mesh.h"
 #include "gf/support.h"
 
 namespace gf {
 
 std::string mesh_summary(const MultiresMesh& mesh, const MeshTopology& topology, const Support* support);
+// The fit of a scan (gf-subdivide --fit): distances relative to the scan's bounding-box diagonal.
+std::string fit_summary(const FitReport& fit);
 
 }  // namespace gf
