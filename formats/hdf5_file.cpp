@@ -199,7 +199,8 @@ void Writer::write(const std::string& path, const T* data, const Dims& dims, con
     H5Pset_fletcher32(dcpl);
   }
   Id lcpl(H5Pcreate(H5P_LINK_CREATE), H5Pclose);
-  Id ds(H5Dcreate2(impl_->file, path.c_str(), Type<T>::file(), space, lcpl, dcpl, H5P_DEFAULT), H5Dclose);
+  const hid_t file_type = std::is_same_v<T, double> && opt.store_float32 ? H5T_IEEE_F32LE : Type<T>::file();
+  Id ds(H5Dcreate2(impl_->file, path.c_str(), file_type, space, lcpl, dcpl, H5P_DEFAULT), H5Dclose);
   if (ds < 0) throw Error(fmt::format("{}: cannot create dataset {}: {}", path_, path, hdf5_reason()));
   if (total > 0 && H5Dwrite(ds, Type<T>::mem(), H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0)
     throw Error(fmt::format("{}: cannot write dataset {}: {}", path_, path, hdf5_reason()));

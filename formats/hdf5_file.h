@@ -31,6 +31,7 @@ struct Provenance {
 struct DatasetOptions {
   bool compress = false;  // shuffle + deflate
   int deflate_level = 4;
+  bool store_float32 = false;  // double data stored as IEEE float32 (HDF5 converts while writing)
 };
 
 template <class T>

@@ -1,0 +1,53 @@
+// The gf-greens file (formats/gf-greens.md): Green's functions of the reference problem with the
+// mesh and support they belong to, the material, and how they were computed.
+//
+// In memory, as on disk, GF rows are in DOMAIN ORDER: the free vertices (ascending, i.e. coarse
+// to fine), then the fixed vertices (ascending); row block r is vertex row_vertices[r]. So the
+// free-free block Ξ_ΛpΛp (the one the paper compresses) is the top 3 n_free rows of each column.
+// Values are in E-scaled units (tractions and body forces divided by E; see green_functions.h).
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "formats/hdf5_file.h"
+#include "formats/mesh_file.h"
+#include "gf/green_functions.h"
+#include "gf/material.h"
+
+namespace gf::formats {
+
+inline constexpr const char* greens_format = "gf-greens";
+inline constexpr std::int64_t greens_format_version = 1;
+
+struct GreensFile {
+  MeshFile mesh;                               // /mesh, /support (support required)
+  Material material;
+  std::string method = "bem-linear-collocation";
+  std::string columns = "free";                // free | all | none
+  std::string discretisation;                  // JSON: quadrature and solver parameters
+  std::vector<std::int32_t> row_vertices;      // n: domain order
+  std::int64_t num_free = 0;                   // rows [0, num_free) are the free domain
+  std::vector<std::int32_t> column_vertices;   // c: vertex of each block column
+  Eigen::MatrixXd xi;                          // 3n x 3c, rows in domain order
+  Eigen::MatrixXd body_force;                  // 3n x 3 (B), rows in domain order, or empty
+  Eigen::Vector3d body_force_origin = Eigen::Vector3d::Zero();
+  Eigen::MatrixXd responses;                   // 3n x k responses to given right-hand sides, or empty
+  Eigen::VectorXd nodal_area;                  // n, by vertex index (finest level)
+  double rcond_1 = 0;
+  GreenTimings timings;                        // not stored (files stay byte-identical): see --timings-json
+  bool float32 = false;                        // stored precision of xi / body_force / responses
+};
+
+// Free vertices ascending, then fixed vertices ascending.
+std::vector<std::int32_t> domain_row_order(const Support& support);
+// Reorders the 3-row blocks of `m` from vertex order to the given row order (in place).
+void permute_rows_to(const std::vector<std::int32_t>& row_vertices, Eigen::MatrixXd& m);
+
+void write_greens_file(const std::string& path, const GreensFile& g, h5::Provenance provenance);
+// `read_columns` false: everything but xi (sizes are still checked).
+GreensFile read_greens_file(const std::string& path, bool read_columns = true);
+
+}  // namespace gf::formats
