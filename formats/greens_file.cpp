@@ -23,6 +23,31 @@ void permute_rows_to(const std::vector<std::int32_t>& row_vertices, Eigen::Matri
   }
 }
 
+GreensFile make_greens_file(MeshFile mesh, GreenFunctions gfs, const std::string& columns, bool float32,
+                            const std::string& discretisation) {
+  if (!mesh.support) throw Error("a GF file needs the mesh's support");
+  GreensFile out;
+  out.material = gfs.material;
+  out.columns = columns;
+  out.float32 = float32;
+  out.discretisation = discretisation;
+  out.row_vertices = domain_row_order(*mesh.support);
+  out.num_free = mesh.support->num_free();
+  out.column_vertices = std::move(gfs.column_nodes);
+  out.rcond_1 = gfs.rcond_1;
+  out.timings = gfs.timings;
+  out.body_force_origin = gfs.body_force_origin;
+  out.nodal_area = mesh.mesh.nodal_areas(mesh.mesh.levels);
+  out.xi = std::move(gfs.xi);
+  out.body_force = std::move(gfs.body_force);
+  out.responses = std::move(gfs.responses);
+  permute_rows_to(out.row_vertices, out.xi);
+  permute_rows_to(out.row_vertices, out.body_force);
+  permute_rows_to(out.row_vertices, out.responses);
+  out.mesh = std::move(mesh);
+  return out;
+}
+
 namespace {
 // Eigen's column-major 3n x k matrix is, byte for byte, the row-major (k, 3n) dataset: one GF
 // column per dataset row, contiguous, as the wavelet and simulation stages read them.

@@ -46,6 +46,10 @@ std::vector<std::int32_t> domain_row_order(const Support& support);
 // Reorders the 3-row blocks of `m` from vertex order to the given row order (in place).
 void permute_rows_to(const std::vector<std::int32_t>& row_vertices, Eigen::MatrixXd& m);
 
+// Assembles the file's content from a computation (rows reordered to domain order).
+GreensFile make_greens_file(MeshFile mesh, GreenFunctions gfs, const std::string& columns, bool float32,
+                            const std::string& discretisation);
+
 void write_greens_file(const std::string& path, const GreensFile& g, h5::Provenance provenance);
 // `read_columns` false: everything but xi (sizes are still checked).
 GreensFile read_greens_file(const std::string& path, bool read_columns = true);

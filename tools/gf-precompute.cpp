@@ -48,12 +48,11 @@ int main(int argc, char** argv) {
     const std::string mesh_bytes_name = input;
     gf::h5::Reader reader(input);
     reader.require_format(gf::formats::mesh_format, gf::formats::mesh_format_version);
-    gf::formats::GreensFile out;
-    out.mesh = gf::formats::read_mesh_groups(reader);
-    if (!out.mesh.support)
+    gf::formats::MeshFile mesh_file = gf::formats::read_mesh_groups(reader);
+    if (!mesh_file.support)
       throw gf::Error(fmt::format("{}: the mesh has no support (run gf-subdivide with --fix)", input));
-    const gf::Support& support = *out.mesh.support;
-    const gf::TriMesh mesh = out.mesh.mesh.finest_mesh();
+    const gf::Support support = *mesh_file.support;
+    const gf::TriMesh mesh = mesh_file.mesh.finest_mesh();
     const std::int64_t n = mesh.num_vertices();
 
     gf::GreenRequest request;
@@ -101,33 +100,19 @@ int main(int argc, char** argv) {
 
     gf::GreenFunctions gfs = gf::compute_green_functions(mesh, support.fixed, material, request, options);
 
-    out.material = material;
-    out.columns = columns;
-    out.float32 = float32;
-    out.row_vertices = gf::formats::domain_row_order(support);
-    out.num_free = support.num_free();
-    out.column_vertices = gfs.column_nodes;
-    out.rcond_1 = gfs.rcond_1;
-    out.timings = gfs.timings;
-    out.body_force_origin = gfs.body_force_origin;
-    out.nodal_area = out.mesh.mesh.nodal_areas(out.mesh.mesh.levels);
     const gf::BemQuadrature& q = options.assembly.quadrature;
-    out.discretisation = gf::h5::JsonObject()
-                             .add("elements", "flat linear triangles (hat functions for u and p)")
-                             .add("collocation", "vertices")
-                             .add("duffy_points", q.duffy_points)
-                             .add("skinny_ratio", q.skinny_ratio)
-                             .add("near_factor", q.near_factor)
-                             .add("max_near_depth", q.max_near_depth)
-                             .add("far_rule", "7-point")
-                             .add("solver", "LAPACK dgetrf/dgetrs (OpenBLAS)")
-                             .str();
-    out.xi = std::move(gfs.xi);
-    out.body_force = std::move(gfs.body_force);
-    out.responses = std::move(gfs.responses);
-    gf::formats::permute_rows_to(out.row_vertices, out.xi);
-    gf::formats::permute_rows_to(out.row_vertices, out.body_force);
-    gf::formats::permute_rows_to(out.row_vertices, out.responses);
+    const std::string discretisation = gf::h5::JsonObject()
+                                           .add("elements", "flat linear triangles (hat functions for u and p)")
+                                           .add("collocation", "vertices")
+                                           .add("duffy_points", q.duffy_points)
+                                           .add("skinny_ratio", q.skinny_ratio)
+                                           .add("near_factor", q.near_factor)
+                                           .add("max_near_depth", q.max_near_depth)
+                                           .add("far_rule", "7-point")
+                                           .add("solver", "LAPACK dgetrf/dgetrs (OpenBLAS)")
+                                           .str();
+    const gf::formats::GreensFile out =
+        gf::formats::make_greens_file(std::move(mesh_file), std::move(gfs), columns, float32, discretisation);
 
     gf::h5::Provenance prov;
     prov.writer = gf::tool::writer_name("gf-precompute");
