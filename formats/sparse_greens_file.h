@@ -1,0 +1,38 @@
+// The gf-sparse-greens file (formats/gf-sparse-greens.md): thresholded wavelet Green's functions
+// as 3x3 blocks compressed by column (CSC-like), float32 or quantised to 8 or 16 bits, with
+// everything the simulator needs: the transformed body force B~ = W B, the mesh, the support, the
+// material and the wavelet scheme.
+#pragma once
+#include <cstdint>
+#include <string>
+
+#include "formats/greens_file.h"
+#include "formats/hdf5_file.h"
+#include "formats/wavelet_greens_file.h"
+#include "gf/wavelet_greens.h"
+
+namespace gf::formats {
+
+inline constexpr const char* sparse_greens_format = "gf-sparse-greens";
+inline constexpr std::int64_t sparse_greens_format_version = 1;
+
+struct SparseGreensFile {
+  GreensFile greens;  // no xi and no responses; body_force holds B~ = W B (float64)
+  WaveletScheme scheme = WaveletScheme::lifted_linear;
+  LiftingIntegrals integrals = LiftingIntegrals::refinable;
+  SparseGreens sparse;       // kept blocks per domain (dequantised when quantised), ε and per-level stats
+  int quantize_bits = 0;     // 0: float32 blocks; 8 or 16: `quantised` is what is stored
+  QuantisedGreens quantised;
+  GreensFigures counts;      // kept / dense blocks of the free-free block and the fixed rows
+};
+
+// Thresholds a wavelet GF at ε (the library's threshold_greens) and, with bits 8 or 16, quantises
+// the kept blocks (per column and domain scale); `sparse` then holds the dequantised values.
+SparseGreensFile make_sparse_greens_file(const WaveletGreensFile& w, double epsilon, int quantize_bits = 0);
+DomainWavelets domain_wavelets(const SparseGreensFile& s);
+
+void write_sparse_greens_file(const std::string& path, const SparseGreensFile& s, h5::Provenance provenance);
+SparseGreensFile read_sparse_greens_file(const std::string& path);
+SparseGreensFile read_sparse_greens(const h5::Reader& r);  // the same from an open file
+
+}  // namespace gf::formats

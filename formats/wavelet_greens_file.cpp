@@ -1,0 +1,154 @@
+#include "formats/wavelet_greens_file.h"
+
+#include <fmt/core.h>
+
+#include "gf/error.h"
+
+namespace gf::formats {
+
+namespace {
+// Eigen's column-major 3n x k matrix is the row-major (k, 3n) dataset: one column per dataset row.
+void write_columns(h5::Writer& w, const std::string& path, const Eigen::MatrixXd& m, bool float32) {
+  h5::DatasetOptions opt;
+  opt.store_float32 = float32;
+  w.write(path, m.data(), h5::Dims{static_cast<std::uint64_t>(m.cols()), static_cast<std::uint64_t>(m.rows())}, opt);
+}
+
+Eigen::MatrixXd read_columns(const h5::Reader& r, const std::string& path, std::int64_t rows, std::int64_t cols) {
+  const std::vector<double> v = r.read_shape<double>(path, {static_cast<std::uint64_t>(cols), static_cast<std::uint64_t>(rows)});
+  Eigen::MatrixXd m = Eigen::Map<const Eigen::MatrixXd>(v.data(), rows, cols);
+  if (!m.allFinite()) throw Error(fmt::format("{}: {} holds a value that is not finite", r.name(), path));
+  return m;
+}
+}  // namespace
+
+void write_greens_groups(h5::Writer& w, const GreensFile& g, bool with_xi, bool with_responses) {
+  write_mesh_groups(w, g.mesh);
+  w.create_group("/material");
+  w.attr("/material", "model", std::string("isotropic linear elastic"));
+  w.attr("/material", "youngs_modulus", g.material.youngs_modulus);
+  w.attr("/material", "poisson_ratio", g.material.poisson_ratio);
+  w.attr("/material", "units", std::string("youngs_modulus in the user's pressure unit; lengths in mesh units"));
+  w.create_group("/greens");
+  w.attr("/greens", "method", g.method);
+  w.attr("/greens", "columns", g.columns);
+  w.attr("/greens", "scaling", std::string("E-scaled: tractions and body forces divided by youngs_modulus"));
+  w.attr("/greens", "precision", std::string(g.float32 ? "float32" : "float64"));
+  w.attr("/greens", "discretisation", g.discretisation);
+  w.attr("/greens", "rcond_1", g.rcond_1);
+  w.attr("/greens", "num_free", g.num_free);
+  w.write("/greens/row_vertices", g.row_vertices);
+  w.write("/greens/column_vertices", g.column_vertices);
+  w.write("/greens/nodal_area", g.nodal_area.data(), h5::Dims{static_cast<std::uint64_t>(g.nodal_area.size())});
+  if (with_xi) write_columns(w, "/greens/xi", g.xi, g.float32);
+  if (g.body_force.size() > 0) {
+    write_columns(w, "/greens/body_force", g.body_force, g.float32);
+    w.write("/greens/body_force_origin", g.body_force_origin.data(), h5::Dims{3});
+  }
+  if (with_responses && g.responses.size() > 0) write_columns(w, "/greens/responses", g.responses, g.float32);
+}
+
+GreensFile read_greens_groups(const h5::Reader& r, bool read_xi, bool xi_required) {
+  const std::string& path = r.name();
+  GreensFile g;
+  g.mesh = read_mesh_groups(r);
+  if (!g.mesh.support) throw Error(fmt::format("{}: no /support group", path));
+  const std::int64_t n = g.mesh.mesh.num_vertices();
+  if (!r.exists("/material") || !r.exists("/greens")) throw Error(fmt::format("{}: no /material or /greens group", path));
+  g.material.youngs_modulus = r.attr_double("/material", "youngs_modulus");
+  g.material.poisson_ratio = r.attr_double("/material", "poisson_ratio");
+  validate_material(g.material, path);
+  g.method = r.attr_string("/greens", "method");
+  g.columns = r.attr_string("/greens", "columns");
+  g.discretisation = r.attr_string("/greens", "discretisation");
+  g.float32 = r.attr_string("/greens", "precision") == "float32";
+  g.rcond_1 = r.attr_double("/greens", "rcond_1");
+  g.num_free = r.attr_int("/greens", "num_free");
+  g.row_vertices = r.read_shape<std::int32_t>("/greens/row_vertices", {static_cast<std::uint64_t>(n)});
+  if (g.row_vertices != domain_row_order(*g.mesh.support) || g.num_free != g.mesh.support->num_free())
+    throw Error(fmt::format("{}: /greens/row_vertices is not the domain order of /support", path));
+  g.column_vertices = r.read<std::int32_t>("/greens/column_vertices");
+  for (auto v : g.column_vertices)
+    if (v < 0 || v >= n) throw Error(fmt::format("{}: /greens/column_vertices holds vertex {} of {}", path, v, n));
+  const auto area = r.read_shape<double>("/greens/nodal_area", {static_cast<std::uint64_t>(n)});
+  g.nodal_area = Eigen::Map<const Eigen::VectorXd>(area.data(), n);
+  const std::int64_t c = static_cast<std::int64_t>(g.column_vertices.size());
+  if (r.exists("/greens/xi") || xi_required) {
+    const h5::Dims xdims = r.dims("/greens/xi");
+    if (xdims.size() != 2 || xdims[0] != static_cast<std::uint64_t>(3 * c) || xdims[1] != static_cast<std::uint64_t>(3 * n))
+      throw Error(fmt::format("{}: /greens/xi must have shape ({}, {})", path, 3 * c, 3 * n));
+    if (read_xi) g.xi = read_columns(r, "/greens/xi", 3 * n, 3 * c);
+  }
+  if (r.exists("/greens/body_force")) {
+    g.body_force = read_columns(r, "/greens/body_force", 3 * n, 3);
+    const auto o = r.read_shape<double>("/greens/body_force_origin", {3});
+    g.body_force_origin = Eigen::Vector3d(o[0], o[1], o[2]);
+  }
+  if (r.exists("/greens/responses")) {
+    const h5::Dims d = r.dims("/greens/responses");
+    if (d.size() != 2 || d[1] != static_cast<std::uint64_t>(3 * n))
+      throw Error(fmt::format("{}: /greens/responses must have {} columns", path, 3 * n));
+    g.responses = read_columns(r, "/greens/responses", 3 * n, static_cast<std::int64_t>(d[0]));
+  }
+  return g;
+}
+
+WaveletGreensFile make_wavelet_greens_file(GreensFile dense, WaveletScheme scheme, bool float32) {
+  if (!dense.mesh.support) throw Error("a wavelet GF file needs the mesh's support");
+  WaveletGreensFile w;
+  w.scheme = scheme;
+  w.integrals = LiftingIntegrals::refinable;
+  const DomainWavelets W(dense.mesh.mesh, *dense.mesh.support, scheme, w.integrals);
+  w.reference_max = domain_reference_maxima(dense.xi, dense.num_free);
+  if (dense.xi.size() > 0) W.forward(dense.xi);
+  if (dense.body_force.size() > 0) W.forward(dense.body_force);
+  if (dense.responses.size() > 0) W.forward(dense.responses);
+  dense.float32 = float32;
+  w.greens = std::move(dense);
+  return w;
+}
+
+DomainWavelets domain_wavelets(const WaveletGreensFile& w) {
+  return DomainWavelets(w.greens.mesh.mesh, *w.greens.mesh.support, w.scheme, w.integrals);
+}
+
+void write_wavelet_greens_file(const std::string& path, const WaveletGreensFile& wf, h5::Provenance provenance) {
+  provenance.format = wavelet_greens_format;
+  provenance.version = wavelet_greens_format_version;
+  h5::Writer w(path);
+  w.write_provenance(provenance);
+  write_greens_groups(w, wf.greens, true);
+  w.create_group("/wavelet");
+  w.attr("/wavelet", "scheme", std::string(to_string(wf.scheme)));
+  w.attr("/wavelet", "lifting_integrals", std::string(to_string(wf.integrals)));
+  w.attr("/wavelet", "transformed", std::string("/greens/xi, /greens/body_force, /greens/responses: W = blockdiag(W_free, W_fixed) on the rows"));
+  w.write_matrix("/wavelet/reference_max", wf.reference_max);
+  w.commit();
+}
+
+WaveletGreensFile read_wavelet_greens_file(const std::string& path, bool read_columns_) {
+  h5::Reader r(path);
+  return read_wavelet_greens(r, read_columns_);
+}
+
+WaveletGreensFile read_wavelet_greens(const h5::Reader& r, bool read_columns_) {
+  const std::string& path = r.name();
+  r.require_format(wavelet_greens_format, wavelet_greens_format_version);
+  WaveletGreensFile wf;
+  wf.greens = read_greens_groups(r, read_columns_, true);
+  if (!r.exists("/wavelet")) throw Error(fmt::format("{}: no /wavelet group", path));
+  try {
+    wf.scheme = wavelet_scheme_from_string(r.attr_string("/wavelet", "scheme"));
+    wf.integrals = lifting_integrals_from_string(r.attr_string("/wavelet", "lifting_integrals"));
+  } catch (const Error& e) {
+    throw Error(fmt::format("{}: /wavelet: {}", path, e.what()));
+  }
+  const std::int64_t c = static_cast<std::int64_t>(wf.greens.column_vertices.size());
+  const auto ref = r.read_shape<double>("/wavelet/reference_max", {static_cast<std::uint64_t>(c), 2});
+  wf.reference_max = Eigen::Map<const h5::RowMajor<double>>(ref.data(), c, 2);
+  if (!wf.reference_max.allFinite() || (c > 0 && wf.reference_max.minCoeff() < 0))
+    throw Error(fmt::format("{}: /wavelet/reference_max holds a negative or non-finite value", path));
+  return wf;
+}
+
+}  // namespace gf::formats

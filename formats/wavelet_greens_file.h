@@ -1,0 +1,44 @@
+// The gf-wavelet-greens file (formats/gf-wavelet-greens.md): a gf-greens file whose GF columns
+// (and body force and responses) are wavelet transformed per domain, Ξ~ = W Ξ, B~ = W B, with the
+// scheme recorded and the reference maxima of the untransformed columns that thresholding needs.
+//
+// Also the gf-greens groups (/material, /greens) as code shared by this kind and gf-sparse-greens.
+#pragma once
+#include <cstdint>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "formats/greens_file.h"
+#include "formats/hdf5_file.h"
+#include "gf/surface_wavelets.h"
+#include "gf/wavelet_greens.h"
+
+namespace gf::formats {
+
+inline constexpr const char* wavelet_greens_format = "gf-wavelet-greens";
+inline constexpr std::int64_t wavelet_greens_format_version = 1;
+
+struct WaveletGreensFile {
+  GreensFile greens;  // xi, body_force, responses hold W·(...) (rows in domain order); the rest as in gf-greens
+  WaveletScheme scheme = WaveletScheme::lifted_linear;
+  LiftingIntegrals integrals = LiftingIntegrals::refinable;
+  Eigen::MatrixXd reference_max;  // c x 2: max_i ||ξ_ij||_F of the untransformed block column j, free / fixed rows
+};
+
+// Transforms a dense GF (the library's DomainWavelets); the result stores float64 unless `float32`.
+WaveletGreensFile make_wavelet_greens_file(GreensFile dense, WaveletScheme scheme, bool float32 = false);
+// The library transform of a wavelet file's model (mesh, support, scheme).
+DomainWavelets domain_wavelets(const WaveletGreensFile& w);
+
+void write_wavelet_greens_file(const std::string& path, const WaveletGreensFile& w, h5::Provenance provenance);
+WaveletGreensFile read_wavelet_greens_file(const std::string& path, bool read_columns = true);
+WaveletGreensFile read_wavelet_greens(const h5::Reader& r, bool read_columns = true);  // from an open file
+
+// The /material and /greens groups of gf-greens (formats/gf-greens.md). `with_xi` false: no
+// /greens/xi dataset (the sparse kind stores its columns elsewhere).
+void write_greens_groups(h5::Writer& w, const GreensFile& g, bool with_xi, bool with_responses = true);
+// Reads them back (mesh groups included), checking shapes; `xi_required` false accepts no /greens/xi.
+GreensFile read_greens_groups(const h5::Reader& r, bool read_xi, bool xi_required);
+
+}  // namespace gf::formats
