@@ -49,8 +49,7 @@ GreensFile make_greens_file(MeshFile mesh, GreenFunctions gfs, const std::string
 }
 
 namespace {
-// Eigen's column-major 3n x k matrix is, byte for byte, the row-major (k, 3n) dataset: one GF
-// column per dataset row, contiguous, as the wavelet and simulation stages read them.
+// Eigen's column-major 3n x k matrix is the row-major (k, 3n) dataset: one column per dataset row.
 void write_columns(h5::Writer& w, const std::string& path, const Eigen::MatrixXd& m, bool float32) {
   h5::DatasetOptions opt;
   opt.store_float32 = float32;
@@ -58,17 +57,14 @@ void write_columns(h5::Writer& w, const std::string& path, const Eigen::MatrixXd
 }
 
 Eigen::MatrixXd read_columns(const h5::Reader& r, const std::string& path, std::int64_t rows, std::int64_t cols) {
-  const std::vector<double> v =
-      r.read_shape<double>(path, {static_cast<std::uint64_t>(cols), static_cast<std::uint64_t>(rows)});
-  return Eigen::Map<const Eigen::MatrixXd>(v.data(), rows, cols);
+  const std::vector<double> v = r.read_shape<double>(path, {static_cast<std::uint64_t>(cols), static_cast<std::uint64_t>(rows)});
+  Eigen::MatrixXd m = Eigen::Map<const Eigen::MatrixXd>(v.data(), rows, cols);
+  if (!m.allFinite()) throw Error(fmt::format("{}: {} holds a value that is not finite", r.name(), path));
+  return m;
 }
 }  // namespace
 
-void write_greens_file(const std::string& path, const GreensFile& g, h5::Provenance provenance) {
-  provenance.format = greens_format;
-  provenance.version = greens_format_version;
-  h5::Writer w(path);
-  w.write_provenance(provenance);
+void write_greens_groups(h5::Writer& w, const GreensFile& g, bool with_xi, bool with_responses) {
   write_mesh_groups(w, g.mesh);
   w.create_group("/material");
   w.attr("/material", "model", std::string("isotropic linear elastic"));
@@ -86,22 +82,21 @@ void write_greens_file(const std::string& path, const GreensFile& g, h5::Provena
   w.write("/greens/row_vertices", g.row_vertices);
   w.write("/greens/column_vertices", g.column_vertices);
   w.write("/greens/nodal_area", g.nodal_area.data(), h5::Dims{static_cast<std::uint64_t>(g.nodal_area.size())});
-  write_columns(w, "/greens/xi", g.xi, g.float32);
+  if (with_xi) write_columns(w, "/greens/xi", g.xi, g.float32);
   if (g.body_force.size() > 0) {
     write_columns(w, "/greens/body_force", g.body_force, g.float32);
     w.write("/greens/body_force_origin", g.body_force_origin.data(), h5::Dims{3});
   }
-  if (g.responses.size() > 0) write_columns(w, "/greens/responses", g.responses, g.float32);
-  w.commit();
+  if (with_responses && g.responses.size() > 0) write_columns(w, "/greens/responses", g.responses, g.float32);
 }
 
-GreensFile read_greens_file(const std::string& path, bool read_xi) {
-  h5::Reader r(path);
-  r.require_format(greens_format, greens_format_version);
+GreensFile read_greens_groups(const h5::Reader& r, bool read_xi, bool xi_required) {
+  const std::string& path = r.name();
   GreensFile g;
   g.mesh = read_mesh_groups(r);
   if (!g.mesh.support) throw Error(fmt::format("{}: no /support group", path));
   const std::int64_t n = g.mesh.mesh.num_vertices();
+  if (!r.exists("/material") || !r.exists("/greens")) throw Error(fmt::format("{}: no /material or /greens group", path));
   g.material.youngs_modulus = r.attr_double("/material", "youngs_modulus");
   g.material.poisson_ratio = r.attr_double("/material", "poisson_ratio");
   validate_material(g.material, path);
@@ -120,10 +115,12 @@ GreensFile read_greens_file(const std::string& path, bool read_xi) {
   const auto area = r.read_shape<double>("/greens/nodal_area", {static_cast<std::uint64_t>(n)});
   g.nodal_area = Eigen::Map<const Eigen::VectorXd>(area.data(), n);
   const std::int64_t c = static_cast<std::int64_t>(g.column_vertices.size());
-  const h5::Dims xdims = r.dims("/greens/xi");
-  if (xdims.size() != 2 || xdims[0] != static_cast<std::uint64_t>(3 * c) || xdims[1] != static_cast<std::uint64_t>(3 * n))
-    throw Error(fmt::format("{}: /greens/xi must have shape ({}, {})", path, 3 * c, 3 * n));
-  if (read_xi) g.xi = read_columns(r, "/greens/xi", 3 * n, 3 * c);
+  if (r.exists("/greens/xi") || xi_required) {
+    const h5::Dims xdims = r.dims("/greens/xi");
+    if (xdims.size() != 2 || xdims[0] != static_cast<std::uint64_t>(3 * c) || xdims[1] != static_cast<std::uint64_t>(3 * n))
+      throw Error(fmt::format("{}: /greens/xi must have shape ({}, {})", path, 3 * c, 3 * n));
+    if (read_xi) g.xi = read_columns(r, "/greens/xi", 3 * n, 3 * c);
+  }
   if (r.exists("/greens/body_force")) {
     g.body_force = read_columns(r, "/greens/body_force", 3 * n, 3);
     const auto o = r.read_shape<double>("/greens/body_force_origin", {3});
@@ -136,6 +133,21 @@ GreensFile read_greens_file(const std::string& path, bool read_xi) {
     g.responses = read_columns(r, "/greens/responses", 3 * n, static_cast<std::int64_t>(d[0]));
   }
   return g;
+}
+
+void write_greens_file(const std::string& path, const GreensFile& g, h5::Provenance provenance) {
+  provenance.format = greens_format;
+  provenance.version = greens_format_version;
+  h5::Writer w(path);
+  w.write_provenance(provenance);
+  write_greens_groups(w, g, true);
+  w.commit();
+}
+
+GreensFile read_greens_file(const std::string& path, bool read_xi) {
+  h5::Reader r(path);
+  r.require_format(greens_format, greens_format_version);
+  return read_greens_groups(r, read_xi, true);
 }
 
 }  // namespace gf::formats

@@ -50,6 +50,12 @@ void permute_rows_to(const std::vector<std::int32_t>& row_vertices, Eigen::Matri
 GreensFile make_greens_file(MeshFile mesh, GreenFunctions gfs, const std::string& columns, bool float32,
                             const std::string& discretisation);
 
+// The /mesh, /support, /material and /greens groups (formats/gf-greens.md), shared by the kinds
+// built on gf-greens. `with_xi` false: no /greens/xi dataset (the sparse kind stores its columns
+// elsewhere). Reading checks shapes; `xi_required` false accepts a file without /greens/xi.
+void write_greens_groups(h5::Writer& w, const GreensFile& g, bool with_xi, bool with_responses = true);
+GreensFile read_greens_groups(const h5::Reader& r, bool read_xi, bool xi_required);
+
 void write_greens_file(const std::string& path, const GreensFile& g, h5::Provenance provenance);
 // `read_columns` false: everything but xi (sizes are still checked).
 GreensFile read_greens_file(const std::string& path, bool read_columns = true);

@@ -35,10 +35,5 @@ void write_wavelet_greens_file(const std::string& path, const WaveletGreensFile&
 WaveletGreensFile read_wavelet_greens_file(const std::string& path, bool read_columns = true);
 WaveletGreensFile read_wavelet_greens(const h5::Reader& r, bool read_columns = true);  // from an open file
 
-// The /material and /greens groups of gf-greens (formats/gf-greens.md). `with_xi` false: no
-// /greens/xi dataset (the sparse kind stores its columns elsewhere).
-void write_greens_groups(h5::Writer& w, const GreensFile& g, bool with_xi, bool with_responses = true);
-// Reads them back (mesh groups included), checking shapes; `xi_required` false accepts no /greens/xi.
-GreensFile read_greens_groups(const h5::Reader& r, bool read_xi, bool xi_required);
 
 }  // namespace gf::formats
