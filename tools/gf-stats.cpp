@@ -20,15 +20,6 @@ std::int64_t file_bytes(const std::string& path) {
   const auto n = std::filesystem::file_size(path, ec);
   return ec ? -1 : static_cast<std::int64_t>(n);
 }
-// A finite number >= 0 (CLI11's NonNegativeNumber prints the whole double range in its message).
-const CLI::Validator finite_non_negative(
-    [](std::string& s) {
-      char* end = nullptr;
-      const double v = std::strtod(s.c_str(), &end);
-      if (s.empty() || *end != '\0' || !std::isfinite(v) || v < 0) return std::string("must be a finite number >= 0, not '") + s + "'";
-      return std::string();
-    },
-    "EPS>=0");
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -53,7 +44,7 @@ int main(int argc, char** argv) {
                                  "and write a CSV of errors and compression");
   app.add_option("--epsilons", epsilons, "With --sweep: comma-separated eps values (>= 0)")
       ->delimiter(',')
-      ->check(finite_non_negative);
+      ->check(gf::tool::finite_non_negative);
   app.add_option("--schemes", schemes, "With --sweep: comma-separated schemes")
       ->delimiter(',')
       ->check(CLI::IsMember({"lifted-linear", "linear", "lifted-butterfly", "butterfly"}));

@@ -8,17 +8,6 @@
 #include "formats/wavelet_greens_file.h"
 #include "tool_main.h"
 
-namespace {
-// A finite number >= 0 (CLI11's NonNegativeNumber prints the whole double range in its message).
-const CLI::Validator finite_non_negative(
-    [](std::string& s) {
-      char* end = nullptr;
-      const double v = std::strtod(s.c_str(), &end);
-      if (s.empty() || *end != '\0' || !std::isfinite(v) || v < 0) return std::string("must be a finite number >= 0, not '") + s + "'";
-      return std::string();
-    },
-    "EPS>=0");
-}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"Threshold wavelet Green's functions: drop the 3x3 blocks with ||xi~_ij||_F < 2^(l-L) eps max_k ||xi_kj||_F\n"
@@ -37,7 +26,7 @@ int main(int argc, char** argv) {
   app.add_option("-o,--output", output, "Output gf-sparse-greens file ('-' writes stdout)")->required();
   app.add_option("-e,--epsilon", epsilon, "Threshold eps >= 0 (finest level; each coarser level uses half)")
       ->required()
-      ->check(finite_non_negative);
+      ->check(gf::tool::finite_non_negative);
   app.add_option("--quantize", quantize, "Store the kept blocks as 8- or 16-bit integers with a per-column scale (shuffle + deflate)")
       ->check(CLI::IsMember({8, 16}));
 

@@ -1,6 +1,8 @@
 // What every gf tool shares: --version, -q/-v, the command line for provenance, and the mapping
 // of errors to exit codes (0 success, 1 failure, 2 usage). Not an algorithm: tools stay thin.
 #pragma once
+#include <cmath>
+#include <cstdlib>
 #include <exception>
 #include <functional>
 #include <string>
@@ -28,6 +30,17 @@ inline std::string command_line(int argc, char** argv) {
   }
   return s;
 }
+
+// A finite number >= 0 (CLI11's NonNegativeNumber prints the whole double range in its message).
+inline const CLI::Validator finite_non_negative(
+    [](std::string& s) {
+      char* end = nullptr;
+      const double v = std::strtod(s.c_str(), &end);
+      if (s.empty() || *end != '\0' || !std::isfinite(v) || v < 0)
+        return std::string("must be a finite number >= 0, not '") + s + "'";
+      return std::string();
+    },
+    "EPS>=0");
 
 inline std::string writer_name(const char* tool) { return fmt::format("{} {}", tool, gf::version_string); }
 
