@@ -1,0 +1,192 @@
+// An elastic object that answers contact: the capacitance matrix algorithm on precomputed Green's
+// functions (paper §3.2, §5, §9; algorithms.md §5, §8-9), with rigid obstacles and a haptic point
+// probe. Stateful, for a program that links libgf (a haptics loop) as much as for gf-simulate.
+//
+// State: the specified values of the reference problem (tractions on free vertices, a body force)
+// and a set of free vertices switched to prescribed displacement, either the whole vector or its
+// normal component only (frictionless contact; the tangential traction stays specified). solve()
+// computes the unknown tractions g_S at the constrained vertices (eq. 18-20 written as
+// g_S = C^-1 (D^T v0 - ū), C = -D^T Ξ D) and their total force; the displacement field is
+// evaluated on demand, at one vertex, at a subset or everywhere (selective evaluation, §3.2.4), as
+//   u = Ξ (p̄ + D g_S) + B β
+// kept in one accumulator that only adds the terms that changed since the last evaluation
+// (temporal coherence, eq. 11-12). Both storages of Ξ (greens_operator.h: dense, or wavelet with
+// fast summation) run the same code. With a ReferenceSolver instead, every solve is a direct
+// solve of the switched problem (the ground truth and the benchmark baseline).
+//
+// Obstacles: a sphere (a tool tip) or a plane, frictionless, by an active set: free vertices that
+// penetrate are constrained (normal only) onto the obstacle, vertices whose contact traction is
+// tensile are released, until nothing changes (bounded; reported). A point probe constrains one
+// vertex (the proxy, "god object", paper §9.2): it is picked where the probe enters the surface,
+// slides over the surface to stay under the probe, and is released when the probe leaves.
+//
+// Units: physical. Tractions and body forces in the material's pressure unit (force per area,
+// force per volume), forces in pressure x length^2, displacements in mesh length units.
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "gf/boundary_conditions.h"
+#include "gf/capacitance_matrix.h"
+#include "gf/greens_operator.h"
+
+namespace gf {
+
+struct Obstacle {
+  enum class Kind { none, sphere, plane, point } kind = Kind::none;
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();  // sphere centre, a point of the plane, or the probe tip
+  double radius = 0;                                 // sphere
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); // plane: unit normal pointing out of the obstacle
+};
+
+struct SimulatorOptions {
+  double density = 1.0;            // mass per volume, for gravity(): b = density g
+  int max_contact_iterations = 60; // active-set rounds per solve
+  double contact_tolerance = 1e-9; // penetration allowed, relative to the model's bounding-box diagonal
+  CapacitanceOptions capacitance;
+};
+
+struct SolveReport {
+  Eigen::Vector3d force = Eigen::Vector3d::Zero();  // Σ_{i in S} a_i p_i: what the constraints exert on the body
+  std::int64_t constraints = 0;                     // constrained vertices (user and contact)
+  std::int64_t contact_vertices = 0;
+  double microseconds = 0;
+  int contact_iterations = 0;
+  bool contact_converged = true;
+  double max_penetration = 0;                       // after the solve, length units (0 without an obstacle)
+  CapacitanceCounters capacitance;                  // cumulative
+};
+
+class Simulator {
+ public:
+  explicit Simulator(std::shared_ptr<const GreensOperator> model, SimulatorOptions options = {});
+  // Direct solves on `reference` (same mesh and support) instead of the CMA.
+  Simulator(std::shared_ptr<const GreensOperator> model, std::shared_ptr<const ReferenceSolver> reference,
+            SimulatorOptions options = {});
+  ~Simulator();
+
+  const GreensOperator& model() const { return *model_; }
+  std::int64_t num_vertices() const { return model_->num_vertices(); }
+  bool is_reference() const { return reference_ != nullptr; }
+
+  // Specified values. Vertices are mesh indices; these throw gf::Error for a fixed or
+  // out-of-range vertex, non-finite values, or (body force) a model without B.
+  void set_traction(std::int32_t vertex, const Eigen::Vector3d& traction);
+  void set_force(std::int32_t vertex, const Eigen::Vector3d& force);  // traction = force / a_vertex
+  void set_body_force(const Eigen::Vector3d& b);
+  void set_gravity(const Eigen::Vector3d& g) { set_body_force(options_.density * g); }
+  // Switch a free vertex to a prescribed displacement (whole vector), or its normal component
+  // (along the vertex normal of the undeformed surface, or `normal`).
+  void displace(std::int32_t vertex, const Eigen::Vector3d& u);
+  void constrain_normal(std::int32_t vertex, double normal_displacement, std::optional<Eigen::Vector3d> normal = std::nullopt);
+  void release(std::int32_t vertex);
+  void clear();  // every traction, constraint, the body force and the probe
+  void set_obstacle(const Obstacle& obstacle);
+  const Obstacle& obstacle() const { return obstacle_; }
+
+  // Solves the current problem. Throws gf::Error for a singular constraint set (the previous
+  // solution stays).
+  SolveReport solve();
+
+  // Results of the last solve (all zero before the first).
+  Eigen::Vector3d displacement(std::int32_t vertex);
+  Eigen::MatrixXd displacements(const std::vector<std::int32_t>& vertices);
+  const Eigen::MatrixXd& displacements();  // n x 3 by vertex
+  Eigen::Vector3d traction(std::int32_t vertex);  // applied, contact or support traction
+  Eigen::MatrixXd tractions();                    // n x 3 by vertex
+  const Eigen::Vector3d& constraint_force() const { return last_.force; }
+  const SolveReport& last_report() const { return last_; }
+  // Constrained vertices of the last solve: user constraints first, then contact vertices.
+  std::vector<Constraint> constrained() const;
+  std::vector<std::int32_t> contact_vertices() const;
+  // Point probe: the proxy vertex (-1 when not in contact) and its deformed position.
+  std::int32_t proxy_vertex() const { return proxy_vertex_; }
+  Eigen::Vector3d proxy_position();
+
+  const Eigen::MatrixXd& vertex_normals() const { return normals_; }  // undeformed, unit, n x 3
+  double model_size() const { return model_size_; }                  // bounding-box diagonal
+
+ private:
+  struct UserConstraint {
+    Constraint c;
+    Eigen::Vector3d displacement = Eigen::Vector3d::Zero();  // full
+    double normal_displacement = 0;                          // normal only
+  };
+  void check_free(std::int32_t vertex, const char* what) const;
+  void build_constraints();  // constraints_, prescribed_, p̄ from the state
+  std::size_t constraint_index_of(std::int32_t vertex) const;
+  void set_traction_field(const std::vector<Eigen::Vector3d>& constraint_traction);
+  void solve_fixed_set();    // one solve of constraints_ (user + contact)
+  void solve_reference();
+  void evaluate_field();
+  // Signed distance of position x of vertex v to the obstacle (negative: penetrating); the
+  // contact normal there and the normal displacement n·(target - X_v) that puts v on the obstacle.
+  double gap(std::int32_t v, const Eigen::Vector3d& x, Eigen::Vector3d* normal, double* value) const;
+  void update_point_probe();
+  void run_active_set();
+
+  std::shared_ptr<const GreensOperator> model_;
+  std::shared_ptr<const ReferenceSolver> reference_;
+  SimulatorOptions options_;
+  CapacitanceMatrix capacitance_;
+  std::unique_ptr<GreensAccumulator> load_sum_, field_sum_;  // Ξ p̄ + B β (for D^T v0), and the whole field
+
+  // Specified values.
+  Eigen::MatrixXd applied_traction_;            // n x 3, physical
+  std::vector<std::int32_t> loaded_;            // vertices given a traction (unique)
+  std::vector<char> is_loaded_;
+  Eigen::Vector3d body_force_ = Eigen::Vector3d::Zero();
+  std::vector<UserConstraint> user_;            // in the order given
+  std::vector<std::int32_t> user_index_;        // vertex -> index into user_, -1
+  Obstacle obstacle_;
+
+  // Contact state: normal constraints onto a sphere or plane, or the point probe's one full constraint.
+  std::vector<Constraint> contact_;
+  std::vector<double> contact_value_;           // n·u prescribed (normal constraints)
+  Eigen::Vector3d probe_displacement_ = Eigen::Vector3d::Zero();
+  std::int32_t proxy_vertex_ = -1;
+
+  // The constraint list of a solve (user then contact) and its prescribed values (3 or 1 each).
+  std::vector<Constraint> constraints_, solved_constraints_;
+  std::vector<double> prescribed_, solved_prescribed_;
+  Eigen::MatrixXd pbar_;                        // n x 3 physical: p̄, on pbar_vertices_
+  std::vector<std::int32_t> pbar_vertices_;
+  Eigen::VectorXd rhs_, solved_gs_;             // D^T v0 and g_S (E-scaled), capacitance order
+  // The traction field p̄ + D g_S (physical), on traction_vertices_.
+  std::vector<std::int32_t> traction_vertices_;
+  Eigen::MatrixXd traction_field_;
+  // Terms currently inside each accumulator (temporal coherence): scaled weights by vertex.
+  struct Applied {
+    Eigen::MatrixXd w;  // n x 3
+    std::vector<std::int32_t> vertices;
+    std::vector<char> in;
+    Eigen::Vector3d body = Eigen::Vector3d::Zero();
+    std::int64_t adds = 0;
+  };
+  void sync(GreensAccumulator& acc, Applied& applied, const std::vector<std::int32_t>& vertices, const Eigen::MatrixXd& weights_physical,
+            const Eigen::Vector3d& body_physical);
+  Applied load_applied_, field_applied_;
+  std::vector<char> mark_;                      // scratch, all 0 between calls
+  std::vector<std::int32_t> slot_;              // scratch, all -1 between calls
+  Eigen::MatrixXd field_;         // n x 3: u at free vertices, p / E at fixed ones
+  Eigen::MatrixXd displacement_;  // n x 3 physical
+  bool field_valid_ = false;
+  std::optional<BoundarySolution> reference_solution_;
+  SolveReport last_;
+
+  Eigen::MatrixXd normals_;
+  std::vector<std::vector<std::int32_t>> neighbours_;
+  double model_size_ = 1;
+  Eigen::Vector3d centroid_ = Eigen::Vector3d::Zero();
+  double bounding_radius_ = 0;
+};
+
+// The direct solver of the model's own discretisation (the BEM on its finest mesh and material),
+// for Simulator's reference mode. Throws gf::Error for a model computed by another method.
+std::shared_ptr<const ReferenceSolver> make_reference_solver(const GreensOperator& model);
+
+}  // namespace gf

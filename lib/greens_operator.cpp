@@ -1,0 +1,380 @@
+#include "gf/greens_operator.h"
+
+#include <algorithm>
+
+#include <fmt/core.h>
+
+#include "formats/greens_file.h"
+#include "formats/hdf5_file.h"
+#include "formats/sparse_greens_file.h"
+#include "formats/wavelet_greens_file.h"
+#include "gf/error.h"
+#include "gf/selective_reconstruction.h"
+
+namespace gf {
+
+namespace {
+
+void init_common(const formats::GreensFile& g, MultiresMesh& mesh, Support& support, Eigen::VectorXd& area, double& E,
+                 double& nu, std::string& method, std::vector<std::int32_t>& row_of_vertex, std::vector<std::int32_t>& column_of_vertex,
+                 std::int64_t& num_free) {
+  method = g.method;
+  if (!g.mesh.support) throw Error("the model has no support");
+  mesh = g.mesh.mesh;
+  support = *g.mesh.support;
+  area = g.nodal_area;
+  E = g.material.youngs_modulus;
+  nu = g.material.poisson_ratio;
+  const std::int64_t n = mesh.num_vertices();
+  row_of_vertex.assign(static_cast<std::size_t>(n), -1);
+  for (std::size_t r = 0; r < g.row_vertices.size(); ++r) row_of_vertex[g.row_vertices[r]] = static_cast<std::int32_t>(r);
+  column_of_vertex.assign(static_cast<std::size_t>(n), -1);
+  for (std::size_t c = 0; c < g.column_vertices.size(); ++c) {
+    const std::int32_t v = g.column_vertices[c];
+    // The runtime switches free vertices only: columns of fixed vertices (--columns all) are not used.
+    if (!support.fixed[v]) column_of_vertex[v] = static_cast<std::int32_t>(c);
+  }
+  num_free = g.num_free;
+}
+
+}  // namespace
+
+std::int32_t GreensOperator::column_index(std::int32_t vertex) const {
+  if (vertex < 0 || vertex >= num_vertices())
+    throw Error(fmt::format("vertex {} is not in the mesh ({} vertices)", vertex, num_vertices()));
+  const std::int32_t c = column_of_vertex_[vertex];
+  if (c < 0) {
+    if (is_fixed(vertex)) throw Error(fmt::format("vertex {} is fixed by the support", vertex));
+    throw Error(fmt::format("vertex {} has no GF column in this model", vertex));
+  }
+  return c;
+}
+
+Eigen::Matrix3d GreensOperator::block(std::int32_t row, std::int32_t column) const {
+  Eigen::MatrixXd out(3, 3);
+  column_blocks(column, {row}, out);
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Dense
+
+class DenseAccumulator final : public GreensAccumulator {
+ public:
+  explicit DenseAccumulator(const DenseGreensOperator& op) : op_(op), v_(Eigen::VectorXd::Zero(3 * op.num_vertices())) {}
+
+  void clear() override {
+    v_.setZero();
+    pending_.clear();
+    pending_body_.setZero();
+  }
+  void add(std::int32_t vertex, const Eigen::Vector3d& w) override {
+    const std::int32_t c = op_.column_index(vertex);
+    pending_.push_back({c, w});
+  }
+  void add_body_force(const Eigen::Vector3d& b) override {
+    if (!op_.has_body_force()) throw Error("the model has no body-force columns (precomputed with --no-body-force)");
+    pending_body_ += b;
+  }
+  Eigen::Vector3d row(std::int32_t vertex) override {
+    const formats::GreensFile& g = *op_.g_;
+    const std::int64_t r = 3 * static_cast<std::int64_t>(op_.row_of_vertex_[vertex]);
+    Eigen::Vector3d x = v_.segment<3>(r);
+    // Few rows: the pending terms straight from their blocks, 18 flops each (selective evaluation).
+    for (const auto& [c, w] : pending_) x.noalias() += g.xi.block<3, 3>(r, 3 * c) * w;
+    if (pending_body_.squaredNorm() > 0) x.noalias() += g.body_force.block<3, 3>(r, 0) * pending_body_;
+    return x;
+  }
+  void rows(const std::vector<std::int32_t>& vertices, Eigen::Ref<Eigen::MatrixXd> out) override {
+    for (std::size_t a = 0; a < vertices.size(); ++a) out.row(static_cast<Eigen::Index>(a)) = row(vertices[a]).transpose();
+  }
+  void all(Eigen::Ref<Eigen::MatrixXd> out) override {
+    flush();
+    const std::int64_t n = op_.num_vertices();
+    for (std::int64_t v = 0; v < n; ++v) out.row(v) = v_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
+  }
+
+ private:
+  void flush() {
+    const formats::GreensFile& g = *op_.g_;
+    for (const auto& [c, w] : pending_) v_.noalias() += g.xi.middleCols<3>(3 * static_cast<Eigen::Index>(c)) * w;
+    if (pending_body_.squaredNorm() > 0) v_.noalias() += g.body_force * pending_body_;
+    pending_.clear();
+    pending_body_.setZero();
+  }
+
+  const DenseGreensOperator& op_;
+  Eigen::VectorXd v_;  // materialised sum, domain order
+  std::vector<std::pair<std::int32_t, Eigen::Vector3d>> pending_;
+  Eigen::Vector3d pending_body_ = Eigen::Vector3d::Zero();
+};
+
+DenseGreensOperator::DenseGreensOperator(std::shared_ptr<const formats::GreensFile> greens) : g_(std::move(greens)) {
+  init_common(*g_, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, column_of_vertex_, num_free_);
+  if (g_->xi.cols() != 3 * static_cast<Eigen::Index>(g_->column_vertices.size()) || g_->xi.rows() != 3 * num_vertices())
+    throw Error("the dense model's GF columns are not in memory");
+  has_body_force_ = g_->body_force.size() > 0;
+}
+
+std::unique_ptr<GreensAccumulator> DenseGreensOperator::accumulator() const { return std::make_unique<DenseAccumulator>(*this); }
+
+void DenseGreensOperator::column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows, Eigen::Ref<Eigen::MatrixXd> out) const {
+  const std::int64_t c = 3 * static_cast<std::int64_t>(column_index(column));
+  for (std::size_t a = 0; a < rows.size(); ++a)
+    out.block<3, 3>(3 * static_cast<Eigen::Index>(a), 0) = g_->xi.block<3, 3>(3 * static_cast<std::int64_t>(row_of_vertex_[rows[a]]), c);
+}
+
+std::int64_t DenseGreensOperator::storage_bytes() const { return (g_->xi.size() + g_->body_force.size()) * 8; }
+
+// ---------------------------------------------------------------------------------------------
+// Wavelet
+
+// Per domain: CSC of 3x3 blocks (row-major within a block), local rows; float32 or float64.
+struct DomainColumns {
+  std::int64_t block_rows = 0;
+  std::vector<std::int64_t> col_ptr{0};
+  std::vector<std::int32_t> row;
+  std::vector<float> f32;
+  std::vector<double> f64;
+  bool is_double() const { return !f64.empty() || f32.empty(); }
+  std::int64_t nnz() const { return col_ptr.back(); }
+};
+
+struct WaveletGreensOperator::Columns {
+  DomainColumns free, fixed;
+  // Scratch for column_blocks (a zeroed 3|D| x 3 buffer per domain) and its reconstructions.
+  mutable std::vector<double> scratch_free, scratch_fixed;
+  mutable std::unique_ptr<SelectiveReconstruction> rec_free, rec_fixed;
+};
+
+namespace {
+
+DomainColumns from_sparse(const SparseBlockColumns& s) {
+  DomainColumns d;
+  d.block_rows = s.block_rows;
+  d.col_ptr = s.col_ptr;
+  d.row = s.row;
+  d.f32 = s.blocks;
+  return d;
+}
+
+// Every block of the rows [r0, r0 + rows) of a dense 3n x 3c matrix, float64.
+DomainColumns from_dense(const Eigen::MatrixXd& X, std::int64_t r0, std::int64_t rows) {
+  DomainColumns d;
+  d.block_rows = rows;
+  const std::int64_t c = X.cols() / 3;
+  d.col_ptr.resize(static_cast<std::size_t>(c) + 1);
+  d.row.reserve(static_cast<std::size_t>(rows * c));
+  d.f64.reserve(static_cast<std::size_t>(9 * rows * c));
+  for (std::int64_t j = 0; j < c; ++j) {
+    d.col_ptr[j] = static_cast<std::int64_t>(d.row.size());
+    for (std::int64_t i = 0; i < rows; ++i) {
+      d.row.push_back(static_cast<std::int32_t>(i));
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) d.f64.push_back(X(3 * (r0 + i) + a, 3 * j + b));
+    }
+  }
+  d.col_ptr[c] = static_cast<std::int64_t>(d.row.size());
+  return d;
+}
+
+// x[3 row .. +3] += block * w over the column's kept blocks (fast summation, §8 steps 3 and 6).
+template <class T>
+void axpy_blocks(const DomainColumns& d, const T* blocks, std::int64_t j, const Eigen::Vector3d& w, double* x) {
+  for (std::int64_t k = d.col_ptr[j]; k < d.col_ptr[j + 1]; ++k) {
+    const T* b = blocks + 9 * k;
+    double* y = x + 3 * static_cast<std::int64_t>(d.row[k]);
+    y[0] += b[0] * w[0] + b[1] * w[1] + b[2] * w[2];
+    y[1] += b[3] * w[0] + b[4] * w[1] + b[5] * w[2];
+    y[2] += b[6] * w[0] + b[7] * w[1] + b[8] * w[2];
+  }
+}
+
+void axpy_column(const DomainColumns& d, std::int64_t j, const Eigen::Vector3d& w, double* x) {
+  if (d.is_double()) axpy_blocks(d, d.f64.data(), j, w, x);
+  else axpy_blocks(d, d.f32.data(), j, w, x);
+}
+
+// Scatters column j into a zeroed column-major 3|D| x 3 buffer; returns nothing, see unscatter.
+void scatter(const DomainColumns& d, std::int64_t j, std::vector<double>& buf) {
+  const std::int64_t rows = 3 * d.block_rows;
+  for (std::int64_t k = d.col_ptr[j]; k < d.col_ptr[j + 1]; ++k) {
+    const std::int64_t i = d.row[k];
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b)
+        buf[3 * i + a + b * rows] = d.is_double() ? d.f64[9 * k + 3 * a + b] : static_cast<double>(d.f32[9 * k + 3 * a + b]);
+  }
+}
+void unscatter(const DomainColumns& d, std::int64_t j, std::vector<double>& buf) {
+  const std::int64_t rows = 3 * d.block_rows;
+  for (std::int64_t k = d.col_ptr[j]; k < d.col_ptr[j + 1]; ++k) {
+    const std::int64_t i = d.row[k];
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) buf[3 * i + a + b * rows] = 0;
+  }
+}
+
+}  // namespace
+
+class WaveletAccumulator final : public GreensAccumulator {
+ public:
+  explicit WaveletAccumulator(const WaveletGreensOperator& op)
+      : op_(op), g_(Eigen::VectorXd::Zero(3 * op.num_vertices())), rec_free_(*op.free_w_), rec_fixed_(*op.fixed_w_) {}
+
+  void clear() override {
+    g_.setZero();
+    dirty_ = true;
+  }
+  void add(std::int32_t vertex, const Eigen::Vector3d& w) override {
+    const std::int32_t c = op_.column_index(vertex);
+    axpy_column(op_.columns_->free, c, w, g_.data());
+    axpy_column(op_.columns_->fixed, c, w, g_.data() + 3 * op_.num_free_);
+    dirty_ = true;
+  }
+  void add_body_force(const Eigen::Vector3d& b) override {
+    if (!op_.has_body_force()) throw Error("the model has no body-force columns (precomputed with --no-body-force)");
+    g_.noalias() += op_.body_force_ * b;
+    dirty_ = true;
+  }
+  Eigen::Vector3d row(std::int32_t vertex) override {
+    refresh();
+    const std::int64_t r = op_.row_of_vertex_[vertex];
+    Eigen::Vector3d x;
+    if (r < op_.num_free_) rec_free_.value(r, x.data());
+    else rec_fixed_.value(r - op_.num_free_, x.data());
+    return x;
+  }
+  void rows(const std::vector<std::int32_t>& vertices, Eigen::Ref<Eigen::MatrixXd> out) override {
+    for (std::size_t a = 0; a < vertices.size(); ++a) out.row(static_cast<Eigen::Index>(a)) = row(vertices[a]).transpose();
+  }
+  void all(Eigen::Ref<Eigen::MatrixXd> out) override {
+    // One inverse transform per domain (§8 step 7) on a copy: g stays the coefficients.
+    work_ = g_;
+    const std::int64_t nf = op_.num_free_;
+    Eigen::Map<Eigen::MatrixXd> free(work_.data(), 3 * nf, 1), fixed(work_.data() + 3 * nf, 3 * (op_.num_vertices() - nf), 1);
+    op_.free_w_->inverse(free);
+    op_.fixed_w_->inverse(fixed);
+    const std::int64_t n = op_.num_vertices();
+    for (std::int64_t v = 0; v < n; ++v) out.row(v) = work_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
+  }
+
+ private:
+  void refresh() {
+    if (!dirty_) return;
+    rec_free_.set_coefficients(g_.data(), 1, 3 * op_.num_free_);
+    rec_fixed_.set_coefficients(g_.data() + 3 * op_.num_free_, 1, 3 * (op_.num_vertices() - op_.num_free_));
+    dirty_ = false;
+  }
+
+  const WaveletGreensOperator& op_;
+  Eigen::VectorXd g_, work_;  // wavelet coefficients, domain order
+  SelectiveReconstruction rec_free_, rec_fixed_;
+  bool dirty_ = true;
+};
+
+void WaveletGreensOperator::build_transforms(LiftingIntegrals integrals) {
+  free_w_ = std::make_unique<SurfaceWaveletTransform>(mesh_, support_.free_domain(), scheme_, integrals);
+  fixed_w_ = std::make_unique<SurfaceWaveletTransform>(mesh_, support_.fixed_domain(), scheme_, integrals);
+  if (free_w_->size() != num_free_) throw Error("the model's free domain does not match its support");
+  columns_->scratch_free.assign(static_cast<std::size_t>(9 * free_w_->size()), 0.0);
+  columns_->scratch_fixed.assign(static_cast<std::size_t>(9 * fixed_w_->size()), 0.0);
+  columns_->rec_free = std::make_unique<SelectiveReconstruction>(*free_w_);
+  columns_->rec_fixed = std::make_unique<SelectiveReconstruction>(*fixed_w_);
+}
+
+WaveletGreensOperator::WaveletGreensOperator(const formats::SparseGreensFile& s) : columns_(std::make_unique<Columns>()) {
+  init_common(s.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, column_of_vertex_, num_free_);
+  scheme_ = s.scheme;
+  epsilon_ = s.sparse.epsilon;
+  columns_->free = from_sparse(s.sparse.free);
+  columns_->fixed = from_sparse(s.sparse.fixed);
+  body_force_ = s.greens.body_force;
+  has_body_force_ = body_force_.size() > 0;
+  build_transforms(s.integrals);
+}
+
+WaveletGreensOperator::WaveletGreensOperator(const formats::WaveletGreensFile& w) : columns_(std::make_unique<Columns>()) {
+  init_common(w.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, column_of_vertex_, num_free_);
+  if (w.greens.xi.rows() != 3 * num_vertices()) throw Error("the wavelet model's GF columns are not in memory");
+  scheme_ = w.scheme;
+  epsilon_ = 0;
+  columns_->free = from_dense(w.greens.xi, 0, num_free_);
+  columns_->fixed = from_dense(w.greens.xi, num_free_, num_vertices() - num_free_);
+  body_force_ = w.greens.body_force;
+  has_body_force_ = body_force_.size() > 0;
+  build_transforms(w.integrals);
+}
+
+WaveletGreensOperator::~WaveletGreensOperator() = default;
+
+std::string WaveletGreensOperator::kind() const { return fmt::format("wavelet {} eps {}", to_string(scheme_), epsilon_); }
+
+std::unique_ptr<GreensAccumulator> WaveletGreensOperator::accumulator() const { return std::make_unique<WaveletAccumulator>(*this); }
+
+void WaveletGreensOperator::column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows, Eigen::Ref<Eigen::MatrixXd> out) const {
+  const std::int64_t c = column_index(column);
+  Columns& C = *columns_;
+  bool scattered_free = false, scattered_fixed = false;
+  for (std::size_t a = 0; a < rows.size(); ++a) {
+    const std::int64_t r = row_of_vertex_[rows[a]];
+    Eigen::Matrix3d b;  // column-major 3x3: value() writes out[3 col + row]
+    if (r < num_free_) {
+      if (!scattered_free) {
+        scatter(C.free, c, C.scratch_free);
+        C.rec_free->set_coefficients(C.scratch_free.data(), 3, 3 * C.free.block_rows);
+        scattered_free = true;
+      }
+      C.rec_free->value(r, b.data());
+    } else {
+      if (!scattered_fixed) {
+        scatter(C.fixed, c, C.scratch_fixed);
+        C.rec_fixed->set_coefficients(C.scratch_fixed.data(), 3, 3 * C.fixed.block_rows);
+        scattered_fixed = true;
+      }
+      C.rec_fixed->value(r - num_free_, b.data());
+    }
+    out.block<3, 3>(3 * static_cast<Eigen::Index>(a), 0) = b;
+  }
+  if (scattered_free) unscatter(C.free, c, C.scratch_free);
+  if (scattered_fixed) unscatter(C.fixed, c, C.scratch_fixed);
+}
+
+std::int64_t WaveletGreensOperator::storage_bytes() const {
+  auto bytes = [](const DomainColumns& d) {
+    return static_cast<std::int64_t>(d.f32.size() * 4 + d.f64.size() * 8 + d.row.size() * 4 + d.col_ptr.size() * 8);
+  };
+  return bytes(columns_->free) + bytes(columns_->fixed) + body_force_.size() * 8;
+}
+
+double WaveletGreensOperator::blocks_per_column() const {
+  const std::int64_t c = columns_->free.col_ptr.size() - 1;
+  return c > 0 ? static_cast<double>(columns_->free.nnz() + columns_->fixed.nnz()) / static_cast<double>(c) : 0.0;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+std::shared_ptr<const GreensOperator> load_greens_operator(const h5::Reader& r) {
+  const std::string& path = r.name();
+  const std::string format = r.format();
+  if (format == formats::sparse_greens_format) return std::make_shared<WaveletGreensOperator>(formats::read_sparse_greens(r));
+  if (format == formats::wavelet_greens_format) {
+    const formats::WaveletGreensFile w = formats::read_wavelet_greens(r, true);
+    if (w.greens.column_vertices.empty()) throw Error(fmt::format("{}: the model has no GF columns (precomputed with --columns none)", path));
+    return std::make_shared<WaveletGreensOperator>(w);
+  }
+  if (format == formats::greens_format) {
+    r.require_format(formats::greens_format, formats::greens_format_version);
+    auto g = std::make_shared<formats::GreensFile>(formats::read_greens_groups(r, true, true));
+    if (g->column_vertices.empty()) throw Error(fmt::format("{}: the model has no GF columns (precomputed with --columns none)", path));
+    return std::make_shared<DenseGreensOperator>(std::move(g));
+  }
+  throw Error(fmt::format("{}: a '{}' file is not a model (gf-simulate reads gf-greens, gf-wavelet-greens or gf-sparse-greens)", path,
+                          format.empty() ? "unknown" : format));
+}
+
+std::shared_ptr<const GreensOperator> load_greens_operator(const std::string& path) {
+  h5::Reader r(path);
+  return load_greens_operator(r);
+}
+
+}  // namespace gf

@@ -1,0 +1,687 @@
+#include "gf/simulator.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <set>
+#include <utility>
+
+#include <fmt/core.h>
+
+#include "gf/bem_reference_solver.h"
+#include "gf/closed_manifold.h"
+#include "gf/error.h"
+
+namespace gf {
+
+namespace {
+void require_finite(const Eigen::Vector3d& x, const char* what) {
+  if (!x.allFinite()) throw Error(fmt::format("the {} is not finite", what));
+}
+}  // namespace
+
+Simulator::Simulator(std::shared_ptr<const GreensOperator> model, SimulatorOptions options)
+    : Simulator(std::move(model), nullptr, options) {}
+
+Simulator::Simulator(std::shared_ptr<const GreensOperator> model, std::shared_ptr<const ReferenceSolver> reference,
+                     SimulatorOptions options)
+    : model_(std::move(model)), reference_(std::move(reference)), options_(options), capacitance_(*model_, options.capacitance) {
+  if (!(options_.density >= 0) || !std::isfinite(options_.density)) throw UsageError("the density must be a finite number >= 0");
+  const std::int64_t n = model_->num_vertices();
+  if (reference_ && reference_->num_nodes() != n)
+    throw Error(fmt::format("the reference solver has {} nodes, the model {} vertices", reference_->num_nodes(), n));
+  load_sum_ = model_->accumulator();
+  field_sum_ = model_->accumulator();
+  applied_traction_ = Eigen::MatrixXd::Zero(n, 3);
+  is_loaded_.assign(static_cast<std::size_t>(n), 0);
+  user_index_.assign(static_cast<std::size_t>(n), -1);
+  traction_field_ = Eigen::MatrixXd::Zero(n, 3);
+  pbar_ = Eigen::MatrixXd::Zero(n, 3);
+  for (Applied* a : {&load_applied_, &field_applied_}) {
+    a->w = Eigen::MatrixXd::Zero(n, 3);
+    a->in.assign(static_cast<std::size_t>(n), 0);
+  }
+  mark_.assign(static_cast<std::size_t>(n), 0);
+  slot_.assign(static_cast<std::size_t>(n), -1);
+  field_ = Eigen::MatrixXd::Zero(n, 3);
+  displacement_ = Eigen::MatrixXd::Zero(n, 3);
+
+  // Undeformed vertex normals (area-weighted face normals, outward) and the 1-rings.
+  const MatrixX3d& V = model_->mesh().V;
+  const MatrixX3i& F = model_->mesh().faces.back();
+  normals_ = Eigen::MatrixXd::Zero(n, 3);
+  neighbours_.assign(static_cast<std::size_t>(n), {});
+  double volume6 = 0;
+  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    const Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
+    const Eigen::Vector3d area2 = (b - a).cross(c - a);
+    volume6 += a.dot(b.cross(c));
+    for (int k = 0; k < 3; ++k) {
+      normals_.row(F(f, k)) += area2.transpose();
+      neighbours_[F(f, k)].push_back(F(f, (k + 1) % 3));
+      neighbours_[F(f, k)].push_back(F(f, (k + 2) % 3));
+    }
+  }
+  const double orientation = volume6 < 0 ? -1.0 : 1.0;  // normals point out of the body
+  for (std::int64_t v = 0; v < n; ++v) {
+    const double len = normals_.row(v).norm();
+    if (len > 0) normals_.row(v) *= orientation / len;
+    auto& nb = neighbours_[v];
+    std::sort(nb.begin(), nb.end());
+    nb.erase(std::unique(nb.begin(), nb.end()), nb.end());
+  }
+  const Eigen::Vector3d lo = V.colwise().minCoeff(), hi = V.colwise().maxCoeff();
+  model_size_ = (hi - lo).norm();
+  centroid_ = 0.5 * (lo + hi);
+  bounding_radius_ = 0;
+  for (std::int64_t v = 0; v < n; ++v) bounding_radius_ = std::max(bounding_radius_, (V.row(v).transpose() - centroid_).norm());
+}
+
+Simulator::~Simulator() = default;
+
+void Simulator::check_free(std::int32_t vertex, const char* what) const {
+  const std::int64_t n = num_vertices();
+  if (vertex < 0 || vertex >= n) throw Error(fmt::format("{}: vertex {} is not in the mesh (0..{})", what, vertex, n - 1));
+  if (model_->is_fixed(vertex)) throw Error(fmt::format("{}: vertex {} is fixed by the support", what, vertex));
+  if (!model_->has_column(vertex)) throw Error(fmt::format("{}: vertex {} has no GF column in this model", what, vertex));
+}
+
+void Simulator::set_traction(std::int32_t vertex, const Eigen::Vector3d& traction) {
+  check_free(vertex, "traction");
+  require_finite(traction, "traction");
+  applied_traction_.row(vertex) = traction.transpose();
+  if (!is_loaded_[vertex]) {
+    is_loaded_[vertex] = 1;
+    loaded_.push_back(vertex);
+  }
+}
+
+void Simulator::set_force(std::int32_t vertex, const Eigen::Vector3d& force) {
+  check_free(vertex, "force");
+  require_finite(force, "force");
+  set_traction(vertex, force / model_->nodal_area()[vertex]);
+}
+
+void Simulator::set_body_force(const Eigen::Vector3d& b) {
+  require_finite(b, "body force");
+  if (b.squaredNorm() > 0 && !model_->has_body_force())
+    throw Error("the model has no body-force columns (precomputed with --no-body-force)");
+  body_force_ = b;
+}
+
+void Simulator::displace(std::int32_t vertex, const Eigen::Vector3d& u) {
+  check_free(vertex, "displace");
+  require_finite(u, "displacement");
+  UserConstraint uc;
+  uc.c.vertex = vertex;
+  uc.displacement = u;
+  if (user_index_[vertex] >= 0) user_[user_index_[vertex]] = uc;
+  else {
+    user_index_[vertex] = static_cast<std::int32_t>(user_.size());
+    user_.push_back(uc);
+  }
+}
+
+void Simulator::constrain_normal(std::int32_t vertex, double normal_displacement, std::optional<Eigen::Vector3d> normal) {
+  check_free(vertex, "normal");
+  if (!std::isfinite(normal_displacement)) throw Error("the normal displacement is not finite");
+  Eigen::Vector3d n = normal ? *normal : Eigen::Vector3d(normals_.row(vertex).transpose());
+  if (!n.allFinite() || n.norm() < 1e-12) throw Error(fmt::format("normal: vertex {} has no usable normal", vertex));
+  n.normalize();
+  UserConstraint uc;
+  uc.c.vertex = vertex;
+  uc.c.normal_only = true;
+  uc.c.normal = n;
+  uc.normal_displacement = normal_displacement;
+  if (user_index_[vertex] >= 0) user_[user_index_[vertex]] = uc;
+  else {
+    user_index_[vertex] = static_cast<std::int32_t>(user_.size());
+    user_.push_back(uc);
+  }
+}
+
+void Simulator::release(std::int32_t vertex) {
+  if (vertex < 0 || vertex >= num_vertices()) throw Error(fmt::format("release: vertex {} is not in the mesh (0..{})", vertex, num_vertices() - 1));
+  const std::int32_t i = user_index_[vertex];
+  if (i < 0) throw Error(fmt::format("release: vertex {} is not constrained", vertex));
+  user_.erase(user_.begin() + i);
+  user_index_[vertex] = -1;
+  for (std::size_t k = static_cast<std::size_t>(i); k < user_.size(); ++k) user_index_[user_[k].c.vertex] = static_cast<std::int32_t>(k);
+}
+
+void Simulator::clear() {
+  for (std::int32_t v : loaded_) {
+    applied_traction_.row(v).setZero();
+    is_loaded_[v] = 0;
+  }
+  loaded_.clear();
+  for (const UserConstraint& uc : user_) user_index_[uc.c.vertex] = -1;
+  user_.clear();
+  body_force_.setZero();
+  obstacle_ = Obstacle{};
+  contact_.clear();
+  contact_value_.clear();
+  proxy_vertex_ = -1;
+}
+
+void Simulator::set_obstacle(const Obstacle& obstacle) {
+  Obstacle o = obstacle;
+  require_finite(o.center, "probe position");
+  if (o.kind == Obstacle::Kind::sphere && !(o.radius > 0 && std::isfinite(o.radius)))
+    throw Error(fmt::format("the probe sphere's radius must be a finite number > 0, not {}", o.radius));
+  if (o.kind == Obstacle::Kind::plane) {
+    require_finite(o.normal, "probe plane normal");
+    if (o.normal.norm() < 1e-12) throw Error("the probe plane's normal is zero");
+    o.normal.normalize();
+  }
+  if (o.kind != obstacle_.kind) {
+    contact_.clear();
+    contact_value_.clear();
+    proxy_vertex_ = -1;
+  }
+  obstacle_ = o;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+void Simulator::sync(GreensAccumulator& acc, Applied& applied, const std::vector<std::int32_t>& vertices,
+                     const Eigen::MatrixXd& weights_physical, const Eigen::Vector3d& body_physical) {
+  const double inv_E = 1.0 / model_->youngs_modulus();
+  // Too many incremental terms since the last clean sum: start again (bounds round-off and, for
+  // dense storage, the pending list).
+  if (applied.adds > 4 * static_cast<std::int64_t>(vertices.size()) + 64) {
+    acc.clear();
+    for (std::int32_t v : applied.vertices) {
+      applied.w.row(v).setZero();
+      applied.in[v] = 0;
+    }
+    applied.vertices.clear();
+    applied.body.setZero();
+    applied.adds = 0;
+  }
+  for (std::int32_t v : vertices) mark_[v] = 1;
+  // Terms that change or leave.
+  std::size_t kept = 0;
+  for (std::int32_t v : applied.vertices) {
+    const Eigen::Vector3d target = mark_[v] ? Eigen::Vector3d(weights_physical.row(v).transpose() * inv_E) : Eigen::Vector3d::Zero();
+    const Eigen::Vector3d delta = target - applied.w.row(v).transpose();
+    if (delta.squaredNorm() > 0) {
+      acc.add(v, delta);
+      ++applied.adds;
+      applied.w.row(v) = target.transpose();
+    }
+    if (mark_[v]) {
+      applied.vertices[kept++] = v;
+      mark_[v] = 2;  // handled
+    } else {
+      applied.in[v] = 0;
+    }
+  }
+  applied.vertices.resize(kept);
+  // Terms that arrive.
+  for (std::int32_t v : vertices) {
+    if (mark_[v] == 1) {
+      const Eigen::Vector3d target = weights_physical.row(v).transpose() * inv_E;
+      if (target.squaredNorm() > 0) {
+        acc.add(v, target);
+        ++applied.adds;
+      }
+      applied.w.row(v) = target.transpose();
+      applied.in[v] = 1;
+      applied.vertices.push_back(v);
+    }
+    mark_[v] = 0;
+  }
+  const Eigen::Vector3d body = body_physical * inv_E;
+  if ((body - applied.body).squaredNorm() > 0) {
+    acc.add_body_force(body - applied.body);
+    ++applied.adds;
+    applied.body = body;
+  }
+}
+
+void Simulator::build_constraints() {
+  constraints_.clear();
+  prescribed_.clear();
+  for (const UserConstraint& uc : user_) {
+    constraints_.push_back(uc.c);
+    if (uc.c.normal_only) prescribed_.push_back(uc.normal_displacement);
+    else prescribed_.insert(prescribed_.end(), uc.displacement.data(), uc.displacement.data() + 3);
+  }
+  for (std::size_t i = 0; i < contact_.size(); ++i) {
+    constraints_.push_back(contact_[i]);
+    if (contact_[i].normal_only) prescribed_.push_back(contact_value_[i]);
+    else prescribed_.insert(prescribed_.end(), probe_displacement_.data(), probe_displacement_.data() + 3);
+  }
+  // p̄: applied tractions on vertices that stay traction-specified; the tangential part on
+  // normal-only constrained vertices; nothing on fully constrained ones.
+  for (std::int32_t v : pbar_vertices_) pbar_.row(v).setZero();
+  pbar_vertices_.clear();
+  for (const Constraint& c : constraints_) slot_[c.vertex] = c.normal_only ? 1 : 0;
+  for (std::int32_t v : loaded_) {
+    Eigen::Vector3d p = applied_traction_.row(v).transpose();
+    if (slot_[v] == 0) continue;
+    if (slot_[v] == 1) {
+      const Constraint& c = constraints_[constraint_index_of(v)];
+      p -= c.normal * c.normal.dot(p);
+    }
+    if (p.squaredNorm() == 0) continue;
+    pbar_.row(v) = p.transpose();
+    pbar_vertices_.push_back(v);
+  }
+  for (const Constraint& c : constraints_) slot_[c.vertex] = -1;
+}
+
+std::size_t Simulator::constraint_index_of(std::int32_t v) const {
+  for (std::size_t i = 0; i < constraints_.size(); ++i)
+    if (constraints_[i].vertex == v) return i;
+  return constraints_.size();
+}
+
+void Simulator::set_traction_field(const std::vector<Eigen::Vector3d>& constraint_traction) {
+  for (std::int32_t v : traction_vertices_) traction_field_.row(v).setZero();
+  traction_vertices_ = pbar_vertices_;
+  for (std::int32_t v : pbar_vertices_) traction_field_.row(v) = pbar_.row(v);
+  last_.force.setZero();
+  for (std::size_t i = 0; i < constraints_.size(); ++i) {
+    const std::int32_t v = constraints_[i].vertex;
+    Eigen::Vector3d p = constraint_traction[i];
+    if (constraints_[i].normal_only) {  // plus the specified tangential traction
+      Eigen::Vector3d applied = applied_traction_.row(v).transpose();
+      p += applied - constraints_[i].normal * constraints_[i].normal.dot(applied);
+    }
+    if (traction_field_.row(v).squaredNorm() == 0 && std::find(traction_vertices_.begin(), traction_vertices_.end(), v) == traction_vertices_.end())
+      traction_vertices_.push_back(v);
+    traction_field_.row(v) = p.transpose();
+    last_.force += model_->nodal_area()[v] * p;
+  }
+}
+
+void Simulator::solve_fixed_set() {
+  build_constraints();
+  field_valid_ = false;
+  if (reference_) {
+    solve_reference();
+    return;
+  }
+  capacitance_.set(constraints_);
+  // The capacitance matrix keeps its own order of the constraints: map to ours.
+  const auto& order = capacitance_.constraints();
+  for (std::size_t i = 0; i < constraints_.size(); ++i) slot_[constraints_[i].vertex] = static_cast<std::int32_t>(i);
+  std::vector<std::int64_t> prescribed_offset(constraints_.size() + 1, 0);
+  for (std::size_t i = 0; i < constraints_.size(); ++i) prescribed_offset[i + 1] = prescribed_offset[i] + constraints_[i].size();
+
+  // v0 at S: D^T (Ξ p̄ + B β) - ū (eq. 20; algorithms.md §8 steps 3-4).
+  sync(*load_sum_, load_applied_, pbar_vertices_, pbar_, body_force_);
+  const std::int64_t m = capacitance_.scalar_size();
+  rhs_.resize(m);
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    const std::int32_t v = order[k].vertex;
+    const std::size_t i = static_cast<std::size_t>(slot_[v]);
+    const Eigen::Vector3d x = (pbar_vertices_.empty() && body_force_.squaredNorm() == 0) ? Eigen::Vector3d::Zero() : load_sum_->row(v);
+    const std::int64_t o = capacitance_.offset(k);
+    if (order[k].normal_only) rhs_[o] = order[k].normal.dot(x) - prescribed_[prescribed_offset[i]];
+    else
+      for (int a = 0; a < 3; ++a) rhs_[o + a] = x[a] - prescribed_[prescribed_offset[i] + a];
+  }
+  // g_S = C^-1 (D^T v0) (eq. 18, §8 step 5): the unknown tractions at S, E-scaled.
+  solved_gs_.noalias() = capacitance_.inverse() * rhs_;
+  const double E = model_->youngs_modulus();
+  std::vector<Eigen::Vector3d> p(constraints_.size());
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    const std::size_t i = static_cast<std::size_t>(slot_[order[k].vertex]);
+    const std::int64_t o = capacitance_.offset(k);
+    p[i] = order[k].normal_only ? Eigen::Vector3d(E * solved_gs_[o] * order[k].normal) : Eigen::Vector3d(E * solved_gs_.segment<3>(o));
+  }
+  for (const Constraint& c : constraints_) slot_[c.vertex] = -1;
+  set_traction_field(p);
+}
+
+void Simulator::solve_reference() {
+  const std::int64_t n = num_vertices();
+  BoundaryConditions bc = BoundaryConditions::traction_free(n);
+  for (std::int64_t v = 0; v < n; ++v)
+    if (model_->is_fixed(static_cast<std::int32_t>(v))) bc.type[v] = NodeCondition::displacement;  // u = 0
+  for (std::int32_t v : loaded_) bc.value.row(v) = applied_traction_.row(v);
+  std::size_t o = 0;
+  for (const Constraint& c : constraints_) {
+    if (c.normal_only) {
+      bc.type[c.vertex] = NodeCondition::normal_displacement;
+      bc.normal.row(c.vertex) = c.normal.transpose();
+      bc.normal_value[c.vertex] = prescribed_[o++];
+    } else {
+      bc.type[c.vertex] = NodeCondition::displacement;
+      bc.value.row(c.vertex) = Eigen::RowVector3d(prescribed_[o], prescribed_[o + 1], prescribed_[o + 2]);
+      o += 3;
+    }
+  }
+  bc.body_force = body_force_;
+  reference_solution_ = reference_->solve(bc);
+  std::vector<Eigen::Vector3d> p(constraints_.size());
+  for (std::size_t i = 0; i < constraints_.size(); ++i) {
+    const Constraint& c = constraints_[i];
+    Eigen::Vector3d t = reference_solution_->traction.row(c.vertex).transpose();
+    // The specified tangential part is added back by set_traction_field.
+    p[i] = c.normal_only ? Eigen::Vector3d(c.normal * c.normal.dot(t)) : t;
+  }
+  set_traction_field(p);
+  displacement_ = reference_solution_->displacement;
+  field_valid_ = true;
+}
+
+void Simulator::evaluate_field() {
+  if (field_valid_) return;
+  sync(*field_sum_, field_applied_, traction_vertices_, traction_field_, body_force_);
+  field_sum_->all(field_);
+  const std::int64_t n = num_vertices();
+  for (std::int64_t v = 0; v < n; ++v) {
+    if (model_->is_fixed(static_cast<std::int32_t>(v))) displacement_.row(v).setZero();
+    else displacement_.row(v) = field_.row(v);
+  }
+  // Fully constrained vertices take their prescribed displacement exactly (the CMA reproduces it
+  // to round-off; the exactness tests compare the field itself).
+  std::size_t o = 0;
+  for (const Constraint& c : constraints_) {
+    if (!c.normal_only) displacement_.row(c.vertex) = Eigen::RowVector3d(prescribed_[o], prescribed_[o + 1], prescribed_[o + 2]);
+    o += c.size();
+  }
+  field_valid_ = true;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Contact
+
+double Simulator::gap(std::int32_t v, const Eigen::Vector3d& x, Eigen::Vector3d* normal, double* value) const {
+  const Eigen::Vector3d X = model_->mesh().V.row(v).transpose();
+  if (obstacle_.kind == Obstacle::Kind::sphere) {
+    Eigen::Vector3d d = x - obstacle_.center;
+    const double len = d.norm();
+    Eigen::Vector3d n = len > 1e-300 ? Eigen::Vector3d(d / len) : Eigen::Vector3d(normals_.row(v).transpose());
+    if (normal) *normal = n;
+    // Onto the sphere along n: n·(c + R n - X) (the node lands on the tangent plane).
+    if (value) *value = n.dot(obstacle_.center - X) + obstacle_.radius;
+    return len - obstacle_.radius;
+  }
+  // Plane
+  if (normal) *normal = obstacle_.normal;
+  if (value) *value = obstacle_.normal.dot(obstacle_.center - X);
+  return obstacle_.normal.dot(x - obstacle_.center);
+}
+
+void Simulator::run_active_set() {
+  const std::int64_t n = num_vertices();
+  const double tol = options_.contact_tolerance * model_size_;
+  const MatrixX3d& V = model_->mesh().V;
+  // Warm start: last frame's contact set, minus vertices the user now constrains.
+  {
+    std::vector<Constraint> kept;
+    std::vector<double> kept_value;
+    for (std::size_t i = 0; i < contact_.size(); ++i)
+      if (user_index_[contact_[i].vertex] < 0) {
+        kept.push_back(contact_[i]);
+        kept_value.push_back(contact_value_[i]);
+      }
+    contact_ = std::move(kept);
+    contact_value_ = std::move(kept_value);
+  }
+  // Re-aim the warm-start constraints at the moved obstacle from the last positions.
+  for (std::size_t i = 0; i < contact_.size(); ++i) {
+    const std::int32_t v = contact_[i].vertex;
+    const Eigen::Vector3d x = V.row(v).transpose() + displacement_.row(v).transpose();
+    gap(v, x, &contact_[i].normal, &contact_value_[i]);
+  }
+  std::vector<char> in_contact(static_cast<std::size_t>(n), 0);
+  last_.contact_converged = false;
+  int iteration = 0;
+  const int max_iterations = std::max(1, options_.max_contact_iterations);
+  for (iteration = 1; iteration <= max_iterations; ++iteration) {
+    solve_fixed_set();
+    evaluate_field();
+    for (const Constraint& c : contact_) in_contact[c.vertex] = 1;
+    // Tensile contact tractions (n·p < 0: the obstacle would pull) are released.
+    double max_pressure = 0;
+    for (const Constraint& c : contact_) max_pressure = std::max(max_pressure, std::abs(c.normal.dot(traction_field_.row(c.vertex).transpose())));
+    std::vector<std::pair<double, std::size_t>> tensile;
+    for (std::size_t i = 0; i < contact_.size(); ++i) {
+      const double lambda = contact_[i].normal.dot(traction_field_.row(contact_[i].vertex).transpose());
+      if (lambda < -1e-9 * max_pressure) tensile.push_back({lambda, i});
+    }
+    // Penetrating free vertices are constrained onto the obstacle.
+    std::vector<std::pair<double, std::int32_t>> penetrating;
+    for (std::int64_t v = 0; v < n; ++v) {
+      const std::int32_t vi = static_cast<std::int32_t>(v);
+      if (in_contact[v] || model_->is_fixed(vi) || user_index_[v] >= 0 || !model_->has_column(vi)) continue;
+      const Eigen::Vector3d x = V.row(v).transpose() + displacement_.row(v).transpose();
+      const double g = gap(vi, x, nullptr, nullptr);
+      if (g < -tol) penetrating.push_back({g, vi});
+    }
+    // Sphere: the contact normals follow the nodes (frictionless contact pushes along the radius).
+    bool normals_moved = false;
+    std::vector<std::pair<Eigen::Vector3d, double>> renormal(contact_.size());
+    if (obstacle_.kind == Obstacle::Kind::sphere) {
+      for (std::size_t i = 0; i < contact_.size(); ++i) {
+        const std::int32_t v = contact_[i].vertex;
+        const Eigen::Vector3d x = V.row(v).transpose() + displacement_.row(v).transpose();
+        gap(v, x, &renormal[i].first, &renormal[i].second);
+        if ((renormal[i].first - contact_[i].normal).norm() > 1e-9) normals_moved = true;
+      }
+    }
+    for (const Constraint& c : contact_) in_contact[c.vertex] = 0;
+    if (tensile.empty() && penetrating.empty() && !normals_moved) {
+      last_.contact_converged = true;
+      break;
+    }
+    if (iteration == max_iterations) break;  // the last solve stands; reported as not converged
+    // Past half the budget, change one vertex per round (the worst), which cannot cycle as easily.
+    const bool one_at_a_time = iteration > max_iterations / 2;
+    if (one_at_a_time) {
+      if (!penetrating.empty()) {
+        std::sort(penetrating.begin(), penetrating.end());
+        penetrating.resize(1);
+        tensile.clear();
+      } else if (!tensile.empty()) {
+        std::sort(tensile.begin(), tensile.end());
+        tensile.resize(1);
+      }
+    }
+    if (obstacle_.kind == Obstacle::Kind::sphere)
+      for (std::size_t i = 0; i < contact_.size(); ++i) {
+        contact_[i].normal = renormal[i].first;
+        contact_value_[i] = renormal[i].second;
+      }
+    std::vector<char> drop(contact_.size(), 0);
+    for (const auto& t : tensile) drop[t.second] = 1;
+    std::vector<Constraint> next;
+    std::vector<double> next_value;
+    for (std::size_t i = 0; i < contact_.size(); ++i)
+      if (!drop[i]) {
+        next.push_back(contact_[i]);
+        next_value.push_back(contact_value_[i]);
+      }
+    for (const auto& [g, v] : penetrating) {
+      Constraint c;
+      c.vertex = v;
+      c.normal_only = true;
+      double value = 0;
+      const Eigen::Vector3d x = V.row(v).transpose() + displacement_.row(v).transpose();
+      gap(v, x, &c.normal, &value);
+      next.push_back(c);
+      next_value.push_back(value);
+    }
+    contact_ = std::move(next);
+    contact_value_ = std::move(next_value);
+  }
+  last_.contact_iterations = std::min(iteration, max_iterations);
+}
+
+void Simulator::update_point_probe() {
+  const Eigen::Vector3d y = obstacle_.center;
+  const MatrixX3d& V = model_->mesh().V;
+  auto usable = [&](std::int32_t v) { return !model_->is_fixed(v) && model_->has_column(v) && user_index_[v] < 0; };
+  if (proxy_vertex_ >= 0 && !usable(proxy_vertex_)) proxy_vertex_ = -1;
+  if (proxy_vertex_ < 0) {
+    // Entering: the nearest usable vertex, if the probe is under the surface there. Far from the
+    // model (outside its bounding sphere) nothing is searched.
+    if ((y - centroid_).norm() <= bounding_radius_) {
+      std::int32_t best = -1;
+      double best_d = INFINITY;
+      for (std::int64_t v = 0; v < num_vertices(); ++v) {
+        const std::int32_t vi = static_cast<std::int32_t>(v);
+        if (!usable(vi)) continue;
+        const double d = (V.row(v).transpose() - y).squaredNorm();
+        if (d < best_d) {
+          best_d = d;
+          best = vi;
+        }
+      }
+      if (best >= 0 && (y - V.row(best).transpose()).dot(normals_.row(best).transpose()) < 0) proxy_vertex_ = best;
+    }
+  } else {
+    const Eigen::Vector3d n0 = normals_.row(proxy_vertex_).transpose();
+    if ((y - V.row(proxy_vertex_).transpose()).dot(n0) >= 0) {
+      proxy_vertex_ = -1;  // the probe has left the surface
+    } else {
+      // Slide over the surface (frictionless): to the neighbour closest to the probe in the
+      // tangent plane, while that gets closer.
+      auto tangential = [&](std::int32_t v) {
+        const Eigen::Vector3d d = y - V.row(v).transpose();
+        return (d - n0 * n0.dot(d)).squaredNorm();
+      };
+      double here = tangential(proxy_vertex_);
+      for (std::int64_t step = 0; step < num_vertices(); ++step) {
+        std::int32_t best = -1;
+        for (std::int32_t w : neighbours_[proxy_vertex_])
+          if (usable(w) && tangential(w) < here) {
+            here = tangential(w);
+            best = w;
+          }
+        if (best < 0) break;
+        proxy_vertex_ = best;
+      }
+    }
+  }
+  contact_.clear();
+  contact_value_.clear();
+  if (proxy_vertex_ >= 0) {
+    Constraint c;
+    c.vertex = proxy_vertex_;
+    contact_.push_back(c);
+    contact_value_.push_back(0);
+    probe_displacement_ = y - V.row(proxy_vertex_).transpose();
+  }
+}
+
+SolveReport Simulator::solve() {
+  const auto t0 = std::chrono::steady_clock::now();
+  const SolveReport previous = last_;
+  try {
+    last_.contact_iterations = 0;
+    last_.contact_converged = true;
+    last_.max_penetration = 0;
+    switch (obstacle_.kind) {
+      case Obstacle::Kind::none:
+        contact_.clear();
+        contact_value_.clear();
+        solve_fixed_set();
+        break;
+      case Obstacle::Kind::point:
+        update_point_probe();
+        solve_fixed_set();
+        break;
+      case Obstacle::Kind::sphere:
+      case Obstacle::Kind::plane: {
+        run_active_set();
+        double worst = 0;
+        const MatrixX3d& V = model_->mesh().V;
+        for (std::int64_t v = 0; v < num_vertices(); ++v) {
+          if (model_->is_fixed(static_cast<std::int32_t>(v))) continue;
+          const Eigen::Vector3d x = V.row(v).transpose() + displacement_.row(v).transpose();
+          worst = std::max(worst, -gap(static_cast<std::int32_t>(v), x, nullptr, nullptr));
+        }
+        last_.max_penetration = worst;
+        break;
+      }
+    }
+  } catch (...) {
+    last_ = previous;
+    constraints_ = solved_constraints_;
+    prescribed_ = solved_prescribed_;
+    throw;
+  }
+  solved_constraints_ = constraints_;
+  solved_prescribed_ = prescribed_;
+  last_.constraints = static_cast<std::int64_t>(constraints_.size());
+  last_.contact_vertices = static_cast<std::int64_t>(contact_.size());
+  last_.capacitance = capacitance_.counters();
+  last_.microseconds = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  return last_;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Results
+
+Eigen::Vector3d Simulator::displacement(std::int32_t vertex) {
+  if (vertex < 0 || vertex >= num_vertices()) throw Error(fmt::format("vertex {} is not in the mesh (0..{})", vertex, num_vertices() - 1));
+  if (field_valid_) return displacement_.row(vertex).transpose();
+  if (model_->is_fixed(vertex)) return Eigen::Vector3d::Zero();
+  // Selective evaluation (§3.2.4): this row only.
+  sync(*field_sum_, field_applied_, traction_vertices_, traction_field_, body_force_);
+  Eigen::Vector3d u = field_sum_->row(vertex);
+  std::size_t o = 0;
+  for (const Constraint& c : constraints_) {
+    if (!c.normal_only && c.vertex == vertex) return Eigen::Vector3d(prescribed_[o], prescribed_[o + 1], prescribed_[o + 2]);
+    o += c.size();
+  }
+  return u;
+}
+
+Eigen::MatrixXd Simulator::displacements(const std::vector<std::int32_t>& vertices) {
+  Eigen::MatrixXd out(static_cast<Eigen::Index>(vertices.size()), 3);
+  for (std::size_t a = 0; a < vertices.size(); ++a) out.row(static_cast<Eigen::Index>(a)) = displacement(vertices[a]).transpose();
+  return out;
+}
+
+const Eigen::MatrixXd& Simulator::displacements() {
+  evaluate_field();
+  return displacement_;
+}
+
+Eigen::Vector3d Simulator::traction(std::int32_t vertex) {
+  if (vertex < 0 || vertex >= num_vertices()) throw Error(fmt::format("vertex {} is not in the mesh (0..{})", vertex, num_vertices() - 1));
+  if (!model_->is_fixed(vertex)) return traction_field_.row(vertex).transpose();
+  if (reference_solution_ && reference_) return reference_solution_->traction.row(vertex).transpose();
+  // Support traction: the fixed row of the field, E-scaled.
+  if (field_valid_) return model_->youngs_modulus() * field_.row(vertex).transpose();
+  sync(*field_sum_, field_applied_, traction_vertices_, traction_field_, body_force_);
+  return model_->youngs_modulus() * field_sum_->row(vertex);
+}
+
+Eigen::MatrixXd Simulator::tractions() {
+  if (reference_ && reference_solution_) return reference_solution_->traction;
+  evaluate_field();
+  Eigen::MatrixXd out = traction_field_;
+  for (std::int64_t v = 0; v < num_vertices(); ++v)
+    if (model_->is_fixed(static_cast<std::int32_t>(v))) out.row(v) = model_->youngs_modulus() * field_.row(v);
+  return out;
+}
+
+std::vector<Constraint> Simulator::constrained() const { return solved_constraints_; }
+
+std::vector<std::int32_t> Simulator::contact_vertices() const {
+  std::vector<std::int32_t> out;
+  for (std::size_t i = user_.size(); i < solved_constraints_.size(); ++i) out.push_back(solved_constraints_[i].vertex);
+  return out;
+}
+
+Eigen::Vector3d Simulator::proxy_position() {
+  if (proxy_vertex_ < 0) return obstacle_.center;
+  return model_->mesh().V.row(proxy_vertex_).transpose() + displacement(proxy_vertex_);
+}
+
+std::shared_ptr<const ReferenceSolver> make_reference_solver(const GreensOperator& model) {
+  if (model.method().rfind("bem", 0) == 0)
+    return std::make_shared<BemReferenceSolver>(model.mesh().finest_mesh(), Material{model.youngs_modulus(), model.poisson_ratio()});
+  throw Error(fmt::format("no direct solver for models computed by '{}'", model.method()));
+}
+
+}  // namespace gf

@@ -1,0 +1,179 @@
+// gf-simulate: run the capacitance matrix algorithm on a model (gf-greens, gf-wavelet-greens or
+// gf-sparse-greens): a scenario file to a frames file, or a command stream on stdin/stdout for a
+// haptics loop or any program at the other end of a pipe (formats/stream.md).
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "formats/frames_file.h"
+#include "formats/hdf5_file.h"
+#include "gf/atomic_file.h"
+#include "gf/command_language.h"
+#include "gf/error.h"
+#include "gf/greens_operator.h"
+#include "gf/mesh_io.h"
+#include "gf/sha256.h"
+#include "gf/simulator.h"
+#include "tool_main.h"
+
+namespace {
+
+struct Line {
+  std::int64_t number;
+  gf::Command command;
+};
+
+// Every line of the scenario parsed before anything runs: a syntax error costs no work.
+std::vector<Line> parse_scenario(const std::string& path) {
+  const std::string text = path == "-" ? gf::read_file_bytes("/dev/stdin") : gf::read_file_bytes(path);
+  std::vector<Line> lines;
+  std::int64_t number = 0;
+  std::size_t start = 0;
+  while (start <= text.size()) {
+    std::size_t end = text.find('\n', start);
+    if (end == std::string::npos) end = text.size();
+    ++number;
+    gf::Command c;
+    try {
+      if (gf::parse_command(std::string_view(text).substr(start, end - start), c)) lines.push_back({number, c});
+    } catch (const gf::Error& e) {
+      throw gf::Error(fmt::format("{}:{}: {}", path, number, e.what()));
+    }
+    if (end == text.size()) break;
+    start = end + 1;
+  }
+  return lines;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Simulate an elastic model from its Green's functions: the capacitance matrix algorithm (dense, or fast\n"
+               "summation on wavelet GFs), displacement and normal-only constraints, sphere / plane obstacles and a point\n"
+               "probe with frictionless contact. A scenario runs to a frames file (HDF5 + XDMF for ParaView / meshio);\n"
+               "--stream answers one reply line per command on stdout (formats/stream.md).\n\n"
+               "Commands: " +
+                   std::string(gf::command_language_help()) +
+                   "\n\n"
+                   "Examples:\n"
+                   "  gf-simulate ico.greens.h5 --scenario poke.txt -o poke.frames.h5\n"
+                   "  gf-simulate ico.sparse.h5 --scenario poke.txt -o poke.frames.h5 --obj-frames poke_obj\n"
+                   "  printf 'displace 40 0 0 -0.05\\nsolve\\ndisplacement 40\\nquit\\n' | gf-simulate ico.greens.h5 --stream\n"
+                   "  gf-simulate ico.greens.h5 --scenario poke.txt -o ref.frames.h5 --reference   # direct BEM solves",
+               "gf-simulate"};
+  std::string model_path, scenario, output, obj_dir;
+  bool stream = false, reference = false, float32 = false, no_timings = false, no_tractions = false;
+  gf::SimulatorOptions options;
+  double cache_mb = 256;
+  app.add_option("model", model_path, "Model file: gf-greens, gf-wavelet-greens or gf-sparse-greens ('-' reads stdin)")->required();
+  auto* scen = app.add_option("--scenario", scenario, "Command file to run ('-' reads stdin); every 'solve' is a frame");
+  auto* str = app.add_flag("--stream", stream, "Read commands from stdin, answer each on stdout (flushed)");
+  scen->excludes(str);
+  app.add_option("-o,--output", output, "Frames file (gf-frames, with an .xdmf sidecar; '-' writes stdout)")->needs(scen);
+  app.add_option("--obj-frames", obj_dir, "Also write one OBJ per frame (deformed surface) into this folder")->needs(scen);
+  app.add_flag("--reference", reference, "Solve every frame directly (assemble and factor the switched BEM system): slow, exact");
+  app.add_option("--density", options.density, "Mass per volume, for the 'gravity' command (body force = density * g)")
+      ->check(gf::tool::finite_non_negative);
+  app.add_option("--max-contact-iterations", options.max_contact_iterations, "Active-set rounds per solve")->check(CLI::Range(1, 100000));
+  app.add_option("--contact-tolerance", options.contact_tolerance, "Allowed penetration, relative to the model's bounding-box diagonal")
+      ->check(gf::tool::finite_non_negative);
+  app.add_option("--cache-mb", cache_mb, "Memory for cached capacitance factorisations, MiB")->check(gf::tool::finite_non_negative);
+  app.add_flag("--float32", float32, "Store the frames' fields as float32");
+  app.add_flag("--no-timings", no_timings, "Leave the solve times out of the frames file (then it is byte-reproducible)");
+  app.add_flag("--no-tractions", no_tractions, "Leave the traction fields out of the frames file");
+
+  return gf::tool::run(app, argc, argv, [&] {
+    if (!stream && scenario.empty()) throw gf::UsageError("give --scenario FILE -o FRAMES.h5, or --stream");
+    if (!scenario.empty() && output.empty()) throw gf::UsageError("--scenario needs -o FRAMES.h5");
+    if (!scenario.empty() && scenario == "-" && model_path == "-") throw gf::UsageError("the model and the scenario cannot both be stdin");
+    if (stream && model_path == "-") throw gf::UsageError("--stream reads commands from stdin: the model cannot come from stdin too");
+    std::vector<Line> lines;
+    if (!scenario.empty()) lines = parse_scenario(scenario);
+
+    gf::h5::Reader reader(model_path);
+    const std::shared_ptr<const gf::GreensOperator> model = gf::load_greens_operator(reader);
+    options.capacitance.cache_bytes = static_cast<std::int64_t>(cache_mb * 1024 * 1024);
+    std::shared_ptr<const gf::ReferenceSolver> direct;
+    if (reference) direct = gf::make_reference_solver(*model);
+    gf::Simulator sim(model, direct, options);
+    const std::string kind = reference ? std::string("reference ") + model->method() : model->kind();
+    gf::detail("{}: {} vertices, {} free, {} ({:.1f} MiB of GFs)", model_path, model->num_vertices(), model->support().num_free(), kind,
+               static_cast<double>(model->storage_bytes()) / (1 << 20));
+
+    if (stream) {
+      gf::CommandInterpreter interp(sim);
+      std::string line, reply;
+      std::int64_t number = 0;
+      while (std::getline(std::cin, line)) {
+        ++number;
+        reply.clear();
+        const bool go_on = interp.execute_line(line, number, reply);
+        std::fwrite(reply.data(), 1, reply.size(), stdout);
+        std::fflush(stdout);
+        if (!go_on) break;
+      }
+      return;
+    }
+
+    gf::formats::FramesFile frames;
+    frames.surface = model->mesh().finest_mesh();
+    frames.model = model_path;
+    frames.model_kind = kind;
+    frames.youngs_modulus = model->youngs_modulus();
+    frames.timings = !no_timings;
+    frames.float32 = float32;
+    std::int64_t current_line = 0;
+    gf::CommandInterpreter interp(sim, [&](const gf::SolveReport& r) {
+      gf::formats::Frame f;
+      f.displacement = sim.displacements();
+      if (!no_tractions) f.traction = sim.tractions();
+      f.force = r.force;
+      f.constraints = r.constraints;
+      f.contact = sim.contact_vertices();
+      f.line = current_line;
+      f.microseconds = r.microseconds;
+      f.contact_iterations = r.contact_iterations;
+      f.max_penetration = r.max_penetration;
+      if (!r.contact_converged) gf::notice("{}:{}: contact did not converge in {} rounds", scenario, current_line, r.contact_iterations);
+      frames.frames.push_back(std::move(f));
+    });
+    std::string sink;
+    for (const Line& l : lines) {
+      current_line = l.number;
+      sink.clear();
+      try {
+        if (!interp.execute(l.command, sink)) break;
+      } catch (const gf::Error& e) {
+        throw gf::Error(fmt::format("{}:{}: {}", scenario, l.number, e.what()));
+      }
+    }
+    double total_us = 0;
+    for (const auto& f : frames.frames) total_us += f.microseconds;
+
+    gf::h5::Provenance prov;
+    prov.writer = gf::tool::writer_name("gf-simulate");
+    prov.command_line = gf::tool::command_line(argc, argv);
+    prov.parameters = gf::h5::JsonObject()
+                          .add("reference", reference)
+                          .add("density", options.density)
+                          .add("max_contact_iterations", options.max_contact_iterations)
+                          .add("contact_tolerance", options.contact_tolerance)
+                          .add("float32", float32)
+                          .str();
+    prov.inputs.emplace_back(model_path, reader.sha256());
+    if (scenario != "-") prov.inputs.emplace_back(scenario, gf::sha256_hex(gf::read_file_bytes(scenario)));
+    if (!obj_dir.empty()) {
+      std::filesystem::create_directories(obj_dir);
+      for (std::size_t i = 0; i < frames.frames.size(); ++i) {
+        gf::TriMesh m = frames.surface;
+        m.V += frames.frames[i].displacement;
+        gf::write_file_atomic(fmt::format("{}/frame_{:06d}.obj", obj_dir, i), gf::format_mesh(m, gf::MeshFormat::obj));
+      }
+    }
+    gf::formats::write_frames_file(output, frames, prov);
+    gf::notice("{}: {} frames, {} vertices; {:.1f} us per solve on average ({})", output, frames.frames.size(), model->num_vertices(),
+               frames.frames.empty() ? 0.0 : total_us / static_cast<double>(frames.frames.size()), kind);
+  });
+}
