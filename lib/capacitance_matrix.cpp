@@ -12,18 +12,9 @@
 
 namespace gf {
 
-namespace {
-std::vector<int> range_except(std::int64_t m, std::int64_t begin, std::int64_t end) {
-  std::vector<int> idx;
-  idx.reserve(static_cast<std::size_t>(m - (end - begin)));
-  for (std::int64_t i = 0; i < m; ++i)
-    if (i < begin || i >= end) idx.push_back(static_cast<int>(i));
-  return idx;
-}
-}  // namespace
-
 CapacitanceMatrix::CapacitanceMatrix(const GreensOperator& op, CapacitanceOptions options) : op_(op), options_(options) {
-  refactor({});
+  offset_.assign(1, 0);
+  ++counters_.factorisations;  // the empty set
 }
 
 void CapacitanceMatrix::validate(const std::vector<Constraint>& set) const {
@@ -39,35 +30,44 @@ void CapacitanceMatrix::validate(const std::vector<Constraint>& set) const {
   }
 }
 
-Eigen::MatrixXd CapacitanceMatrix::directions(std::size_t i) const {
-  const Constraint& c = constraints_[i];
-  if (c.normal_only) return c.normal;
-  return Eigen::Matrix3d::Identity();
-}
-
 void CapacitanceMatrix::recompute_offsets() {
   offset_.resize(constraints_.size() + 1);
   offset_[0] = 0;
   for (std::size_t i = 0; i < constraints_.size(); ++i) offset_[i + 1] = offset_[i] + constraints_[i].size();
+  s_ = static_cast<std::int64_t>(constraints_.size());
+  m_ = offset_.back();
 }
 
-Eigen::MatrixXd CapacitanceMatrix::matrix() const {
-  // C = -D^T X D (eq. 19 with normal selectors, algorithms.md §5).
-  const std::int64_t m = offset_.back();
-  Eigen::MatrixXd C(m, m);
-  for (std::size_t b = 0; b < constraints_.size(); ++b) {
-    const Eigen::MatrixXd Db = directions(b);
-    for (std::size_t a = 0; a < constraints_.size(); ++a)
-      C.block(offset_[a], offset_[b], constraints_[a].size(), constraints_[b].size()) =
-          -directions(a).transpose() * blocks_.block<3, 3>(3 * a, 3 * b) * Db;
-  }
-  return C;
+void CapacitanceMatrix::reserve(std::int64_t nodes, std::int64_t scalars) {
+  auto grow = [](Eigen::MatrixXd& A, std::int64_t active, std::int64_t need) {
+    if (A.rows() >= need) return;
+    const std::int64_t cap = std::max<std::int64_t>(need, 2 * A.rows());
+    Eigen::MatrixXd B(cap, cap);
+    B.topLeftCorner(active, active) = A.topLeftCorner(active, active);
+    A.swap(B);
+  };
+  grow(X_, 3 * s_, 3 * nodes);
+  grow(C_, m_, scalars);
+  grow(inv_, m_, scalars);
+  if (column_norm_.size() < scalars) column_norm_.conservativeResize(std::max<std::int64_t>(scalars, 2 * column_norm_.size()));
+}
+
+// C_ab = -D_a^T X_ab D_b (eq. 19 with normal selectors, algorithms.md §5).
+template <class Out>
+void CapacitanceMatrix::project(const Constraint& a, const Constraint& b, const Eigen::Ref<const Eigen::Matrix3d>& Xab, Out&& out) const {
+  if (!a.normal_only && !b.normal_only) out = -Xab;
+  else if (a.normal_only && b.normal_only) out(0, 0) = -a.normal.dot(Xab * b.normal);
+  else if (a.normal_only) out = -(a.normal.transpose() * Xab);
+  else out = -(Xab * b.normal);
+}
+
+void CapacitanceMatrix::update_column_norms() {
+  column_norm_.head(m_) = C_.topLeftCorner(m_, m_).cwiseAbs().colwise().sum().transpose();
 }
 
 double CapacitanceMatrix::condition_1() const {
-  if (inverse_.size() == 0) return 1.0;
-  const Eigen::MatrixXd C = matrix();
-  return C.cwiseAbs().colwise().sum().maxCoeff() * inverse_.cwiseAbs().colwise().sum().maxCoeff();
+  if (m_ == 0) return 1.0;
+  return matrix().cwiseAbs().colwise().sum().maxCoeff() * inverse().cwiseAbs().colwise().sum().maxCoeff();
 }
 
 void CapacitanceMatrix::check_condition(const char* what) {
@@ -78,126 +78,147 @@ void CapacitanceMatrix::check_condition(const char* what) {
                             constraints_.size(), what, cond, options_.max_condition));
 }
 
+void CapacitanceMatrix::restore(const State& st) {
+  s_ = m_ = 0;  // nothing to keep: reserve must not copy
+  reserve(static_cast<std::int64_t>(st.constraints.size()), st.inverse.rows());
+  constraints_ = st.constraints;
+  recompute_offsets();
+  X_.topLeftCorner(3 * s_, 3 * s_) = st.blocks;
+  C_.topLeftCorner(m_, m_) = st.matrix;
+  inv_.topLeftCorner(m_, m_) = st.inverse;
+  update_column_norms();
+}
+
 void CapacitanceMatrix::refactor(const std::vector<Constraint>& set) {
   validate(set);
   const std::int64_t s = static_cast<std::int64_t>(set.size());
   std::vector<std::int32_t> vertices(set.size());
   for (std::size_t i = 0; i < set.size(); ++i) vertices[i] = set[i].vertex;
-  Eigen::MatrixXd X(3 * s, 3 * s);
-  for (std::int64_t b = 0; b < s; ++b) op_.column_blocks(vertices[b], vertices, X.middleCols(3 * b, 3));
-
-  std::vector<Constraint> old_constraints = std::move(constraints_);
-  Eigen::MatrixXd old_blocks = std::move(blocks_), old_inverse = std::move(inverse_);
-  constraints_ = set;
-  blocks_ = std::move(X);
-  recompute_offsets();
-  const std::int64_t m = offset_.back();
-  try {
-    if (m > 0) {
-      Eigen::MatrixXd C = matrix();
-      if (!C.allFinite()) throw Error("the capacitance matrix has non-finite entries (a corrupt model?)");
-      DenseLU lu;
-      try {
-        lu.factor(C);
-      } catch (const Error&) {
-        throw Error(fmt::format("the capacitance matrix of {} constrained vertices is singular: the constraints are dependent, "
-                                "or more than the model can hold", s));
-      }
-      inverse_ = lu.solve(Eigen::MatrixXd::Identity(m, m));
-      check_condition("factoring");
-    } else {
-      inverse_.resize(0, 0);
+  State st;
+  st.constraints = set;
+  st.blocks.resize(3 * s, 3 * s);
+  for (std::int64_t b = 0; b < s; ++b) op_.column_blocks(vertices[b], vertices, st.blocks.middleCols(3 * b, 3));
+  std::vector<std::int64_t> off(set.size() + 1, 0);
+  for (std::size_t i = 0; i < set.size(); ++i) off[i + 1] = off[i] + set[i].size();
+  const std::int64_t m = off.back();
+  st.matrix.resize(m, m);
+  for (std::int64_t b = 0; b < s; ++b)
+    for (std::int64_t a = 0; a < s; ++a)
+      project(set[a], set[b], st.blocks.block<3, 3>(3 * a, 3 * b), st.matrix.block(off[a], off[b], set[a].size(), set[b].size()));
+  if (!st.matrix.allFinite()) throw Error("the capacitance matrix has non-finite entries (a corrupt model?)");
+  if (m > 0) {
+    DenseLU lu;
+    try {
+      lu.factor(st.matrix);
+    } catch (const Error&) {
+      throw Error(fmt::format("the capacitance matrix of {} constrained vertices is singular: the constraints are dependent, "
+                              "or more than the model can hold", s));
     }
-  } catch (...) {
-    constraints_ = std::move(old_constraints);
-    blocks_ = std::move(old_blocks);
-    inverse_ = std::move(old_inverse);
-    recompute_offsets();
-    throw;
+    st.inverse = lu.solve(Eigen::MatrixXd::Identity(m, m));
+    const double cond = st.matrix.cwiseAbs().colwise().sum().maxCoeff() * st.inverse.cwiseAbs().colwise().sum().maxCoeff();
+    if (!(cond <= options_.max_condition))
+      throw Error(fmt::format("the capacitance matrix of {} constrained vertices is singular or ill-conditioned (cond_1 = {:.3g}, "
+                              "limit {:.3g}): the constraints are (nearly) dependent, or more than the model can hold",
+                              s, cond, options_.max_condition));
   }
+  restore(st);
   ++counters_.factorisations;
   updates_since_factor_ = 0;
 }
 
 void CapacitanceMatrix::add(const Constraint& c) {
-  std::vector<Constraint> next = constraints_;
-  next.push_back(c);
-  validate(next);
-  const std::int64_t s = static_cast<std::int64_t>(constraints_.size());
-  const std::int64_t m = offset_.back(), k = c.size();
-  // The new node's block column (all rows of S ∪ {c}) and block row.
-  std::vector<std::int32_t> vertices(next.size());
-  for (std::size_t i = 0; i < next.size(); ++i) vertices[i] = next[i].vertex;
-  Eigen::MatrixXd X(3 * (s + 1), 3 * (s + 1));
-  X.topLeftCorner(3 * s, 3 * s) = blocks_;
-  op_.column_blocks(c.vertex, vertices, X.rightCols(3));
+  {
+    std::vector<Constraint> next = constraints_;
+    next.push_back(c);
+    validate(next);
+  }
+  const std::int64_t s = s_, m = m_, k = c.size();
+  reserve(s + 1, m + k);
+  // The new node's block column (rows S ∪ {c}) and block row, into X's spare border.
+  std::vector<std::int32_t> vertices(constraints_.size() + 1);
+  for (std::size_t i = 0; i < constraints_.size(); ++i) vertices[i] = constraints_[i].vertex;
+  vertices.back() = c.vertex;
+  op_.column_blocks(c.vertex, vertices, X_.block(0, 3 * s, 3 * (s + 1), 3));
   Eigen::MatrixXd row_block(3, 3);
   for (std::int64_t b = 0; b < s; ++b) {
     op_.column_blocks(vertices[b], {c.vertex}, row_block);
-    X.block<3, 3>(3 * s, 3 * b) = row_block;
+    X_.block<3, 3>(3 * s, 3 * b) = row_block;
   }
-  const Eigen::MatrixXd Dc = c.normal_only ? Eigen::MatrixXd(c.normal) : Eigen::MatrixXd(Eigen::Matrix3d::Identity());
-  Eigen::MatrixXd bcol(m, k), crow(k, m);
+  // The border of C: b = C[:, new], c = C[new, :], d = C[new, new].
   for (std::int64_t a = 0; a < s; ++a) {
-    const Eigen::MatrixXd Da = directions(static_cast<std::size_t>(a));
-    bcol.middleRows(offset_[a], Da.cols()) = -Da.transpose() * X.block<3, 3>(3 * a, 3 * s) * Dc;
-    crow.middleCols(offset_[a], Da.cols()) = -Dc.transpose() * X.block<3, 3>(3 * s, 3 * a) * Da;
+    const Constraint& ca = constraints_[a];
+    project(ca, c, X_.block<3, 3>(3 * a, 3 * s), C_.block(offset_[a], m, ca.size(), k));
+    project(c, ca, X_.block<3, 3>(3 * s, 3 * a), C_.block(m, offset_[a], k, ca.size()));
   }
-  const Eigen::MatrixXd d = -Dc.transpose() * X.block<3, 3>(3 * s, 3 * s) * Dc;
+  project(c, c, X_.block<3, 3>(3 * s, 3 * s), C_.block(m, m, k, k));
+  const auto bcol = C_.block(0, m, m, k);
+  const auto crow = C_.block(m, 0, k, m);
+  const Eigen::MatrixXd d = C_.block(m, m, k, k);
+  if (!bcol.allFinite() || !crow.allFinite() || !d.allFinite()) throw Error("the capacitance matrix has non-finite entries (a corrupt model?)");
   // Bordering: with u = C^-1 b, w = c C^-1 and the Schur complement S = d - c u,
   //   [C b; c d]^-1 = [C^-1 + u S^-1 w, -u S^-1; -S^-1 w, S^-1].
-  const Eigen::MatrixXd u = inverse_ * bcol, w = crow * inverse_;
+  auto P = inv_.topLeftCorner(m, m);
+  const Eigen::MatrixXd u = P * bcol, w = crow * P;
   const Eigen::MatrixXd schur = d - crow * u;
   Eigen::FullPivLU<Eigen::MatrixXd> slu(schur);
-  const double scale = std::max(d.cwiseAbs().maxCoeff(), 1e-300);
-  if (!slu.isInvertible() || slu.maxPivot() <= 0 || std::abs(slu.determinant()) <= std::pow(1e-13 * scale, static_cast<double>(k)))
+  if (!slu.isInvertible())
     throw Error(fmt::format("adding vertex {} makes the capacitance matrix singular: its constraint depends on the others", c.vertex));
   const Eigen::MatrixXd sinv = slu.inverse();
-  Eigen::MatrixXd inv(m + k, m + k);
+  // Lower bound of the new cond_1 (S^-1 is a block of the new inverse), in O(m).
+  double norm_c = 0;
+  for (std::int64_t j = 0; j < m; ++j) norm_c = std::max(norm_c, column_norm_[j] + crow.col(j).cwiseAbs().sum());
+  for (std::int64_t j = 0; j < k; ++j) norm_c = std::max(norm_c, bcol.col(j).cwiseAbs().sum() + d.col(j).cwiseAbs().sum());
+  const double bound = norm_c * sinv.cwiseAbs().colwise().sum().maxCoeff();
+  if (!(bound <= options_.max_condition))
+    throw Error(fmt::format("adding vertex {} makes the capacitance matrix of {} vertices ill-conditioned (cond_1 >= {:.3g}, limit {:.3g}): "
+                            "its constraint (nearly) depends on the others",
+                            c.vertex, s + 1, bound, options_.max_condition));
   const Eigen::MatrixXd us = u * sinv;
-  inv.topLeftCorner(m, m) = inverse_;
-  inv.topLeftCorner(m, m).noalias() += us * w;
-  inv.topRightCorner(m, k) = -us;
-  inv.bottomLeftCorner(k, m) = -sinv * w;
-  inv.bottomRightCorner(k, k) = sinv;
-
-  std::vector<Constraint> old_constraints = constraints_;
-  Eigen::MatrixXd old_blocks = std::move(blocks_), old_inverse = std::move(inverse_);
-  constraints_ = std::move(next);
-  blocks_ = std::move(X);
-  inverse_ = std::move(inv);
-  recompute_offsets();
-  try {
-    check_condition(fmt::format("adding vertex {}", c.vertex).c_str());
-  } catch (...) {
-    constraints_ = std::move(old_constraints);
-    blocks_ = std::move(old_blocks);
-    inverse_ = std::move(old_inverse);
-    recompute_offsets();
-    throw;
-  }
+  inv_.block(0, m, m, k) = -us;
+  inv_.block(m, 0, k, m) = -sinv * w;
+  inv_.block(m, m, k, k) = sinv;
+  P.noalias() += us * w;
+  for (std::int64_t j = 0; j < m; ++j) column_norm_[j] += crow.col(j).cwiseAbs().sum();
+  for (std::int64_t j = 0; j < k; ++j) column_norm_[m + j] = bcol.col(j).cwiseAbs().sum() + d.col(j).cwiseAbs().sum();
+  constraints_.push_back(c);
+  offset_.push_back(m + k);
+  s_ = s + 1;
+  m_ = m + k;
   ++counters_.additions;
   ++updates_since_factor_;
 }
+
+namespace {
+// Removes rows and columns [b, b + k) of the active n x n corner of A in place.
+void remove_band(Eigen::MatrixXd& A, std::int64_t n, std::int64_t b, std::int64_t k) {
+  const std::int64_t tail = n - b - k;
+  if (tail > 0) {
+    // Columns left, then rows up (column-major: each column's tail moves within the column).
+    for (std::int64_t j = b; j < b + tail; ++j) A.col(j).head(n) = A.col(j + k).head(n);
+    for (std::int64_t j = 0; j < n - k; ++j) {
+      double* col = A.col(j).data();
+      std::memmove(col + b, col + b + k, static_cast<std::size_t>(tail) * sizeof(double));
+    }
+  }
+}
+}  // namespace
 
 void CapacitanceMatrix::remove(std::int32_t vertex) {
   std::size_t i = 0;
   while (i < constraints_.size() && constraints_[i].vertex != vertex) ++i;
   if (i == constraints_.size()) throw Error(fmt::format("vertex {} is not constrained", vertex));
-  const std::int64_t m = offset_.back(), b0 = offset_[i], b1 = offset_[i + 1];
+  const std::int64_t m = m_, b0 = offset_[i], k = constraints_[i].size();
   // Downdating: with P = C^-1 split into kept (J) and removed (I) rows, the inverse of C_JJ is
-  // P_JJ - P_JI P_II^-1 P_IJ.
-  const std::vector<int> J = range_except(m, b0, b1);
-  std::vector<int> I;
-  for (std::int64_t r = b0; r < b1; ++r) I.push_back(static_cast<int>(r));
-  const Eigen::MatrixXd pii = inverse_(I, I);
-  const Eigen::MatrixXd pji = inverse_(J, I), pij = inverse_(I, J);
-  Eigen::MatrixXd inv = inverse_(J, J);
-  inv.noalias() -= pji * Eigen::FullPivLU<Eigen::MatrixXd>(pii).solve(pij);
-  const std::int64_t s = static_cast<std::int64_t>(constraints_.size());
-  const std::vector<int> JB = range_except(3 * s, 3 * static_cast<std::int64_t>(i), 3 * static_cast<std::int64_t>(i) + 3);
-  blocks_ = Eigen::MatrixXd(blocks_(JB, JB));
-  inverse_ = std::move(inv);
+  // P_JJ - P_JI P_II^-1 P_IJ: a rank-k update of all of P, then the band I is cut out.
+  const Eigen::MatrixXd pii = inv_.block(b0, b0, k, k);
+  const Eigen::MatrixXd pji = inv_.block(0, b0, m, k);
+  const Eigen::MatrixXd pij = Eigen::FullPivLU<Eigen::MatrixXd>(pii).solve(Eigen::MatrixXd(inv_.block(b0, 0, k, m)));
+  inv_.topLeftCorner(m, m).noalias() -= pji * pij;
+  for (std::int64_t j = 0; j < m; ++j) column_norm_[j] -= C_.block(b0, j, k, 1).cwiseAbs().sum();
+  remove_band(inv_, m, b0, k);
+  remove_band(C_, m, b0, k);
+  remove_band(X_, 3 * s_, 3 * static_cast<std::int64_t>(i), 3);
+  for (std::int64_t j = b0; j < m - k; ++j) column_norm_[j] = column_norm_[j + k];
   constraints_.erase(constraints_.begin() + static_cast<std::ptrdiff_t>(i));
   recompute_offsets();
   ++counters_.removals;
@@ -218,14 +239,15 @@ std::string CapacitanceMatrix::key_of(std::vector<Constraint> set) {
 
 void CapacitanceMatrix::store_in_cache() {
   if (constraints_.empty() || options_.cache_bytes <= 0) return;
-  auto state = std::make_shared<State>(State{constraints_, blocks_, inverse_});
-  const std::int64_t bytes = state->bytes();
+  const std::int64_t bytes = (9 * s_ * s_ + 2 * m_ * m_) * 8 + s_ * 48;
   if (bytes > options_.cache_bytes) return;
   const std::string key = key_of(constraints_);
   if (auto it = cache_.find(key); it != cache_.end()) {
     lru_.splice(lru_.begin(), lru_, it->second);
     return;
   }
+  auto state = std::make_shared<State>(
+      State{constraints_, X_.topLeftCorner(3 * s_, 3 * s_), C_.topLeftCorner(m_, m_), inv_.topLeftCorner(m_, m_)});
   while (cached_bytes_ + bytes > options_.cache_bytes && !lru_.empty()) {
     cached_bytes_ -= lru_.back().second->bytes();
     cache_.erase(lru_.back().first);
@@ -242,6 +264,7 @@ void CapacitanceMatrix::set(const std::vector<Constraint>& set) {
   std::vector<Constraint> additions;
   {
     std::unordered_map<std::int32_t, std::size_t> current;
+    current.reserve(constraints_.size());
     for (std::size_t i = 0; i < constraints_.size(); ++i) current[constraints_[i].vertex] = i;
     for (const Constraint& c : set) {
       auto it = current.find(c.vertex);
@@ -259,12 +282,8 @@ void CapacitanceMatrix::set(const std::vector<Constraint>& set) {
   if (updates_since_factor_ == 0) store_in_cache();
   if (!cache_.empty()) {
     if (auto it = cache_.find(key_of(set)); it != cache_.end()) {
-      const State& st = *it->second->second;
       lru_.splice(lru_.begin(), lru_, it->second);
-      constraints_ = st.constraints;
-      blocks_ = st.blocks;
-      inverse_ = st.inverse;
-      recompute_offsets();
+      restore(*it->second->second);
       updates_since_factor_ = 0;
       ++counters_.cache_hits;
       return;
@@ -273,7 +292,7 @@ void CapacitanceMatrix::set(const std::vector<Constraint>& set) {
 
   double m_new = 0;
   for (const Constraint& c : set) m_new += c.size();
-  const double m_max = std::max<double>(m_new, static_cast<double>(offset_.back()));
+  const double m_max = std::max<double>(m_new, static_cast<double>(m_));
   double update_cost = 0;
   for (const Constraint& c : additions) update_cost += update_flops(m_max, c.size());
   update_cost += update_flops(m_max, 3) / 3.0 * static_cast<double>(removals.size());

@@ -1,6 +1,8 @@
 #include "gf/greens_operator.h"
 
 #include <algorithm>
+#include <cstring>
+#include <type_traits>
 
 #include <fmt/core.h>
 
@@ -129,15 +131,18 @@ std::int64_t DenseGreensOperator::storage_bytes() const { return (g_->xi.size() 
 // ---------------------------------------------------------------------------------------------
 // Wavelet
 
-// Per domain: CSC of 3x3 blocks (row-major within a block), local rows; float32 or float64.
+// Per domain: CSC of 3x3 blocks with local rows. Blocks are stored column-major and padded to
+// 3 x 4 (12 values, the 4th row zero), float32 or float64, so that the fast-summation kernel
+// does each block as three 4-wide multiply-adds into an aligned 4-double accumulator slot.
 struct DomainColumns {
   std::int64_t block_rows = 0;
   std::vector<std::int64_t> col_ptr{0};
   std::vector<std::int32_t> row;
-  std::vector<float> f32;
-  std::vector<double> f64;
-  bool is_double() const { return !f64.empty() || f32.empty(); }
+  std::vector<float> pf;   // 12 per block, or empty
+  std::vector<double> pd;  // 12 per block, or empty
+  bool is_double() const { return !pd.empty(); }
   std::int64_t nnz() const { return col_ptr.back(); }
+  double at(std::int64_t k, int r, int c) const { return is_double() ? pd[12 * k + 4 * c + r] : static_cast<double>(pf[12 * k + 4 * c + r]); }
 };
 
 struct WaveletGreensOperator::Columns {
@@ -154,7 +159,11 @@ DomainColumns from_sparse(const SparseBlockColumns& s) {
   d.block_rows = s.block_rows;
   d.col_ptr = s.col_ptr;
   d.row = s.row;
-  d.f32 = s.blocks;
+  const std::int64_t nnz = s.nnz();
+  d.pd.assign(static_cast<std::size_t>(12 * nnz), 0.0);
+  for (std::int64_t k = 0; k < nnz; ++k)
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) d.pd[12 * k + 4 * c + r] = s.blocks[9 * k + 3 * r + c];
   return d;
 }
 
@@ -164,45 +173,67 @@ DomainColumns from_dense(const Eigen::MatrixXd& X, std::int64_t r0, std::int64_t
   d.block_rows = rows;
   const std::int64_t c = X.cols() / 3;
   d.col_ptr.resize(static_cast<std::size_t>(c) + 1);
-  d.row.reserve(static_cast<std::size_t>(rows * c));
-  d.f64.reserve(static_cast<std::size_t>(9 * rows * c));
+  d.row.resize(static_cast<std::size_t>(rows * c));
+  d.pd.assign(static_cast<std::size_t>(12 * rows * c), 0.0);
+  std::int64_t k = 0;
   for (std::int64_t j = 0; j < c; ++j) {
-    d.col_ptr[j] = static_cast<std::int64_t>(d.row.size());
-    for (std::int64_t i = 0; i < rows; ++i) {
-      d.row.push_back(static_cast<std::int32_t>(i));
+    d.col_ptr[j] = k;
+    for (std::int64_t i = 0; i < rows; ++i, ++k) {
+      d.row[k] = static_cast<std::int32_t>(i);
       for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 3; ++b) d.f64.push_back(X(3 * (r0 + i) + a, 3 * j + b));
+        for (int b = 0; b < 3; ++b) d.pd[12 * k + 4 * b + a] = X(3 * (r0 + i) + a, 3 * j + b);
     }
   }
-  d.col_ptr[c] = static_cast<std::int64_t>(d.row.size());
+  d.col_ptr[c] = k;
   return d;
 }
 
-// x[3 row .. +3] += block * w over the column's kept blocks (fast summation, §8 steps 3 and 6).
+typedef double v4d __attribute__((vector_size(32)));
+typedef float v4f __attribute__((vector_size(16)));
+
+// g4[4 row .. +3] += block * w over the column's kept blocks (fast summation, §8 steps 3 and 6):
+// three 4-wide multiply-adds per block (the padding row adds zero to the unused 4th slot).
 template <class T>
-void axpy_blocks(const DomainColumns& d, const T* blocks, std::int64_t j, const Eigen::Vector3d& w, double* x) {
-  for (std::int64_t k = d.col_ptr[j]; k < d.col_ptr[j + 1]; ++k) {
-    const T* b = blocks + 9 * k;
-    double* y = x + 3 * static_cast<std::int64_t>(d.row[k]);
-    y[0] += b[0] * w[0] + b[1] * w[1] + b[2] * w[2];
-    y[1] += b[3] * w[0] + b[4] * w[1] + b[5] * w[2];
-    y[2] += b[6] * w[0] + b[7] * w[1] + b[8] * w[2];
+void axpy_blocks(const DomainColumns& d, const T* __restrict blocks, std::int64_t j, const Eigen::Vector3d& w, double* __restrict g4) {
+  const v4d w0 = {w[0], w[0], w[0], w[0]}, w1 = {w[1], w[1], w[1], w[1]}, w2 = {w[2], w[2], w[2], w[2]};
+  const std::int32_t* __restrict row = d.row.data();
+  const std::int64_t end = d.col_ptr[j + 1];
+  for (std::int64_t k = d.col_ptr[j]; k < end; ++k) {
+    const T* __restrict b = blocks + 12 * k;
+    v4d c0, c1, c2;
+    if constexpr (std::is_same_v<T, float>) {
+      v4f f0, f1, f2;
+      std::memcpy(&f0, b, 16);
+      std::memcpy(&f1, b + 4, 16);
+      std::memcpy(&f2, b + 8, 16);
+      c0 = __builtin_convertvector(f0, v4d);
+      c1 = __builtin_convertvector(f1, v4d);
+      c2 = __builtin_convertvector(f2, v4d);
+    } else {
+      std::memcpy(&c0, b, 32);
+      std::memcpy(&c1, b + 4, 32);
+      std::memcpy(&c2, b + 8, 32);
+    }
+    double* y = g4 + 4 * static_cast<std::int64_t>(row[k]);
+    v4d acc;
+    std::memcpy(&acc, y, 32);
+    acc += c0 * w0 + c1 * w1 + c2 * w2;
+    std::memcpy(y, &acc, 32);
   }
 }
 
-void axpy_column(const DomainColumns& d, std::int64_t j, const Eigen::Vector3d& w, double* x) {
-  if (d.is_double()) axpy_blocks(d, d.f64.data(), j, w, x);
-  else axpy_blocks(d, d.f32.data(), j, w, x);
+void axpy_column(const DomainColumns& d, std::int64_t j, const Eigen::Vector3d& w, double* g4) {
+  if (d.is_double()) axpy_blocks(d, d.pd.data(), j, w, g4);
+  else axpy_blocks(d, d.pf.data(), j, w, g4);
 }
 
-// Scatters column j into a zeroed column-major 3|D| x 3 buffer; returns nothing, see unscatter.
+// Scatters column j into a zeroed column-major 3|D| x 3 buffer; unscatter zeroes it again.
 void scatter(const DomainColumns& d, std::int64_t j, std::vector<double>& buf) {
   const std::int64_t rows = 3 * d.block_rows;
   for (std::int64_t k = d.col_ptr[j]; k < d.col_ptr[j + 1]; ++k) {
     const std::int64_t i = d.row[k];
     for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b)
-        buf[3 * i + a + b * rows] = d.is_double() ? d.f64[9 * k + 3 * a + b] : static_cast<double>(d.f32[9 * k + 3 * a + b]);
+      for (int b = 0; b < 3; ++b) buf[3 * i + a + b * rows] = d.at(k, a, b);
   }
 }
 void unscatter(const DomainColumns& d, std::int64_t j, std::vector<double>& buf) {
@@ -216,24 +247,27 @@ void unscatter(const DomainColumns& d, std::int64_t j, std::vector<double>& buf)
 
 }  // namespace
 
+// The coefficients g are kept 4 doubles per vertex (domain order; the 4th slot is padding), which
+// selective reconstruction reads with a vertex stride of 4.
 class WaveletAccumulator final : public GreensAccumulator {
  public:
   explicit WaveletAccumulator(const WaveletGreensOperator& op)
-      : op_(op), g_(Eigen::VectorXd::Zero(3 * op.num_vertices())), rec_free_(*op.free_w_), rec_fixed_(*op.fixed_w_) {}
+      : op_(op), g4_(Eigen::VectorXd::Zero(4 * op.num_vertices())), rec_free_(*op.free_w_), rec_fixed_(*op.fixed_w_) {}
 
   void clear() override {
-    g_.setZero();
+    g4_.setZero();
     dirty_ = true;
   }
   void add(std::int32_t vertex, const Eigen::Vector3d& w) override {
     const std::int32_t c = op_.column_index(vertex);
-    axpy_column(op_.columns_->free, c, w, g_.data());
-    axpy_column(op_.columns_->fixed, c, w, g_.data() + 3 * op_.num_free_);
+    axpy_column(op_.columns_->free, c, w, g4_.data());
+    axpy_column(op_.columns_->fixed, c, w, g4_.data() + 4 * op_.num_free_);
     dirty_ = true;
   }
   void add_body_force(const Eigen::Vector3d& b) override {
     if (!op_.has_body_force()) throw Error("the model has no body-force columns (precomputed with --no-body-force)");
-    g_.noalias() += op_.body_force_ * b;
+    const std::int64_t n = op_.num_vertices();
+    for (std::int64_t r = 0; r < n; ++r) g4_.segment<3>(4 * r).noalias() += op_.body_force_.block<3, 3>(3 * r, 0) * b;
     dirty_ = true;
   }
   Eigen::Vector3d row(std::int32_t vertex) override {
@@ -248,26 +282,26 @@ class WaveletAccumulator final : public GreensAccumulator {
     for (std::size_t a = 0; a < vertices.size(); ++a) out.row(static_cast<Eigen::Index>(a)) = row(vertices[a]).transpose();
   }
   void all(Eigen::Ref<Eigen::MatrixXd> out) override {
-    // One inverse transform per domain (§8 step 7) on a copy: g stays the coefficients.
-    work_ = g_;
-    const std::int64_t nf = op_.num_free_;
-    Eigen::Map<Eigen::MatrixXd> free(work_.data(), 3 * nf, 1), fixed(work_.data() + 3 * nf, 3 * (op_.num_vertices() - nf), 1);
-    op_.free_w_->inverse(free);
-    op_.fixed_w_->inverse(fixed);
-    const std::int64_t n = op_.num_vertices();
+    // One inverse transform per domain (§8 step 7) on a 3-per-vertex copy: g stays the coefficients.
+    const std::int64_t n = op_.num_vertices(), nf = op_.num_free_;
+    work_.resize(3 * n);
+    for (std::int64_t r = 0; r < n; ++r) work_.segment<3>(3 * r) = g4_.segment<3>(4 * r);
+    op_.free_w_->inverse(work_.data(), 1, 3 * nf);
+    op_.fixed_w_->inverse(work_.data() + 3 * nf, 1, 3 * (n - nf));
     for (std::int64_t v = 0; v < n; ++v) out.row(v) = work_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
   }
 
  private:
   void refresh() {
     if (!dirty_) return;
-    rec_free_.set_coefficients(g_.data(), 1, 3 * op_.num_free_);
-    rec_fixed_.set_coefficients(g_.data() + 3 * op_.num_free_, 1, 3 * (op_.num_vertices() - op_.num_free_));
+    const std::int64_t n = op_.num_vertices(), nf = op_.num_free_;
+    rec_free_.set_coefficients(g4_.data(), 1, 4 * nf, 4);
+    rec_fixed_.set_coefficients(g4_.data() + 4 * nf, 1, 4 * (n - nf), 4);
     dirty_ = false;
   }
 
   const WaveletGreensOperator& op_;
-  Eigen::VectorXd g_, work_;  // wavelet coefficients, domain order
+  Eigen::VectorXd g4_, work_;  // wavelet coefficients (4 per vertex, domain order); inverse transform scratch
   SelectiveReconstruction rec_free_, rec_fixed_;
   bool dirty_ = true;
 };
@@ -341,7 +375,7 @@ void WaveletGreensOperator::column_blocks(std::int32_t column, const std::vector
 
 std::int64_t WaveletGreensOperator::storage_bytes() const {
   auto bytes = [](const DomainColumns& d) {
-    return static_cast<std::int64_t>(d.f32.size() * 4 + d.f64.size() * 8 + d.row.size() * 4 + d.col_ptr.size() * 8);
+    return static_cast<std::int64_t>(d.pf.size() * 4 + d.pd.size() * 8 + d.row.size() * 4 + d.col_ptr.size() * 8);
   };
   return bytes(columns_->free) + bytes(columns_->fixed) + body_force_.size() * 8;
 }

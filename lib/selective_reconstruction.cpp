@@ -50,9 +50,11 @@ void SelectiveReconstruction::forget() {
   }
 }
 
-void SelectiveReconstruction::set_coefficients(const double* x, int columns, std::int64_t stride) {
+void SelectiveReconstruction::set_coefficients(const double* x, int columns, std::int64_t stride, int vertex_stride) {
   if (columns < 1) throw Error(fmt::format("selective reconstruction: {} columns", columns));
+  if (vertex_stride < 3) throw Error(fmt::format("selective reconstruction: vertex stride {}", vertex_stride));
   data_ = x;
+  vertex_stride_ = vertex_stride;
   stride_ = stride ? stride : W_.rows();
   if (columns != columns_) {
     columns_ = columns;

@@ -14,6 +14,7 @@
 #include "gf/error.h"
 #include "gf/greens_operator.h"
 #include "gf/mesh_io.h"
+#include "gf/runtime_figures.h"
 #include "gf/sha256.h"
 #include "gf/simulator.h"
 #include "tool_main.h"
@@ -63,14 +64,18 @@ int main(int argc, char** argv) {
                    "  printf 'displace 40 0 0 -0.05\\nsolve\\ndisplacement 40\\nquit\\n' | gf-simulate ico.greens.h5 --stream\n"
                    "  gf-simulate ico.greens.h5 --scenario poke.txt -o ref.frames.h5 --reference   # direct BEM solves",
                "gf-simulate"};
-  std::string model_path, scenario, output, obj_dir;
+  std::string model_path, scenario, output, obj_dir, timing_json;
   bool stream = false, reference = false, float32 = false, no_timings = false, no_tractions = false;
   gf::SimulatorOptions options;
   double cache_mb = 256;
   app.add_option("model", model_path, "Model file: gf-greens, gf-wavelet-greens or gf-sparse-greens ('-' reads stdin)")->required();
   auto* scen = app.add_option("--scenario", scenario, "Command file to run ('-' reads stdin); every 'solve' is a frame");
   auto* str = app.add_flag("--stream", stream, "Read commands from stdin, answer each on stdout (flushed)");
+  auto* tim = app.add_option("--timing-json", timing_json,
+                             "Measure the runtime (point contact, full update, 100-vertex patch, capacitance update, column sums;\n"
+                             "with --reference one direct solve) and write the figures as JSON ('-' for stdout)");
   scen->excludes(str);
+  tim->excludes(scen)->excludes(str);
   app.add_option("-o,--output", output, "Frames file (gf-frames, with an .xdmf sidecar; '-' writes stdout)")->needs(scen);
   app.add_option("--obj-frames", obj_dir, "Also write one OBJ per frame (deformed surface) into this folder")->needs(scen);
   app.add_flag("--reference", reference, "Solve every frame directly (assemble and factor the switched BEM system): slow, exact");
@@ -85,7 +90,8 @@ int main(int argc, char** argv) {
   app.add_flag("--no-tractions", no_tractions, "Leave the traction fields out of the frames file");
 
   return gf::tool::run(app, argc, argv, [&] {
-    if (!stream && scenario.empty()) throw gf::UsageError("give --scenario FILE -o FRAMES.h5, or --stream");
+    if (!stream && scenario.empty() && timing_json.empty())
+      throw gf::UsageError("give --scenario FILE -o FRAMES.h5, --stream, or --timing-json FILE");
     if (!scenario.empty() && output.empty()) throw gf::UsageError("--scenario needs -o FRAMES.h5");
     if (!scenario.empty() && scenario == "-" && model_path == "-") throw gf::UsageError("the model and the scenario cannot both be stdin");
     if (stream && model_path == "-") throw gf::UsageError("--stream reads commands from stdin: the model cannot come from stdin too");
@@ -97,6 +103,19 @@ int main(int argc, char** argv) {
     options.capacitance.cache_bytes = static_cast<std::int64_t>(cache_mb * 1024 * 1024);
     std::shared_ptr<const gf::ReferenceSolver> direct;
     if (reference) direct = gf::make_reference_solver(*model);
+    if (!timing_json.empty()) {
+      gf::RuntimeOptions ropt;
+      ropt.reference = reference;
+      const gf::RuntimeFigures fig = gf::measure_runtime(model, ropt, direct);
+      const std::string json = gf::to_json(fig) + "\n";
+      if (timing_json == "-") gf::write_stdout(json);
+      else gf::write_file_atomic(timing_json, json);
+      gf::notice("{}: point contact {:.3g} us (force), {:.3g} us (full update); {}-vertex patch {:.3g} us full; capacitance update "
+                 "{:.3g} us; column sum {:.3g} us",
+                 model_path, fig.point_force_us, fig.point_full_us, fig.patch_size, fig.patch_full_us, fig.capacitance_update_us,
+                 fig.column_sum_us);
+      return;
+    }
     gf::Simulator sim(model, direct, options);
     const std::string kind = reference ? std::string("reference ") + model->method() : model->kind();
     gf::detail("{}: {} vertices, {} free, {} ({:.1f} MiB of GFs)", model_path, model->num_vertices(), model->support().num_free(), kind,

@@ -10,7 +10,9 @@
 //   - the explicit inverse C^-1, so that a solve is one m x m product and
 //   - adding a constraint borders C^-1 (a k x k Schur complement, O(m^2 k)), removing one
 //     downdates it (O(m^2 k)) instead of refactoring (O(m^3)); after `refactor_after` updates the
-//     next change refactors, to bound the round-off updates accumulate;
+//     next change refactors, to bound the round-off updates accumulate; each update checks a
+//     lower bound of cond_1 (||C||_1 ||S^-1||_1, S the new Schur complement: S^-1 is a block of
+//     the new inverse) in O(m), a refactorisation the exact cond_1;
 //   - a cache of whole factorisations keyed by the constraint set, bounded in bytes (least
 //     recently used out first), for sets that come back (a probe that lifts and lands again).
 // Singular or ill-conditioned sets (a repeated vertex, more constraints than the model can hold,
@@ -66,14 +68,14 @@ class CapacitanceMatrix {
   void remove(std::int32_t vertex);
 
   const std::vector<Constraint>& constraints() const { return constraints_; }
-  std::int64_t scalar_size() const { return inverse_.rows(); }  // m
+  std::int64_t scalar_size() const { return m_; }  // m
   // Scalar offset of constraint i in C's rows (constraints()[i] owns rows offset .. offset+size-1).
   std::int64_t offset(std::size_t i) const { return offset_[i]; }
   // C^-1 rhs (m x k).
-  Eigen::MatrixXd solve(const Eigen::Ref<const Eigen::MatrixXd>& rhs) const { return inverse_ * rhs; }
-  const Eigen::MatrixXd& inverse() const { return inverse_; }
-  Eigen::MatrixXd matrix() const;  // C itself (m x m), assembled from X
-  double condition_1() const;      // ||C||_1 ||C^-1||_1
+  Eigen::MatrixXd solve(const Eigen::Ref<const Eigen::MatrixXd>& rhs) const { return inverse() * rhs; }
+  Eigen::Block<const Eigen::MatrixXd> inverse() const { return inv_.topLeftCorner(m_, m_); }  // C^-1
+  Eigen::Block<const Eigen::MatrixXd> matrix() const { return C_.topLeftCorner(m_, m_); }     // C
+  double condition_1() const;      // ||C||_1 ||C^-1||_1, exact (O(m^2))
   const CapacitanceCounters& counters() const { return counters_; }
   std::int64_t cached_bytes() const { return cached_bytes_; }
 
@@ -84,22 +86,34 @@ class CapacitanceMatrix {
  private:
   struct State {
     std::vector<Constraint> constraints;
-    Eigen::MatrixXd blocks;   // X = Ξ_SS, 3s x 3s, node order of `constraints`
-    Eigen::MatrixXd inverse;  // C^-1, m x m
-    std::int64_t bytes() const { return (blocks.size() + inverse.size()) * 8 + static_cast<std::int64_t>(constraints.size()) * 48; }
+    Eigen::MatrixXd blocks;    // X = Ξ_SS, 3s x 3s, node order of `constraints`
+    Eigen::MatrixXd matrix;    // C, m x m
+    Eigen::MatrixXd inverse;   // C^-1, m x m
+    std::int64_t bytes() const {
+      return (blocks.size() + matrix.size() + inverse.size()) * 8 + static_cast<std::int64_t>(constraints.size()) * 48;
+    }
   };
   void validate(const std::vector<Constraint>& set) const;
-  Eigen::MatrixXd directions(std::size_t i) const;  // 3 x k of constraint i
   void recompute_offsets();
+  void reserve(std::int64_t nodes, std::int64_t scalars);  // capacity, keeping the active corners
+  // C entries of constraints a (rows) and b (columns) from their node block X_ab, into out (k_a x k_b).
+  template <class Out>
+  void project(const Constraint& a, const Constraint& b, const Eigen::Ref<const Eigen::Matrix3d>& Xab, Out&& out) const;
+  void update_column_norms();
   void check_condition(const char* what);
   void store_in_cache();
+  void restore(const State& st);
   static std::string key_of(std::vector<Constraint> set);
 
   const GreensOperator& op_;
   CapacitanceOptions options_;
   std::vector<Constraint> constraints_;
   std::vector<std::int64_t> offset_;
-  Eigen::MatrixXd blocks_, inverse_;
+  // Storage with spare capacity: the active parts are the top-left corners (3s x 3s of X, m x m
+  // of C and C^-1), so bordering writes in place and nothing is reallocated per update.
+  Eigen::MatrixXd X_, C_, inv_;
+  std::int64_t s_ = 0, m_ = 0;
+  Eigen::VectorXd column_norm_;  // Σ_i |C_ij| per active column (||C||_1 = max), kept per update
   int updates_since_factor_ = 0;
   CapacitanceCounters counters_;
   // LRU cache: most recent at the front.

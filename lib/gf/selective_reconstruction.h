@@ -35,7 +35,8 @@ class SelectiveReconstruction {
   // The wavelet coefficients to reconstruct from: `columns` block vectors of 3|D| doubles,
   // `stride` doubles apart (0: 3|D|). A view: the data must stay alive and unchanged while
   // queried. Any set_* call forgets the memoised values (O(1)).
-  void set_coefficients(const double* x, int columns, std::int64_t stride = 0);
+  // `vertex_stride`: doubles from one vertex's 3 values to the next's (3, or 4 for padded storage).
+  void set_coefficients(const double* x, int columns, std::int64_t stride = 0, int vertex_stride = 3);
   void set_coefficients(const Eigen::MatrixXd& X);  // 3|D| x k view
   // Column j of a sparse block matrix (3 columns): scattered into an internal buffer in O(nnz).
   void set_column(const SparseBlockColumns& S, std::int64_t j);
@@ -53,7 +54,7 @@ class SelectiveReconstruction {
 
  private:
   const double* eval(std::int32_t j, int l);
-  double coeff(std::int32_t j, int r, int c) const { return data_[3 * static_cast<std::int64_t>(j) + r + c * stride_]; }
+  double coeff(std::int32_t j, int r, int c) const { return data_[vertex_stride_ * static_cast<std::int64_t>(j) + r + c * stride_]; }
   void forget();
 
   const SurfaceWaveletTransform& W_;
@@ -69,6 +70,7 @@ class SelectiveReconstruction {
   std::uint32_t generation_ = 1;
   const double* data_ = nullptr;
   std::int64_t stride_ = 0;
+  std::int64_t vertex_stride_ = 3;
   int columns_ = 0;
   std::int64_t evaluated_ = 0;
   // set_column's buffer (3|D| x 3, column-major) and the rows it holds.

@@ -1,0 +1,228 @@
+// The simulator's per-frame costs (issue 5's speed targets, paper Table II and Fig. 17).
+//
+// Models: the files in GF_BENCH_MODELS (comma-separated gf-greens / gf-wavelet-greens /
+// gf-sparse-greens paths, e.g. a dense Rabbit 4 and its sparse file), else a sphere of 642 vertices
+// (icosahedron L3, support lowest 15%) computed here, dense and sparse at ε = 0.05.
+//
+// simulate/<model>/point_force      point contact, force only: one solve with a moving probe
+// simulate/<model>/point_full       the same plus every vertex's displacement
+// simulate/<model>/patch100_full    100 held vertices moved each frame: solve + every displacement
+// simulate/<model>/capacitance100   one vertex removed or added at s = 100 (m = 300)
+// simulate/<model>/capacitance100n  the same with normal-only constraints (m = 100)
+// simulate/<model>/column_sum       one GF column summed (dense: 3n rows; sparse: its kept blocks)
+//
+// After the benchmarks, a summary per model from gf::measure_runtime with the ratios the targets
+// are stated in: fast summation speedup per column against the dense model's (baseline in the
+// same run) beside the compression factor, and the CMA frame against a direct solve (when
+// GF_BENCH_REFERENCE=1, or the model has at most 1000 vertices).
+#include <benchmark/benchmark.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <fmt/core.h>
+
+#include "formats/greens_file.h"
+#include "formats/sparse_greens_file.h"
+#include "formats/wavelet_greens_file.h"
+#include "gf/capacitance_matrix.h"
+#include "gf/green_functions.h"
+#include "gf/greens_operator.h"
+#include "gf/loop_subdivide.h"
+#include "gf/runtime_figures.h"
+#include "gf/shapes.h"
+#include "gf/simulator.h"
+
+namespace {
+
+struct BenchModel {
+  std::string name;
+  std::shared_ptr<const gf::GreensOperator> op;
+};
+
+std::vector<BenchModel> load_models() {
+  std::vector<BenchModel> out;
+  if (const char* env = std::getenv("GF_BENCH_MODELS"); env && *env) {
+    std::stringstream ss(env);
+    for (std::string path; std::getline(ss, path, ',');) {
+      if (path.empty()) continue;
+      std::fprintf(stderr, "loading %s\n", path.c_str());
+      std::string name = path.substr(path.find_last_of('/') + 1);
+      out.push_back({name, gf::load_greens_operator(path)});
+    }
+    return out;
+  }
+  gf::formats::MeshFile mesh;
+  const gf::TriMesh base = gf::make_icosahedron();
+  mesh.topology = gf::check_closed_manifold(base, "icosahedron");
+  mesh.mesh = gf::loop_subdivide(base, 3);
+  mesh.support = gf::select_support(mesh.mesh, {"lowest:0.15"}, "icosahedron");
+  gf::GreenFunctions gfs = gf::compute_green_functions(mesh.mesh.finest_mesh(), mesh.support->fixed, gf::Material{1.0, 0.3});
+  auto dense = std::make_shared<gf::formats::GreensFile>(gf::formats::make_greens_file(mesh, std::move(gfs), "free", false, "{}"));
+  const gf::formats::WaveletGreensFile w = gf::formats::make_wavelet_greens_file(*dense, gf::WaveletScheme::lifted_linear);
+  out.push_back({"sphere642.dense", std::make_shared<gf::DenseGreensOperator>(dense)});
+  out.push_back({"sphere642.sparse0.05", std::make_shared<gf::WaveletGreensOperator>(gf::formats::make_sparse_greens_file(w, 0.05))});
+  return out;
+}
+
+std::vector<BenchModel>& models() {
+  static std::vector<BenchModel> m = load_models();
+  return m;
+}
+
+std::int32_t top_vertex(const gf::GreensOperator& op) {
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  std::int64_t k = 0;
+  for (std::int64_t v = 0; v < op.num_vertices(); ++v)
+    if (op.is_fixed(static_cast<std::int32_t>(v))) {
+      c += op.mesh().V.row(v).transpose();
+      ++k;
+    }
+  c /= static_cast<double>(k);
+  std::int32_t best = -1;
+  double d = -1;
+  for (std::int64_t v = 0; v < op.num_vertices(); ++v) {
+    const std::int32_t vi = static_cast<std::int32_t>(v);
+    if (op.is_fixed(vi) || !op.has_column(vi)) continue;
+    const double dv = (op.mesh().V.row(v).transpose() - c).squaredNorm();
+    if (dv > d) {
+      d = dv;
+      best = vi;
+    }
+  }
+  return best;
+}
+
+std::vector<std::int32_t> patch(const gf::GreensOperator& op, std::int32_t top, std::size_t s) {
+  std::vector<std::int32_t> free;
+  for (std::int64_t v = 0; v < op.num_vertices(); ++v)
+    if (!op.is_fixed(static_cast<std::int32_t>(v)) && op.has_column(static_cast<std::int32_t>(v))) free.push_back(static_cast<std::int32_t>(v));
+  s = std::min(s, free.size());
+  const auto& V = op.mesh().V;
+  std::partial_sort(free.begin(), free.begin() + static_cast<std::ptrdiff_t>(s), free.end(),
+                    [&](std::int32_t a, std::int32_t b) { return (V.row(a) - V.row(top)).squaredNorm() < (V.row(b) - V.row(top)).squaredNorm(); });
+  free.resize(s);
+  return free;
+}
+
+void point(benchmark::State& state, const BenchModel& m, bool full) {
+  gf::Simulator sim(m.op);
+  const std::int32_t top = top_vertex(*m.op);
+  const Eigen::Vector3d X = m.op->mesh().V.row(top).transpose(), n = sim.vertex_normals().row(top).transpose(), t = n.unitOrthogonal();
+  gf::Obstacle probe;
+  probe.kind = gf::Obstacle::Kind::point;
+  int i = 0;
+  for (auto _ : state) {
+    probe.center = X - 0.01 * sim.model_size() * n + 1e-5 * sim.model_size() * static_cast<double>(++i % 7) * t;
+    sim.set_obstacle(probe);
+    benchmark::DoNotOptimize(sim.solve().force);
+    if (full) benchmark::DoNotOptimize(sim.displacements().data());
+  }
+  state.counters["vertices"] = static_cast<double>(m.op->num_vertices());
+}
+
+void patch_full(benchmark::State& state, const BenchModel& m) {
+  gf::Simulator sim(m.op);
+  const std::int32_t top = top_vertex(*m.op);
+  const std::vector<std::int32_t> p = patch(*m.op, top, 100);
+  const Eigen::Vector3d n = sim.vertex_normals().row(top).transpose();
+  int i = 0;
+  for (auto _ : state) {
+    const double depth = 0.005 * sim.model_size() * (1.0 + 0.01 * (++i % 5));
+    for (std::int32_t v : p) sim.displace(v, -depth * n);
+    benchmark::DoNotOptimize(sim.solve().force);
+    benchmark::DoNotOptimize(sim.displacements().data());
+  }
+  state.counters["s"] = static_cast<double>(p.size());
+}
+
+void capacitance(benchmark::State& state, const BenchModel& m, bool normal_only) {
+  gf::CapacitanceOptions opt;
+  opt.cache_bytes = 0;
+  opt.refactor_after = 1 << 30;
+  gf::CapacitanceMatrix cap(*m.op, opt);
+  std::vector<gf::Constraint> set;
+  for (std::int32_t v : patch(*m.op, top_vertex(*m.op), 100)) set.push_back(gf::Constraint{v, normal_only, Eigen::Vector3d(0, 0, 1)});
+  cap.refactor(set);
+  std::size_t i = 0;
+  bool removed = false;
+  for (auto _ : state) {
+    const gf::Constraint& c = set[i % set.size()];
+    if (!removed) cap.remove(c.vertex);
+    else {
+      cap.add(c);
+      ++i;
+    }
+    removed = !removed;
+  }
+  state.counters["m"] = static_cast<double>(cap.scalar_size());
+}
+
+void column_sum(benchmark::State& state, const BenchModel& m) {
+  auto acc = m.op->accumulator();
+  std::vector<std::int32_t> cols = patch(*m.op, top_vertex(*m.op), 64);
+  Eigen::MatrixXd out(m.op->num_vertices(), 3);
+  for (auto _ : state) {
+    for (std::int32_t v : cols) acc->add(v, Eigen::Vector3d(1, -0.5, 0.25));
+    acc->all(out);  // dense accumulators sum here
+    benchmark::DoNotOptimize(out.data());
+  }
+  state.counters["columns"] = static_cast<double>(cols.size());
+  state.counters["blocks_per_column"] = m.op->blocks_per_column();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  for (const BenchModel& m : models()) {
+    const std::string p = "simulate/" + m.name + "/";
+    benchmark::RegisterBenchmark((p + "point_force").c_str(), [&m](benchmark::State& s) { point(s, m, false); })->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark((p + "point_full").c_str(), [&m](benchmark::State& s) { point(s, m, true); })->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark((p + "patch100_full").c_str(), [&m](benchmark::State& s) { patch_full(s, m); })->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark((p + "capacitance100").c_str(), [&m](benchmark::State& s) { capacitance(s, m, false); })
+        ->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark((p + "capacitance100n").c_str(), [&m](benchmark::State& s) { capacitance(s, m, true); })
+        ->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark((p + "column_sum64").c_str(), [&m](benchmark::State& s) { column_sum(s, m); })->Unit(benchmark::kMicrosecond);
+  }
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+
+  // Ratios against baselines measured in this run.
+  const bool want_reference = std::getenv("GF_BENCH_REFERENCE") && std::string(std::getenv("GF_BENCH_REFERENCE")) == "1";
+  std::vector<gf::RuntimeFigures> figs;
+  for (const BenchModel& m : models()) {
+    std::shared_ptr<const gf::ReferenceSolver> ref;
+    gf::RuntimeOptions opt;
+    if ((want_reference || m.op->num_vertices() <= 1000) && m.op->kind() == "dense") {
+      ref = gf::make_reference_solver(*m.op);
+      opt.reference = true;
+    }
+    figs.push_back(gf::measure_runtime(m.op, opt, ref));
+  }
+  std::printf("\n%-28s %7s %9s %9s %9s %9s %10s %10s %10s %11s\n", "model", "n", "point_us", "ptfull_us", "s100_us", "cap100_us",
+              "cap100n_us", "column_us", "blocks/col", "ref/CMA");
+  const gf::RuntimeFigures* dense = nullptr;
+  for (const auto& f : figs)
+    if (f.kind == "dense") dense = &f;
+  for (std::size_t i = 0; i < figs.size(); ++i) {
+    const auto& f = figs[i];
+    std::printf("%-28s %7lld %9.3g %9.3g %9.3g %9.3g %10.3g %10.3g %10.4g %11s\n", models()[i].name.c_str(), static_cast<long long>(f.vertices),
+                f.point_force_us, f.point_full_us, f.patch_full_us, f.capacitance_update_us, f.capacitance_update_normal_us, f.column_sum_us,
+                f.blocks_per_column, f.reference_frame_us > 0 ? fmt::format("{:.3g}", f.reference_frame_us / f.point_full_us).c_str() : "-");
+  }
+  if (dense)
+    for (const auto& f : figs)
+      if (f.kind != "dense" && f.vertices == dense->vertices) {
+        const double compression = static_cast<double>(f.vertices) / f.blocks_per_column;
+        const double speedup = dense->column_sum_us / f.column_sum_us;
+        std::printf("fast summation %s: %.3g x faster per column than dense, compression %.3g x: ratio %.2f (target >= 0.7)\n",
+                    f.kind.c_str(), speedup, compression, speedup / compression);
+      }
+  return 0;
+}
