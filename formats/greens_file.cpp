@@ -79,6 +79,10 @@ void write_greens_groups(h5::Writer& w, const GreensFile& g, bool with_xi, bool 
   w.attr("/greens", "discretisation", g.discretisation);
   w.attr("/greens", "rcond_1", g.rcond_1);
   w.attr("/greens", "num_free", g.num_free);
+  if (g.level >= 0 && g.level < g.mesh.mesh.levels) {
+    w.attr("/greens", "level", static_cast<std::int64_t>(g.level));
+    w.attr("/greens", "filter", std::string(to_string(g.filter)));
+  }
   w.write("/greens/row_vertices", g.row_vertices);
   w.write("/greens/column_vertices", g.column_vertices);
   w.write("/greens/nodal_area", g.nodal_area.data(), h5::Dims{static_cast<std::uint64_t>(g.nodal_area.size())});
@@ -115,6 +119,25 @@ GreensFile read_greens_groups(const h5::Reader& r, bool read_xi, bool xi_require
   const auto area = r.read_shape<double>("/greens/nodal_area", {static_cast<std::uint64_t>(n)});
   g.nodal_area = Eigen::Map<const Eigen::VectorXd>(area.data(), n);
   const std::int64_t c = static_cast<std::int64_t>(g.column_vertices.size());
+  const int L = g.mesh.mesh.levels;
+  g.level = L;
+  if (r.has_attr("/greens", "level")) {
+    const std::int64_t level = r.attr_int("/greens", "level");
+    if (level < 0 || level >= L)
+      throw Error(fmt::format("{}: /greens level is {}, outside 0..{} (levels below the finest, {})", path, level, L - 1, L));
+    g.level = static_cast<int>(level);
+    try {
+      g.filter = hierarchical_filter_from_string(r.attr_string("/greens", "filter"));
+    } catch (const Error& e) {
+      throw Error(fmt::format("{}: /greens filter: {}", path, e.what()));
+    }
+    // Hierarchical columns belong to the level-l free vertices K(l) ∩ Λp, ascending.
+    std::vector<std::int32_t> expected;
+    for (std::int32_t v : g.mesh.support->free_domain())
+      if (v < g.mesh.mesh.level_count[static_cast<std::size_t>(level)]) expected.push_back(v);
+    if (g.column_vertices != expected)
+      throw Error(fmt::format("{}: /greens/column_vertices are not the {} free vertices of level {}", path, expected.size(), level));
+  }
   if (r.exists("/greens/xi") || xi_required) {
     const h5::Dims xdims = r.dims("/greens/xi");
     if (xdims.size() != 2 || xdims[0] != static_cast<std::uint64_t>(3 * c) || xdims[1] != static_cast<std::uint64_t>(3 * n))

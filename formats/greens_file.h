@@ -15,6 +15,7 @@
 #include "formats/hdf5_file.h"
 #include "formats/mesh_file.h"
 #include "gf/green_functions.h"
+#include "gf/hierarchical_greens.h"
 #include "gf/material.h"
 
 namespace gf::formats {
@@ -26,7 +27,12 @@ struct GreensFile {
   MeshFile mesh;                               // /mesh, /support (support required)
   Material material;
   std::string method = "bem-linear-collocation";
-  std::string columns = "free";                // free | all | none
+  std::string columns = "free";                // free | all | none | hierarchical (level < L)
+  // Constraint level of the columns (formats/gf-greens.md "Hierarchical columns"): -1 or L = the
+  // finest (nodal) columns; 0 <= level < L: column q is the hierarchical GF ξ[level, k] of the
+  // level-l free vertex k = column_vertices[q] (gf-precompute --level). Read as L when absent.
+  int level = -1;
+  HierarchicalFilter filter = HierarchicalFilter::linear;  // of the hierarchical basis (level < L only)
   std::string discretisation;                  // JSON: quadrature and solver parameters
   std::vector<std::int32_t> row_vertices;      // n: domain order
   std::int64_t num_free = 0;                   // rows [0, num_free) are the free domain

@@ -102,6 +102,23 @@ std::string stats_text(const ModelStats& s) {
                          static_cast<double>(s.against_bytes) / static_cast<double>(s.file_bytes));
     }
   }
+  if (!s.hier_levels.empty()) {
+    const bool e = s.figures.has_errors;
+    t += fmt::format("hierarchy: levels 0..{}, filter {}, storage {}{}\n", s.hier_levels.back().level, s.hier_filter, s.hier_storage,
+                     s.hier_storage == "dense-float64" ? std::string() : fmt::format(", epsilon {}", s.epsilon));
+    t += fmt::format("{:>5} {:>8} {:>12} {:>12} {:>12} {:>11}", "level", "columns", "sum int phi", "free kept", "free dense",
+                     "compression");
+    if (e) t += fmt::format(" {:>11} {:>11} {:>11}", "RMS error", "MAX error", "fixed RMS");
+    t += "\n";
+    for (const ModelStats::HierLevel& h : s.hier_levels) {
+      const BlockFigures& ff = h.figures.free_free;
+      t += fmt::format("{:>5} {:>8} {:>12.6g} {:>12} {:>12} {:>11}", h.level, h.columns, h.phi_integral_sum, ff.kept_blocks,
+                       ff.dense_blocks, ratio(ff.compression()));
+      if (e) t += fmt::format(" {:>11.4g} {:>11.4g} {:>11.4g}", ff.rms_error, ff.max_error, h.figures.fixed_rows.rms_error);
+      t += "\n";
+    }
+    if (e) t += fmt::format("against {} ({})\n", s.against, bytes_text(s.against_bytes));
+  }
   return t;
 }
 
@@ -126,6 +143,34 @@ std::string stats_json(const ModelStats& s) {
     j.add_raw("against", s.against.empty() ? "null" : h5::json_quote(s.against)).add("against_bytes", s.against_bytes);
   } else {
     for (const char* k : {"epsilon", "rms_error", "max_error", "compression", "kept_blocks", "dense_blocks"}) j.add_raw(k, "null");
+  }
+  if (!s.hier_levels.empty()) {
+    const bool e = s.figures.has_errors;
+    std::string levels = "[";
+    for (std::size_t i = 0; i < s.hier_levels.size(); ++i) {
+      const ModelStats::HierLevel& h = s.hier_levels[i];
+      const BlockFigures& ff = h.figures.free_free;
+      levels += (i ? ", " : "") + h5::JsonObject()
+                                      .add("level", static_cast<std::int64_t>(h.level))
+                                      .add("columns", h.columns)
+                                      .add("phi_integral_sum", h.phi_integral_sum)
+                                      .add_raw("rms_error", e ? json_num(ff.rms_error) : "null")
+                                      .add_raw("max_error", e ? json_num(ff.max_error) : "null")
+                                      .add("compression", ff.compression())
+                                      .add("kept_blocks", ff.kept_blocks)
+                                      .add("dense_blocks", ff.dense_blocks)
+                                      .add_raw("kept_per_level", json_ints(ff.kept_per_level))
+                                      .add_raw("total_per_level", json_ints(ff.total_per_level))
+                                      .add_raw("fixed_rows", block_json(h.figures.fixed_rows, e))
+                                      .str();
+    }
+    j.add_raw("hierarchy", h5::JsonObject()
+                               .add("filter", s.hier_filter)
+                               .add("storage", s.hier_storage)
+                               .add_raw("epsilon", s.hier_storage == "dense-float64" ? "null" : json_num(s.epsilon))
+                               .add_raw("against", s.against.empty() ? "null" : h5::json_quote(s.against))
+                               .add_raw("levels", levels + "]")
+                               .str());
   }
   return j.str() + "\n";
 }

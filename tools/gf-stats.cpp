@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "formats/greens_file.h"
+#include "formats/hier_greens_file.h"
 #include "formats/mesh_file.h"
 #include "formats/sparse_greens_file.h"
 #include "formats/wavelet_greens_file.h"
@@ -31,6 +32,7 @@ int main(int argc, char** argv) {
                "  gf-stats sphere3.mesh.h5\n"
                "  gf-stats rabbit4.sparse.h5 --against rabbit4.greens.h5\n"
                "  gf-stats rabbit4.sparse.h5 --against rabbit4.greens.h5 --json | jq .compression\n"
+               "  gf-stats rabbit4.hier.h5 --against rabbit4.greens.h5          # per-level compression and errors\n"
                "  gf-stats rabbit4.greens.h5 --sweep --epsilons 0.01,0.05,0.2 --schemes lifted-linear,linear > fig14.csv",
                "gf-stats"};
   std::string input, against;
@@ -38,7 +40,8 @@ int main(int argc, char** argv) {
   std::vector<double> epsilons{0, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5};
   std::vector<std::string> schemes{"lifted-linear", "linear", "lifted-butterfly", "butterfly"};
   app.add_option("input", input, "Any gf file ('-' reads stdin)")->required();
-  app.add_option("--against", against, "With a gf-sparse-greens input: the dense gf-greens file to measure the errors against");
+  app.add_option("--against", against, "With a gf-sparse-greens or gf-hier-greens input: the dense gf-greens file to measure the "
+                                       "errors against (a hierarchy: every level's Xi[l] by the refinement relation)");
   app.add_flag("--json", json, "Machine-readable JSON instead of the text summary (with --sweep: a JSON array)");
   app.add_flag("--sweep", sweep, "With a gf-greens input: threshold at every --epsilons value with every --schemes scheme "
                                  "and write a CSV of errors and compression");
@@ -68,8 +71,9 @@ int main(int argc, char** argv) {
       fmt::print("{}", json ? gf::sweep_json(rows) : gf::sweep_csv(rows));
       return;
     }
-    if (!against.empty() && kind != gf::formats::sparse_greens_format)
-      throw gf::Error(fmt::format("{}: is a '{}' file, but --against needs a '{}' file", input, kind, gf::formats::sparse_greens_format));
+    if (!against.empty() && kind != gf::formats::sparse_greens_format && kind != gf::formats::hier_greens_format)
+      throw gf::Error(fmt::format("{}: is a '{}' file, but --against needs a '{}' file or a '{}' file", input, kind,
+                                  gf::formats::sparse_greens_format, gf::formats::hier_greens_format));
 
     if (kind == gf::formats::mesh_format) {
       reader.require_format(kind, gf::formats::mesh_format_version);
@@ -112,9 +116,34 @@ int main(int argc, char** argv) {
         s.against = against;
         s.against_bytes = file_bytes(against);
       }
+    } else if (kind == gf::formats::hier_greens_format) {
+      const gf::formats::HierGreensFile h = gf::formats::read_hier_greens(reader);
+      gf::set_mesh_stats(s, h.greens.mesh.mesh, &*h.greens.mesh.support);
+      s.block_columns = static_cast<std::int64_t>(h.greens.column_vertices.size());
+      s.body_force = h.greens.body_force.size() > 0;
+      s.scheme = gf::to_string(h.scheme);
+      s.epsilon = h.epsilon;
+      s.quantize_bits = h.quantize_bits;
+      s.hier_filter = gf::to_string(h.filter);
+      s.hier_storage = h.dense ? "dense-float64" : h.quantize_bits ? fmt::format("quantised-{}", h.quantize_bits) : "float32";
+      std::vector<gf::GreensFigures> figures;
+      if (against.empty()) {
+        figures = gf::formats::hierarchy_figures(h);
+      } else {
+        gf::h5::Reader dr(against);
+        dr.require_format(gf::formats::greens_format, gf::formats::greens_format_version);
+        const gf::formats::GreensFile g = gf::formats::read_greens_groups(dr, true, true);
+        figures = gf::formats::hierarchy_figures(h, &g, against);
+        s.figures.has_errors = true;
+        s.against = against;
+        s.against_bytes = file_bytes(against);
+      }
+      for (const gf::formats::HierLevel& lev : h.levels)
+        s.hier_levels.push_back({lev.level, static_cast<std::int64_t>(lev.column_vertices.size()), lev.phi_integral.sum(),
+                                 figures[static_cast<std::size_t>(lev.level)]});
     } else {
       throw gf::Error(fmt::format("{}: '{}' is not a gf file kind that gf-stats knows (gf-mesh, gf-greens, gf-wavelet-greens, "
-                                  "gf-sparse-greens)", input, kind));
+                                  "gf-sparse-greens, gf-hier-greens)", input, kind));
     }
     fmt::print("{}", json ? gf::stats_json(s) : gf::stats_text(s));
   });

@@ -36,6 +36,16 @@ struct ModelStats {
   GreensFigures figures;           // counts; errors when compared against a dense GF
   std::string against;             // the dense file compared against, if any
   std::int64_t against_bytes = -1;
+  // Hierarchy kind (gf-hier-greens): one entry per stored level l = 0..top, its hierarchical GF
+  // columns' figures (the free-free block: free rows x the level's columns; eq. 70-72).
+  struct HierLevel {
+    int level = 0;
+    std::int64_t columns = 0;
+    double phi_integral_sum = 0;  // Σ_k ∫φ[l,k] (length²)
+    GreensFigures figures;
+  };
+  std::vector<HierLevel> hier_levels;  // empty: not a hierarchy
+  std::string hier_filter, hier_storage;
 };
 
 // Fills the mesh and domain fields.

@@ -1,0 +1,91 @@
+// gf-hier: dense Green's functions -> the hierarchical GFs of every constraint level in one model
+// file (gf-hier-greens): Ξ[l] = Ξ[l+1] H_l (algorithms.md §10), each level wavelet transformed
+// and block thresholded like the finest one (§6-7), or stored dense in float64 (--dense).
+#include <string>
+
+#include "formats/greens_file.h"
+#include "formats/hier_greens_file.h"
+#include "formats/wavelet_greens_file.h"
+#include "tool_main.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"Hierarchical Green's functions: from the free vertices' GF columns Xi[L], compute Xi[l] = Xi[l+1] H_l\n"
+               "for every level l = L-1..0 (H_l: interpolating Linear or Butterfly subdivision on the free domain), wavelet\n"
+               "transform each level's columns (rows are transformed: Xi~[l] = W Xi[l]), block threshold them at eps like\n"
+               "gf-threshold, and store the whole hierarchy, the finest level included, in one model file.\n\n"
+               "Examples:\n"
+               "  gf-hier rabbit4.greens.h5 --epsilon 0.05 -o rabbit4.hier.h5\n"
+               "  gf-hier rabbit4.greens.h5 --epsilon 0.2 --filter butterfly --scheme lifted-butterfly --quantize 8 -o r.hier.h5\n"
+               "  gf-hier sphere3.greens.h5 --dense -o sphere3.dense.hier.h5      # unthresholded float64, for exactness tests\n"
+               "  gf-precompute dragon3.mesh.h5 --level 0 -o d0.greens.h5 && gf-hier d0.greens.h5 --epsilon 0.05 -o d0.hier.h5\n"
+               "  gf-stats rabbit4.hier.h5 --against rabbit4.greens.h5",
+               "gf-hier"};
+  std::string input, output, scheme = "lifted-linear", filter = "linear";
+  double epsilon = -1;
+  int quantize = 0;
+  bool dense = false;
+  app.add_option("input", input, "gf-greens file with the free vertices' columns, or a gf-wavelet-greens file of one ('-' reads stdin); "
+                                 "a gf-precompute --level l file gives levels 0..l")
+      ->required();
+  app.add_option("-o,--output", output, "Output gf-hier-greens file ('-' writes stdout)")->required();
+  app.add_option("-e,--epsilon", epsilon, "Threshold eps >= 0 of every level (finest rows use eps, each coarser row level half); "
+                                          "required unless --dense")
+      ->check(gf::tool::finite_non_negative);
+  app.add_option("--filter", filter, "Hierarchical subdivision H_l: linear (default) or butterfly (default for a gf-precompute "
+                                     "--level input: its own filter)")
+      ->check(CLI::IsMember({"linear", "butterfly"}));
+  app.add_option("--scheme", scheme, "Wavelet scheme of the rows: lifted-linear (default), linear, lifted-butterfly, butterfly")
+      ->check(CLI::IsMember({"lifted-linear", "linear", "lifted-butterfly", "butterfly"}));
+  app.add_option("--quantize", quantize, "Store the kept blocks as 8- or 16-bit integers with a per-column scale")
+      ->check(CLI::IsMember({8, 16}));
+  app.add_flag("--dense", dense, "Store every level's Xi[l] untransformed and unthresholded in float64 (no --epsilon, no --quantize)");
+
+  return gf::tool::run(app, argc, argv, [&] {
+    if (dense && (epsilon >= 0 || quantize)) throw gf::UsageError("--dense stores every block in float64: no --epsilon or --quantize");
+    if (!dense && epsilon < 0) throw gf::UsageError("--epsilon is required (or --dense for the unthresholded hierarchy)");
+    gf::h5::Reader reader(input);
+    const std::string kind = reader.format();
+    gf::formats::GreensFile g;
+    if (kind == gf::formats::greens_format) {
+      reader.require_format(kind, gf::formats::greens_format_version);
+      g = gf::formats::read_greens_groups(reader, true, true);
+    } else if (kind == gf::formats::wavelet_greens_format) {
+      gf::formats::WaveletGreensFile w = gf::formats::read_wavelet_greens(reader, true);
+      const gf::DomainWavelets W = gf::formats::domain_wavelets(w);
+      if (w.greens.xi.size() > 0) W.inverse(w.greens.xi);
+      if (w.greens.body_force.size() > 0) W.inverse(w.greens.body_force);
+      g = std::move(w.greens);
+    } else {
+      throw gf::Error(fmt::format("{}: is a '{}' file; gf-hier needs dense Green's functions ('{}' from gf-precompute, or '{}')", input,
+                                  kind, gf::formats::greens_format, gf::formats::wavelet_greens_format));
+    }
+    // A gf-precompute --level file fixes the filter of its basis.
+    if (g.level >= 0 && g.level < g.mesh.mesh.levels && !app.count("--filter")) filter = gf::to_string(g.filter);
+    const gf::formats::HierGreensFile out =
+        gf::formats::make_hier_greens_file(std::move(g), input, gf::wavelet_scheme_from_string(scheme),
+                                           gf::hierarchical_filter_from_string(filter), dense ? 0.0 : epsilon, quantize, dense);
+
+    gf::h5::Provenance prov;
+    prov.writer = gf::tool::writer_name("gf-hier");
+    prov.command_line = gf::tool::command_line(argc, argv);
+    gf::h5::JsonObject params;
+    params.add("filter", filter).add("scheme", scheme).add("dense", dense);
+    if (!dense) params.add("epsilon", epsilon).add("quantize", quantize);
+    prov.parameters = params.str();
+    prov.inputs.emplace_back(input, reader.sha256());
+    gf::formats::write_hier_greens_file(output, out, prov);
+    for (const gf::formats::HierLevel& lev : out.levels) {
+      if (dense)
+        gf::detail("level {}: {} columns", lev.level, lev.column_vertices.size());
+      else
+        gf::detail("level {}: {} columns, free-free block {} of {} blocks kept, compression {:.4g}", lev.level, lev.column_vertices.size(),
+                   lev.counts.free_free.kept_blocks, lev.counts.free_free.dense_blocks, lev.counts.free_free.compression());
+    }
+    gf::notice("{}: levels 0..{} ({} filter, {}{}), columns per level:{}", output, out.top_level, filter, scheme,
+               dense ? ", dense float64" : fmt::format(", eps {}", epsilon), [&] {
+                 std::string s;
+                 for (const auto& lev : out.levels) s += fmt::format(" {}", lev.column_vertices.size());
+                 return s;
+               }());
+  });
+}
