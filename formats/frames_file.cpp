@@ -68,7 +68,8 @@ void write_frames_file(const std::string& path, const FramesFile& f, h5::Provena
   const std::size_t F = f.frames.size();
   std::vector<double> force(3 * F), penetration(F), us(F);
   std::vector<std::int64_t> constraints(F), line(F), contact_ptr(F + 1, 0);
-  std::vector<std::int32_t> contact, iterations(F);
+  std::vector<std::int32_t> contact, iterations(F), level(F);
+  std::vector<std::uint8_t> degraded(F);
   for (std::size_t i = 0; i < F; ++i) {
     const Frame& fr = f.frames[i];
     if (fr.displacement.rows() != n || fr.displacement.cols() != 3) throw Error(fmt::format("{}: frame {} has the wrong size", path, i));
@@ -78,6 +79,8 @@ void write_frames_file(const std::string& path, const FramesFile& f, h5::Provena
     us[i] = fr.microseconds;
     iterations[i] = fr.contact_iterations;
     penetration[i] = fr.max_penetration;
+    level[i] = fr.level;
+    degraded[i] = fr.degraded ? 1 : 0;
     contact.insert(contact.end(), fr.contact.begin(), fr.contact.end());
     contact_ptr[i + 1] = static_cast<std::int64_t>(contact.size());
     h5::DatasetOptions opt;
@@ -95,6 +98,8 @@ void write_frames_file(const std::string& path, const FramesFile& f, h5::Provena
   w.write("/frames/contact_vertices", contact);
   w.write("/frames/contact_iterations", iterations);
   w.write("/frames/max_penetration", penetration);
+  w.write("/frames/level", level);
+  w.write("/frames/degraded", degraded);
   if (f.timings) w.write("/frames/microseconds", us);
   w.commit();
   if (path == "-") return;
@@ -126,6 +131,8 @@ FramesFile read_frames_file(const std::string& path) {
   const std::vector<std::int32_t> contact = r.read<std::int32_t>("/frames/contact_vertices");
   const std::vector<std::int32_t> iterations = r.read_shape<std::int32_t>("/frames/contact_iterations", h5::Dims{F});
   const std::vector<double> penetration = r.read_shape<double>("/frames/max_penetration", h5::Dims{F});
+  const std::vector<std::int32_t> level = r.read_shape<std::int32_t>("/frames/level", h5::Dims{F});
+  const std::vector<std::uint8_t> degraded = r.read_shape<std::uint8_t>("/frames/degraded", h5::Dims{F});
   f.timings = r.exists("/frames/microseconds");
   const std::vector<double> us = f.timings ? r.read_shape<double>("/frames/microseconds", h5::Dims{F}) : std::vector<double>(F, 0.0);
   if (ptr.front() != 0 || ptr.back() != static_cast<std::int64_t>(contact.size()))
@@ -141,6 +148,8 @@ FramesFile read_frames_file(const std::string& path) {
     fr.microseconds = us[i];
     fr.contact_iterations = iterations[i];
     fr.max_penetration = penetration[i];
+    fr.level = level[i];
+    fr.degraded = degraded[i] != 0;
     if (ptr[i + 1] < ptr[i]) throw Error(fmt::format("{}: /frames/contact_ptr is not ascending", path));
     fr.contact.assign(contact.begin() + ptr[i], contact.begin() + ptr[i + 1]);
     for (std::int32_t v : fr.contact)

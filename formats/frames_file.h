@@ -27,6 +27,8 @@ struct Frame {
   double microseconds = 0;
   std::int32_t contact_iterations = 0;
   double max_penetration = 0;
+  std::int32_t level = -1;  // coarsest constraint level of the user constraints (-1: none)
+  bool degraded = false;    // moved to a coarser level by the time budget
 };
 
 struct FramesFile {

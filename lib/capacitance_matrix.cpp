@@ -23,7 +23,10 @@ void CapacitanceMatrix::validate(const std::vector<Constraint>& set) const {
   for (const Constraint& c : set) {
     if (c.vertex < 0 || c.vertex >= n) throw Error(fmt::format("vertex {} is not in the mesh ({} vertices)", c.vertex, n));
     if (op_.is_fixed(c.vertex)) throw Error(fmt::format("vertex {} is fixed by the support; only free vertices can be constrained", c.vertex));
-    if (!op_.has_column(c.vertex)) throw Error(fmt::format("vertex {} has no GF column in this model", c.vertex));
+    if (!op_.has_column(c.vertex, c.level)) {
+      if (!op_.has_level(c.level)) throw Error(fmt::format("the model has no GFs of constraint level {} (levels stored: {})", c.level, op_.levels_text()));
+      throw Error(fmt::format("vertex {} has no GF column of level {} in this model", c.vertex, op_.resolve_level(c.level)));
+    }
     if (seen[c.vertex]++) throw Error(fmt::format("vertex {} is constrained twice", c.vertex));
     if (c.normal_only && !(c.normal.allFinite() && std::abs(c.normal.norm() - 1.0) < 1e-9))
       throw Error(fmt::format("the constraint normal at vertex {} is not a unit vector", c.vertex));
@@ -97,7 +100,7 @@ void CapacitanceMatrix::refactor(const std::vector<Constraint>& set) {
   State st;
   st.constraints = set;
   st.blocks.resize(3 * s, 3 * s);
-  for (std::int64_t b = 0; b < s; ++b) op_.column_blocks(vertices[b], vertices, st.blocks.middleCols(3 * b, 3));
+  for (std::int64_t b = 0; b < s; ++b) op_.column_blocks(vertices[b], vertices, st.blocks.middleCols(3 * b, 3), set[b].level);
   std::vector<std::int64_t> off(set.size() + 1, 0);
   for (std::size_t i = 0; i < set.size(); ++i) off[i + 1] = off[i] + set[i].size();
   const std::int64_t m = off.back();
@@ -138,10 +141,10 @@ void CapacitanceMatrix::add(const Constraint& c) {
   std::vector<std::int32_t> vertices(constraints_.size() + 1);
   for (std::size_t i = 0; i < constraints_.size(); ++i) vertices[i] = constraints_[i].vertex;
   vertices.back() = c.vertex;
-  op_.column_blocks(c.vertex, vertices, X_.block(0, 3 * s, 3 * (s + 1), 3));
+  op_.column_blocks(c.vertex, vertices, X_.block(0, 3 * s, 3 * (s + 1), 3), c.level);
   Eigen::MatrixXd row_block(3, 3);
   for (std::int64_t b = 0; b < s; ++b) {
-    op_.column_blocks(vertices[b], {c.vertex}, row_block);
+    op_.column_blocks(vertices[b], {c.vertex}, row_block, constraints_[b].level);
     X_.block<3, 3>(3 * s, 3 * b) = row_block;
   }
   // The border of C: b = C[:, new], c = C[new, :], d = C[new, new].
@@ -232,6 +235,7 @@ std::string CapacitanceMatrix::key_of(std::vector<Constraint> set) {
   for (const Constraint& c : set) {
     key.append(reinterpret_cast<const char*>(&c.vertex), sizeof c.vertex);
     key.push_back(c.normal_only ? 'n' : 'u');
+    key.push_back(static_cast<char>(c.level + 1));
     if (c.normal_only) key.append(reinterpret_cast<const char*>(c.normal.data()), 3 * sizeof(double));
   }
   return key;

@@ -93,6 +93,16 @@ bool parse_command(std::string_view line, Command& c) {
     arity(w, 2, k == "displacement" ? "displacement V" : "tractionat V");
     c.kind = k == "displacement" ? K::displacement : K::traction_at;
     c.vertex = vertex(w[1]);
+  } else if (k == "level") {
+    arity(w, 2, "level L (a constraint level stored in the model, or 'finest')");
+    c.kind = K::level;
+    if (w[1] == "finest") c.vertex = -1;
+    else c.vertex = vertex(w[1]);  // a non-negative integer
+  } else if (k == "budget") {
+    arity(w, 2, "budget US (0: none)");
+    c.kind = K::budget;
+    c.scalar = number(w[1], "budget");
+    if (c.scalar < 0) throw UsageError("the budget must be >= 0 microseconds");
   } else if (k == "probe") {
     if (w.size() < 2) throw UsageError("'probe' needs a kind: probe sphere CX CY CZ R | probe plane PX PY PZ NX NY NZ | probe point X Y Z | probe off");
     const std::string_view p = w[1];
@@ -165,11 +175,15 @@ bool CommandInterpreter::execute(const Command& c, std::string& reply) {
       break;
     }
     case K::probe_off: sim_.set_obstacle(Obstacle{}); break;
+    case K::level: sim_.set_constraint_level(c.vertex); break;
+    case K::budget: sim_.set_budget(c.scalar); break;
     case K::solve: {
       const SolveReport r = sim_.solve();
       ++solves_;
       if (on_solve_) on_solve_(r);
-      reply += fmt::format("ok force {} constraints {} us {:.1f}\n", g17(r.force), r.constraints, r.microseconds);
+      reply += fmt::format("ok force {} constraints {} us {:.1f}", g17(r.force), r.constraints, r.microseconds);
+      if (r.degraded) reply += fmt::format(" level {}{}", r.level, r.over_budget ? " over-budget" : "");
+      reply += "\n";
       return true;
     }
     case K::displacement:
@@ -224,7 +238,7 @@ bool CommandInterpreter::execute_line(std::string_view line, std::int64_t line_n
 const char* command_language_help() {
   return "traction V PX PY PZ | force V FX FY FZ | displace V UX UY UZ | normal V UN [NX NY NZ] | release V | clear | "
          "gravity GX GY GZ | bodyforce BX BY BZ | probe sphere CX CY CZ R | probe plane PX PY PZ NX NY NZ | "
-         "probe point X Y Z | probe off | solve | displacement V | displacements | tractionat V | contact | proxy | help | quit";
+         "probe point X Y Z | probe off | level L|finest | budget US | solve | displacement V | displacements | tractionat V | contact | proxy | help | quit";
 }
 
 }  // namespace gf

@@ -27,6 +27,7 @@ Simulator::Simulator(std::shared_ptr<const GreensOperator> model, std::shared_pt
                      SimulatorOptions options)
     : model_(std::move(model)), reference_(std::move(reference)), options_(options), capacitance_(*model_, options.capacitance) {
   if (!(options_.density >= 0) || !std::isfinite(options_.density)) throw UsageError("the density must be a finite number >= 0");
+  if (!(options_.budget_us >= 0) || !std::isfinite(options_.budget_us)) throw UsageError("the budget must be a finite number >= 0");
   const std::int64_t n = model_->num_vertices();
   if (reference_ && reference_->num_nodes() != n)
     throw Error(fmt::format("the reference solver has {} nodes, the model {} vertices", reference_->num_nodes(), n));
@@ -37,10 +38,6 @@ Simulator::Simulator(std::shared_ptr<const GreensOperator> model, std::shared_pt
   user_index_.assign(static_cast<std::size_t>(n), -1);
   traction_field_ = Eigen::MatrixXd::Zero(n, 3);
   pbar_ = Eigen::MatrixXd::Zero(n, 3);
-  for (Applied* a : {&load_applied_, &field_applied_}) {
-    a->w = Eigen::MatrixXd::Zero(n, 3);
-    a->in.assign(static_cast<std::size_t>(n), 0);
-  }
   mark_.assign(static_cast<std::size_t>(n), 0);
   slot_.assign(static_cast<std::size_t>(n), -1);
   field_ = Eigen::MatrixXd::Zero(n, 3);
@@ -75,19 +72,35 @@ Simulator::Simulator(std::shared_ptr<const GreensOperator> model, std::shared_pt
   centroid_ = 0.5 * (lo + hi);
   bounding_radius_ = 0;
   for (std::int64_t v = 0; v < n; ++v) bounding_radius_ = std::max(bounding_radius_, (V.row(v).transpose() - centroid_).norm());
+  if (options_.budget_us > 0) calibrate();
 }
 
 Simulator::~Simulator() = default;
 
-void Simulator::check_free(std::int32_t vertex, const char* what) const {
+void Simulator::check_free(std::int32_t vertex, const char* what, int level) const {
   const std::int64_t n = num_vertices();
   if (vertex < 0 || vertex >= n) throw Error(fmt::format("{}: vertex {} is not in the mesh (0..{})", what, vertex, n - 1));
   if (model_->is_fixed(vertex)) throw Error(fmt::format("{}: vertex {} is fixed by the support", what, vertex));
-  if (!model_->has_column(vertex)) throw Error(fmt::format("{}: vertex {} has no GF column in this model", what, vertex));
+  level = model_->resolve_level(level);
+  if (!model_->has_column(vertex, level)) {
+    const int L = model_->mesh().levels;
+    if (level < L && model_->mesh().level_of(vertex) > level)
+      throw Error(fmt::format("{}: vertex {} is not a level-{} vertex (it appears at level {})", what, vertex, level, model_->mesh().level_of(vertex)));
+    throw Error(fmt::format("{}: vertex {} has no GF column of level {} in this model", what, vertex, level));
+  }
+}
+
+void Simulator::set_constraint_level(int level) {
+  if (level < -1 || !model_->has_level(level))
+    throw Error(fmt::format("level {} is not stored in this model (levels: {})", level, model_->levels_text()));
+  constraint_level_ = level;
 }
 
 void Simulator::set_traction(std::int32_t vertex, const Eigen::Vector3d& traction) {
-  check_free(vertex, "traction");
+  if (model_->top_level() < model_->mesh().levels)
+    throw Error(fmt::format("traction: the model stores only level-{} hierarchical GFs; nodal tractions need its finest (level {}) columns",
+                            model_->top_level(), model_->mesh().levels));
+  check_free(vertex, "traction", -1);
   require_finite(traction, "traction");
   applied_traction_.row(vertex) = traction.transpose();
   if (!is_loaded_[vertex]) {
@@ -97,7 +110,7 @@ void Simulator::set_traction(std::int32_t vertex, const Eigen::Vector3d& tractio
 }
 
 void Simulator::set_force(std::int32_t vertex, const Eigen::Vector3d& force) {
-  check_free(vertex, "force");
+  check_free(vertex, "force", -1);
   require_finite(force, "force");
   set_traction(vertex, force / model_->nodal_area()[vertex]);
 }
@@ -110,10 +123,11 @@ void Simulator::set_body_force(const Eigen::Vector3d& b) {
 }
 
 void Simulator::displace(std::int32_t vertex, const Eigen::Vector3d& u) {
-  check_free(vertex, "displace");
+  check_free(vertex, "displace", constraint_level_);
   require_finite(u, "displacement");
   UserConstraint uc;
   uc.c.vertex = vertex;
+  uc.c.level = model_->resolve_level(constraint_level_);
   uc.displacement = u;
   if (user_index_[vertex] >= 0) user_[user_index_[vertex]] = uc;
   else {
@@ -123,7 +137,7 @@ void Simulator::displace(std::int32_t vertex, const Eigen::Vector3d& u) {
 }
 
 void Simulator::constrain_normal(std::int32_t vertex, double normal_displacement, std::optional<Eigen::Vector3d> normal) {
-  check_free(vertex, "normal");
+  check_free(vertex, "normal", constraint_level_);
   if (!std::isfinite(normal_displacement)) throw Error("the normal displacement is not finite");
   Eigen::Vector3d n = normal ? *normal : Eigen::Vector3d(normals_.row(vertex).transpose());
   if (!n.allFinite() || n.norm() < 1e-12) throw Error(fmt::format("normal: vertex {} has no usable normal", vertex));
@@ -132,6 +146,7 @@ void Simulator::constrain_normal(std::int32_t vertex, double normal_displacement
   uc.c.vertex = vertex;
   uc.c.normal_only = true;
   uc.c.normal = n;
+  uc.c.level = model_->resolve_level(constraint_level_);
   uc.normal_displacement = normal_displacement;
   if (user_index_[vertex] >= 0) user_[user_index_[vertex]] = uc;
   else {
@@ -162,6 +177,7 @@ void Simulator::clear() {
   contact_.clear();
   contact_value_.clear();
   proxy_vertex_ = -1;
+  constraint_level_ = -1;
 }
 
 void Simulator::set_obstacle(const Obstacle& obstacle) {
@@ -184,53 +200,46 @@ void Simulator::set_obstacle(const Obstacle& obstacle) {
 
 // ---------------------------------------------------------------------------------------------
 
-void Simulator::sync(GreensAccumulator& acc, Applied& applied, const std::vector<std::int32_t>& vertices,
-                     const Eigen::MatrixXd& weights_physical, const Eigen::Vector3d& body_physical) {
+void Simulator::sync(GreensAccumulator& acc, Applied& applied, const std::vector<Term>& terms, const Eigen::Vector3d& body_physical) {
   const double inv_E = 1.0 / model_->youngs_modulus();
+  const std::int64_t n = num_vertices();
   // Too many incremental terms since the last clean sum: start again (bounds round-off and, for
   // dense storage, the pending list).
-  if (applied.adds > 4 * static_cast<std::int64_t>(vertices.size()) + 64) {
+  if (applied.adds > 4 * static_cast<std::int64_t>(terms.size()) + 64) {
     acc.clear();
-    for (std::int32_t v : applied.vertices) {
-      applied.w.row(v).setZero();
-      applied.in[v] = 0;
-    }
-    applied.vertices.clear();
+    applied.w.clear();
     applied.body.setZero();
     applied.adds = 0;
   }
-  for (std::int32_t v : vertices) mark_[v] = 1;
-  // Terms that change or leave.
-  std::size_t kept = 0;
-  for (std::int32_t v : applied.vertices) {
-    const Eigen::Vector3d target = mark_[v] ? Eigen::Vector3d(weights_physical.row(v).transpose() * inv_E) : Eigen::Vector3d::Zero();
-    const Eigen::Vector3d delta = target - applied.w.row(v).transpose();
+  // Target weights by key; then every key in either set gets its difference added.
+  target_.clear();
+  for (const Term& t : terms) {
+    const std::int64_t key = static_cast<std::int64_t>(t.level) * n + t.vertex;
+    auto [it, fresh] = target_.try_emplace(key, t.w * inv_E);
+    if (!fresh) it->second += t.w * inv_E;
+  }
+  for (auto it = applied.w.begin(); it != applied.w.end();) {
+    auto t = target_.find(it->first);
+    const Eigen::Vector3d goal = t == target_.end() ? Eigen::Vector3d::Zero() : t->second;
+    const Eigen::Vector3d delta = goal - it->second;
     if (delta.squaredNorm() > 0) {
-      acc.add(v, delta);
+      acc.add(static_cast<std::int32_t>(it->first % n), delta, static_cast<int>(it->first / n));
       ++applied.adds;
-      applied.w.row(v) = target.transpose();
     }
-    if (mark_[v]) {
-      applied.vertices[kept++] = v;
-      mark_[v] = 2;  // handled
+    if (t == target_.end()) {
+      it = applied.w.erase(it);
     } else {
-      applied.in[v] = 0;
+      it->second = goal;
+      target_.erase(t);
+      ++it;
     }
   }
-  applied.vertices.resize(kept);
-  // Terms that arrive.
-  for (std::int32_t v : vertices) {
-    if (mark_[v] == 1) {
-      const Eigen::Vector3d target = weights_physical.row(v).transpose() * inv_E;
-      if (target.squaredNorm() > 0) {
-        acc.add(v, target);
-        ++applied.adds;
-      }
-      applied.w.row(v) = target.transpose();
-      applied.in[v] = 1;
-      applied.vertices.push_back(v);
+  for (const auto& [key, goal] : target_) {  // new keys
+    if (goal.squaredNorm() > 0) {
+      acc.add(static_cast<std::int32_t>(key % n), goal, static_cast<int>(key / n));
+      ++applied.adds;
     }
-    mark_[v] = 0;
+    applied.w.emplace(key, goal);
   }
   const Eigen::Vector3d body = body_physical * inv_E;
   if ((body - applied.body).squaredNorm() > 0) {
@@ -240,16 +249,17 @@ void Simulator::sync(GreensAccumulator& acc, Applied& applied, const std::vector
   }
 }
 
-void Simulator::build_constraints() {
+void Simulator::build_constraints(const std::vector<UserConstraint>& users) {
   constraints_.clear();
   prescribed_.clear();
-  for (const UserConstraint& uc : user_) {
+  for (const UserConstraint& uc : users) {
     constraints_.push_back(uc.c);
     if (uc.c.normal_only) prescribed_.push_back(uc.normal_displacement);
     else prescribed_.insert(prescribed_.end(), uc.displacement.data(), uc.displacement.data() + 3);
   }
   for (std::size_t i = 0; i < contact_.size(); ++i) {
     constraints_.push_back(contact_[i]);
+    constraints_.back().level = model_->resolve_level(contact_[i].level);
     if (contact_[i].normal_only) prescribed_.push_back(contact_value_[i]);
     else prescribed_.insert(prescribed_.end(), probe_displacement_.data(), probe_displacement_.data() + 3);
   }
@@ -270,6 +280,9 @@ void Simulator::build_constraints() {
     pbar_vertices_.push_back(v);
   }
   for (const Constraint& c : constraints_) slot_[c.vertex] = -1;
+  load_terms_.clear();
+  const int top = model_->top_level();
+  for (std::int32_t v : pbar_vertices_) load_terms_.push_back(Term{v, top, pbar_.row(v).transpose()});
 }
 
 std::size_t Simulator::constraint_index_of(std::int32_t v) const {
@@ -280,25 +293,149 @@ std::size_t Simulator::constraint_index_of(std::int32_t v) const {
 
 void Simulator::set_traction_field(const std::vector<Eigen::Vector3d>& constraint_traction) {
   for (std::int32_t v : traction_vertices_) traction_field_.row(v).setZero();
-  traction_vertices_ = pbar_vertices_;
-  for (std::int32_t v : pbar_vertices_) traction_field_.row(v) = pbar_.row(v);
+  traction_vertices_.clear();
+  field_terms_ = load_terms_;
+  auto touch = [&](std::int32_t v) {
+    if (!mark_[v]) {
+      mark_[v] = 1;
+      traction_vertices_.push_back(v);
+    }
+  };
+  for (std::int32_t v : pbar_vertices_) {
+    traction_field_.row(v) = pbar_.row(v);
+    touch(v);
+  }
   last_.force.setZero();
   for (std::size_t i = 0; i < constraints_.size(); ++i) {
-    const std::int32_t v = constraints_[i].vertex;
-    Eigen::Vector3d p = constraint_traction[i];
-    if (constraints_[i].normal_only) {  // plus the specified tangential traction
-      Eigen::Vector3d applied = applied_traction_.row(v).transpose();
-      p += applied - constraints_[i].normal * constraints_[i].normal.dot(applied);
+    const Constraint& c = constraints_[i];
+    const std::int32_t v = c.vertex;
+    // The solved traction field: g_i φ[l_i, k_i] (the nodal hat at the finest level), and its
+    // force g_i ∫φ[l_i, k_i] (algorithms.md §10).
+    const Eigen::Vector3d g = constraint_traction[i];
+    field_terms_.push_back(Term{v, c.level, g});
+    last_.force += model_->phi_integral(v, c.level) * g;
+    model_->basis_function(v, c.level, basis_scratch_);
+    for (const auto& [u, weight] : basis_scratch_) {
+      traction_field_.row(u) += weight * g.transpose();
+      touch(u);
     }
-    if (traction_field_.row(v).squaredNorm() == 0 && std::find(traction_vertices_.begin(), traction_vertices_.end(), v) == traction_vertices_.end())
-      traction_vertices_.push_back(v);
-    traction_field_.row(v) = p.transpose();
-    last_.force += model_->nodal_area()[v] * p;
+    if (c.normal_only) {  // the specified tangential traction stays (it is part of p̄)
+      const Eigen::Vector3d applied = applied_traction_.row(v).transpose();
+      if (applied.squaredNorm() > 0) last_.force += model_->nodal_area()[v] * (applied - c.normal * c.normal.dot(applied));
+    }
   }
+  for (std::int32_t v : traction_vertices_) mark_[v] = 0;
+}
+
+void Simulator::set_budget(double us) {
+  if (!(us >= 0) || !std::isfinite(us)) throw Error(fmt::format("the budget must be a finite number >= 0 of microseconds, not {}", us));
+  options_.budget_us = us;
+  if (us > 0 && flop_rate_ == 0) calibrate();
+}
+
+void Simulator::calibrate() {
+  // The capacitance work is dense matrix products: time one of a typical size.
+  const Eigen::Index m = 256;
+  Eigen::MatrixXd A = Eigen::MatrixXd::Random(m, m), B = Eigen::MatrixXd::Random(m, 3), C(m, 3);
+  double best = INFINITY;
+  for (int rep = 0; rep < 20; ++rep) {
+    const auto t0 = std::chrono::steady_clock::now();
+    C.noalias() = A * B;
+    A.col(rep % m) += 1e-9 * C.col(0);  // keep the product alive
+    best = std::min(best, std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+  }
+  flop_rate_ = 2.0 * static_cast<double>(m * m * 3) / std::max(best, 1e-3);
+}
+
+double Simulator::predict_flops(const std::vector<UserConstraint>& users) const {
+  // The capacitance change (update or refactorisation, as CapacitanceMatrix::set chooses), the
+  // blocks it reads, and the solve g_S = C^-1 (D^T v0).
+  const auto& current = capacitance_.constraints();
+  std::unordered_map<std::int32_t, const Constraint*> by_vertex;
+  for (const Constraint& c : current) by_vertex[c.vertex] = &c;
+  double m = 0, changed = 0, s = 0;
+  for (const UserConstraint& uc : users) {
+    m += uc.c.size();
+    ++s;
+    auto it = by_vertex.find(uc.c.vertex);
+    if (it == by_vertex.end() || !it->second->same_as(uc.c)) ++changed;
+  }
+  for (const Constraint& c : contact_) {
+    m += c.size();
+    ++s;
+  }
+  const double m_old = static_cast<double>(capacitance_.scalar_size());
+  changed += std::max(0.0, static_cast<double>(current.size()) - (s - changed));  // removals
+  const double block_read = model_->kind() == "dense" ? 18.0 : 600.0;  // flops per 3x3 block of Ξ_SS
+  const double update = changed * (CapacitanceMatrix::update_flops(std::max(m, m_old), 3) + 2 * s * block_read);
+  const double factor = CapacitanceMatrix::factor_flops(m) + s * s * block_read;
+  return (changed > 0 ? std::min(update, factor) : 0.0) + 2.0 * m * m + 18.0 * s;
+}
+
+std::vector<Simulator::UserConstraint> Simulator::coarsened(const std::vector<UserConstraint>& users) const {
+  const MultiresMesh& mesh = model_->mesh();
+  std::vector<UserConstraint> out;
+  std::unordered_map<std::int32_t, std::pair<std::size_t, int>> at;  // vertex -> (index in out, merged count)
+  for (const UserConstraint& uc : users) {
+    UserConstraint c = uc;
+    const int target = uc.c.level - 1;
+    if (target >= 0 && model_->has_level(target)) {
+      // An ancestor of that level: the first parent that is free and has a column there.
+      std::int32_t v = uc.c.vertex;
+      while (v >= 0 && mesh.level_of(v) > target) {
+        const OddStencil& st = mesh.stencil(v);
+        v = (!model_->is_fixed(st.a) || model_->is_fixed(st.b)) ? st.a : st.b;
+      }
+      if (v >= 0 && model_->has_column(v, target)) {
+        c.c.vertex = v;
+        c.c.level = target;
+        if (c.c.normal_only) c.c.normal = normals_.row(v).transpose();
+      }
+    }
+    auto it = at.find(c.c.vertex);
+    if (it == at.end()) {
+      at[c.c.vertex] = {out.size(), 1};
+      out.push_back(c);
+    } else {  // merge: the mean of the prescribed values
+      UserConstraint& m = out[it->second.first];
+      const double k = ++it->second.second;
+      if (m.c.normal_only == c.c.normal_only && m.c.level == c.c.level) {
+        m.displacement += (c.displacement - m.displacement) / k;
+        m.normal_displacement += (c.normal_displacement - m.normal_displacement) / k;
+      }
+    }
+  }
+  return out;
 }
 
 void Simulator::solve_fixed_set() {
-  build_constraints();
+  last_.degraded = false;
+  last_.over_budget = false;
+  last_.predicted_us = 0;
+  if (options_.budget_us > 0 && !reference_) {
+    std::vector<UserConstraint> users = user_;
+    double flops = predict_flops(users);
+    while (flops / flop_rate_ > options_.budget_us) {
+      std::vector<UserConstraint> coarser = coarsened(users);
+      if (coarser.size() == users.size() &&
+          std::equal(coarser.begin(), coarser.end(), users.begin(), [](const UserConstraint& a, const UserConstraint& b) { return a.c.level == b.c.level; })) {
+        last_.over_budget = true;  // nothing coarser to go to: solve here and say so
+        break;
+      }
+      users = std::move(coarser);
+      last_.degraded = true;
+      flops = predict_flops(users);
+    }
+    last_.predicted_us = flops / flop_rate_;
+    last_predicted_flops_ = flops;
+    last_.level = -1;
+    for (const UserConstraint& uc : users) last_.level = last_.level < 0 ? uc.c.level : std::min(last_.level, uc.c.level);
+    build_constraints(users);
+  } else {
+    build_constraints(user_);
+    last_.level = -1;
+    for (const UserConstraint& uc : user_) last_.level = last_.level < 0 ? uc.c.level : std::min(last_.level, uc.c.level);
+  }
   field_valid_ = false;
   if (reference_) {
     solve_reference();
@@ -312,13 +449,13 @@ void Simulator::solve_fixed_set() {
   for (std::size_t i = 0; i < constraints_.size(); ++i) prescribed_offset[i + 1] = prescribed_offset[i] + constraints_[i].size();
 
   // v0 at S: D^T (Ξ p̄ + B β) - ū (eq. 20; algorithms.md §8 steps 3-4).
-  sync(*load_sum_, load_applied_, pbar_vertices_, pbar_, body_force_);
+  sync(*load_sum_, load_applied_, load_terms_, body_force_);
   const std::int64_t m = capacitance_.scalar_size();
   rhs_.resize(m);
   for (std::size_t k = 0; k < order.size(); ++k) {
     const std::int32_t v = order[k].vertex;
     const std::size_t i = static_cast<std::size_t>(slot_[v]);
-    const Eigen::Vector3d x = (pbar_vertices_.empty() && body_force_.squaredNorm() == 0) ? Eigen::Vector3d::Zero() : load_sum_->row(v);
+    const Eigen::Vector3d x = (load_terms_.empty() && body_force_.squaredNorm() == 0) ? Eigen::Vector3d::Zero() : load_sum_->row(v);
     const std::int64_t o = capacitance_.offset(k);
     if (order[k].normal_only) rhs_[o] = order[k].normal.dot(x) - prescribed_[prescribed_offset[i]];
     else
@@ -339,6 +476,9 @@ void Simulator::solve_fixed_set() {
 
 void Simulator::solve_reference() {
   const std::int64_t n = num_vertices();
+  for (const Constraint& c : constraints_)
+    if (c.level < model_->mesh().levels)
+      throw Error(fmt::format("the direct solver takes finest-level constraints only (vertex {} is constrained at level {})", c.vertex, c.level));
   BoundaryConditions bc = BoundaryConditions::traction_free(n);
   for (std::int64_t v = 0; v < n; ++v)
     if (model_->is_fixed(static_cast<std::int32_t>(v))) bc.type[v] = NodeCondition::displacement;  // u = 0
@@ -371,7 +511,7 @@ void Simulator::solve_reference() {
 
 void Simulator::evaluate_field() {
   if (field_valid_) return;
-  sync(*field_sum_, field_applied_, traction_vertices_, traction_field_, body_force_);
+  sync(*field_sum_, field_applied_, field_terms_, body_force_);
   field_sum_->all(field_);
   const std::int64_t n = num_vertices();
   for (std::int64_t v = 0; v < n; ++v) {
@@ -614,6 +754,9 @@ SolveReport Simulator::solve() {
   last_.contact_vertices = static_cast<std::int64_t>(contact_.size());
   last_.capacitance = capacitance_.counters();
   last_.microseconds = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  // The cost model learns from what solves really take (a plain solve, no contact rounds).
+  if (options_.budget_us > 0 && obstacle_.kind == Obstacle::Kind::none && last_predicted_flops_ > 1e5 && last_.microseconds > 0)
+    flop_rate_ = 0.7 * flop_rate_ + 0.3 * (last_predicted_flops_ / last_.microseconds);
   return last_;
 }
 
@@ -625,7 +768,7 @@ Eigen::Vector3d Simulator::displacement(std::int32_t vertex) {
   if (field_valid_) return displacement_.row(vertex).transpose();
   if (model_->is_fixed(vertex)) return Eigen::Vector3d::Zero();
   // Selective evaluation (§3.2.4): this row only.
-  sync(*field_sum_, field_applied_, traction_vertices_, traction_field_, body_force_);
+  sync(*field_sum_, field_applied_, field_terms_, body_force_);
   Eigen::Vector3d u = field_sum_->row(vertex);
   std::size_t o = 0;
   for (const Constraint& c : constraints_) {
@@ -652,7 +795,7 @@ Eigen::Vector3d Simulator::traction(std::int32_t vertex) {
   if (reference_solution_ && reference_) return reference_solution_->traction.row(vertex).transpose();
   // Support traction: the fixed row of the field, E-scaled.
   if (field_valid_) return model_->youngs_modulus() * field_.row(vertex).transpose();
-  sync(*field_sum_, field_applied_, traction_vertices_, traction_field_, body_force_);
+  sync(*field_sum_, field_applied_, field_terms_, body_force_);
   return model_->youngs_modulus() * field_sum_->row(vertex);
 }
 

@@ -306,6 +306,15 @@ TEST(Contact, SphereIndentationStiffens) {
     EXPECT_GT(force[i] / depth[i], force[i - 1] / depth[i - 1] * 0.999);
   }
   EXPECT_GT(area.back(), area.front());
+  // Hertz: F = 4/3 E* sqrt(R_e) d^(3/2), E* = E / (1 - ν²), 1/R_e = 1/R + 1/R_body (the body is a
+  // sphere of radius top about the origin). On this 642-vertex mesh (spacing ~0.09) only 7 vertices
+  // touch at d = 0.04..0.08 (contact radius sqrt(R_e d) ~ 0.11-0.15), so 15% is the discretisation's
+  // share; on 2562 vertices the same curve is within 2.2% (docs/validation.md).
+  const double E = 3.0, nu = 0.28, Re = 1.0 / (1.0 / R + 1.0 / top);
+  for (std::size_t i = 2; i < force.size(); ++i) {
+    const double hertz = 4.0 / 3.0 * E / (1 - nu * nu) * std::sqrt(Re) * std::pow(depth[i], 1.5);
+    EXPECT_NEAR(force[i] / hertz, 1.0, 0.15) << depth[i];
+  }
 }
 
 // The point probe: enters at the nearest vertex, pushes back, slides, leaves.

@@ -84,6 +84,10 @@ int main(int argc, char** argv) {
   app.add_option("--max-contact-iterations", options.max_contact_iterations, "Active-set rounds per solve")->check(CLI::Range(1, 100000));
   app.add_option("--contact-tolerance", options.contact_tolerance, "Allowed penetration, relative to the model's bounding-box diagonal")
       ->check(gf::tool::finite_non_negative);
+  app.add_option("--budget-us", options.budget_us,
+                 "Per-solve time budget in microseconds: over it, constraints move to coarser levels of a hierarchical model "
+                 "(0: none; the 'budget' command changes it)")
+      ->check(gf::tool::finite_non_negative);
   app.add_option("--cache-mb", cache_mb, "Memory for cached capacitance factorisations, MiB")->check(gf::tool::finite_non_negative);
   app.add_flag("--float32", float32, "Store the frames' fields as float32");
   app.add_flag("--no-timings", no_timings, "Leave the solve times out of the frames file (then it is byte-reproducible)");
@@ -155,6 +159,9 @@ int main(int argc, char** argv) {
       f.microseconds = r.microseconds;
       f.contact_iterations = r.contact_iterations;
       f.max_penetration = r.max_penetration;
+      f.level = r.level;
+      f.degraded = r.degraded;
+      if (r.over_budget) gf::notice("{}:{}: over the budget even at level {} (predicted {:.0f} us)", scenario, current_line, r.level, r.predicted_us);
       if (!r.contact_converged) gf::notice("{}:{}: contact did not converge in {} rounds", scenario, current_line, r.contact_iterations);
       frames.frames.push_back(std::move(f));
     });
@@ -179,6 +186,7 @@ int main(int argc, char** argv) {
                           .add("density", options.density)
                           .add("max_contact_iterations", options.max_contact_iterations)
                           .add("contact_tolerance", options.contact_tolerance)
+                          .add("budget_us", options.budget_us)
                           .add("float32", float32)
                           .str();
     prov.inputs.emplace_back(model_path, reader.sha256());

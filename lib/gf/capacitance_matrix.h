@@ -36,9 +36,12 @@ struct Constraint {
   std::int32_t vertex = -1;
   bool normal_only = false;
   Eigen::Vector3d normal = Eigen::Vector3d::Zero();  // unit, normal_only only
+  // Constraint level (hierarchical constraints, algorithms.md §10): the traction acts as the
+  // level-l basis function φ[l, vertex]; -1 = the model's finest level.
+  int level = -1;
   int size() const { return normal_only ? 1 : 3; }
   bool same_as(const Constraint& o) const {
-    return vertex == o.vertex && normal_only == o.normal_only && (!normal_only || normal == o.normal);
+    return vertex == o.vertex && level == o.level && normal_only == o.normal_only && (!normal_only || normal == o.normal);
   }
 };
 

@@ -9,6 +9,11 @@
 //                          and 6), rows come back by selective reconstruction (§9, step 4) and the
 //                          whole field by one inverse transform (step 7).
 //
+// Hierarchical GFs (algorithms.md §10; a gf-hier-greens file, or a gf-precompute --level file)
+// add constraint levels: a column is (level, vertex), ξ[l,k] the response to the traction field
+// φ[l,k] of level-l free vertex k; rows are always the finest vertices. Level -1 means the finest
+// level stored (top_level()).
+//
 // Units are E-scaled (green_functions.h): weights of free columns are tractions / E, the body
 // force weight is b / E; results are displacements at free rows and tractions / E at fixed rows.
 // Vertices are mesh indices (coarse to fine); rows and columns of the storage are hidden.
@@ -19,7 +24,9 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/SparseCore>
 
+#include "gf/hierarchical_greens.h"
 #include "gf/multires_mesh.h"
 #include "gf/support.h"
 #include "gf/surface_wavelets.h"
@@ -32,6 +39,7 @@ namespace gf::formats {
 struct GreensFile;
 struct SparseGreensFile;
 struct WaveletGreensFile;
+struct HierGreensFile;
 }  // namespace gf::formats
 
 namespace gf {
@@ -44,7 +52,7 @@ class GreensAccumulator {
   virtual ~GreensAccumulator() = default;
   virtual void clear() = 0;
   // Throws gf::Error when `vertex` has no GF column.
-  virtual void add(std::int32_t vertex, const Eigen::Vector3d& weight) = 0;
+  virtual void add(std::int32_t vertex, const Eigen::Vector3d& weight, int level = -1) = 0;
   virtual void add_body_force(const Eigen::Vector3d& b) = 0;  // throws when the model has no B
   // Values at `vertices` (|vertices| x 3), the same at every row as all() but cheaper for few rows.
   virtual void rows(const std::vector<std::int32_t>& vertices, Eigen::Ref<Eigen::MatrixXd> out) = 0;
@@ -63,7 +71,21 @@ class GreensOperator {
   double youngs_modulus() const { return youngs_modulus_; }
   double poisson_ratio() const { return poisson_ratio_; }
   std::int64_t num_vertices() const { return mesh_.num_vertices(); }
-  bool has_column(std::int32_t vertex) const { return vertex >= 0 && vertex < num_vertices() && column_of_vertex_[vertex] >= 0; }
+  std::string levels_text() const;  // the constraint levels stored, e.g. "0, 1, 2, 3"
+  int top_level() const { return top_level_; }  // the finest constraint level stored (L for nodal GFs)
+  bool has_level(int level) const {
+    level = resolve_level(level);
+    return level >= 0 && level < static_cast<int>(column_of_vertex_.size()) && !column_of_vertex_[level].empty();
+  }
+  int resolve_level(int level) const { return level < 0 ? top_level_ : level; }
+  bool has_column(std::int32_t vertex, int level = -1) const {
+    level = resolve_level(level);
+    return has_level(level) && vertex >= 0 && vertex < num_vertices() && column_of_vertex_[level][vertex] >= 0;
+  }
+  // ∫φ[l,v] (length^2): the nodal area at the finest level.
+  double phi_integral(std::int32_t vertex, int level = -1) const;
+  // φ[l,v] at the finest vertices as (vertex, weight) pairs; {(v, 1)} at the finest level.
+  void basis_function(std::int32_t vertex, int level, std::vector<std::pair<std::int32_t, double>>& out) const;
   bool is_fixed(std::int32_t vertex) const { return support_.fixed[static_cast<std::size_t>(vertex)] != 0; }
   bool has_body_force() const { return has_body_force_; }
   const std::string& method() const { return method_; }  // how the GFs were computed, e.g. "bem-linear-collocation"
@@ -72,8 +94,9 @@ class GreensOperator {
   virtual std::unique_ptr<GreensAccumulator> accumulator() const = 0;
   // Block (row vertex r, column vertex c) of Ξ (scaled), for capacitance entries: out(a, b) =
   // block(rows[a], column) for every a, |rows| blocks stacked (3|rows| x 3).
-  virtual void column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows, Eigen::Ref<Eigen::MatrixXd> out) const = 0;
-  Eigen::Matrix3d block(std::int32_t row, std::int32_t column) const;
+  virtual void column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows, Eigen::Ref<Eigen::MatrixXd> out,
+                             int level = -1) const = 0;
+  Eigen::Matrix3d block(std::int32_t row, std::int32_t column, int level = -1) const;
 
   // Bytes of GF storage held (for reports).
   virtual std::int64_t storage_bytes() const = 0;
@@ -81,7 +104,10 @@ class GreensOperator {
   virtual double blocks_per_column() const = 0;
 
  protected:
-  std::int32_t column_index(std::int32_t vertex) const;  // throws gf::Error when there is none
+  std::int32_t column_index(std::int32_t vertex, int level) const;  // throws gf::Error when there is none
+  // Registers the columns of one level (their vertices; integrals and basis for coarse levels).
+  void add_level(int level, const std::vector<std::int32_t>& column_vertices, Eigen::VectorXd phi_integral = {});
+  void build_bases(HierarchicalFilter filter);
 
   MultiresMesh mesh_;
   Support support_;
@@ -90,7 +116,11 @@ class GreensOperator {
   bool has_body_force_ = false;
   std::string method_;
   std::vector<std::int32_t> row_of_vertex_;     // vertex -> row block in domain order
-  std::vector<std::int32_t> column_of_vertex_;  // vertex -> block column, -1 if none
+  std::vector<std::vector<std::int32_t>> column_of_vertex_;  // [level][vertex] -> block column, -1; empty: level not stored
+  std::vector<Eigen::VectorXd> phi_integral_;   // [level][column], coarse levels
+  std::vector<Eigen::SparseMatrix<double, Eigen::ColMajor>> basis_;  // [level]: H_{l->L}, free locals x columns
+  std::vector<std::int32_t> free_domain_;       // free-domain local -> vertex
+  int top_level_ = 0;
   std::int64_t num_free_ = 0;                   // rows [0, num_free_) are the free domain
 };
 
@@ -98,17 +128,21 @@ class GreensOperator {
 class DenseGreensOperator final : public GreensOperator {
  public:
   explicit DenseGreensOperator(std::shared_ptr<const formats::GreensFile> greens);
+  // Every level of a hierarchy stored dense (gf-hier --dense).
+  explicit DenseGreensOperator(const formats::HierGreensFile& hierarchy);
   std::string kind() const override { return "dense"; }
   std::unique_ptr<GreensAccumulator> accumulator() const override;
-  void column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows, Eigen::Ref<Eigen::MatrixXd> out) const override;
+  void column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows, Eigen::Ref<Eigen::MatrixXd> out,
+                     int level = -1) const override;
   std::int64_t storage_bytes() const override;
   double blocks_per_column() const override { return static_cast<double>(num_vertices()); }
 
-  const formats::GreensFile& file() const { return *g_; }
-
  private:
   friend class DenseAccumulator;
-  std::shared_ptr<const formats::GreensFile> g_;
+  const Eigen::MatrixXd& xi(int level) const { return *xi_[static_cast<std::size_t>(level)]; }
+  std::vector<std::shared_ptr<const formats::GreensFile>> files_;  // keep the storage alive
+  std::vector<const Eigen::MatrixXd*> xi_;                          // [level] -> Ξ[l] (3n x 3c_l, domain rows)
+  const Eigen::MatrixXd* body_force_ = nullptr;                     // B (3n x 3), domain rows
 };
 
 // Ξ~ = W Ξ as block-sparse columns per domain (float32 or float64 blocks), W the domain wavelets.
@@ -119,11 +153,14 @@ class WaveletGreensOperator final : public GreensOperator {
   // From an unthresholded wavelet file: every block kept, float64 (the exactness reference of
   // the fast summation, algorithms.md §8 last line).
   explicit WaveletGreensOperator(const formats::WaveletGreensFile& wavelet);
+  // Every level of a thresholded hierarchy (gf-hier).
+  explicit WaveletGreensOperator(const formats::HierGreensFile& hierarchy);
   ~WaveletGreensOperator() override;
 
   std::string kind() const override;
   std::unique_ptr<GreensAccumulator> accumulator() const override;
-  void column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows, Eigen::Ref<Eigen::MatrixXd> out) const override;
+  void column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows, Eigen::Ref<Eigen::MatrixXd> out,
+                     int level = -1) const override;
   std::int64_t storage_bytes() const override;
   double blocks_per_column() const override;
   WaveletScheme scheme() const { return scheme_; }
@@ -137,7 +174,9 @@ class WaveletGreensOperator final : public GreensOperator {
   WaveletScheme scheme_ = WaveletScheme::lifted_linear;
   double epsilon_ = 0;
   std::unique_ptr<SurfaceWaveletTransform> free_w_, fixed_w_;
-  std::unique_ptr<Columns> columns_;
+  std::vector<std::unique_ptr<Columns>> columns_;  // [level], null where not stored
+  struct Scratch;
+  std::unique_ptr<Scratch> scratch_;
   Eigen::MatrixXd body_force_;  // B~ (3n x 3, domain order), or empty
 };
 

@@ -26,6 +26,7 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <unordered_map>
 #include <vector>
 
 #include <Eigen/Core>
@@ -47,6 +48,7 @@ struct SimulatorOptions {
   double density = 1.0;            // mass per volume, for gravity(): b = density g
   int max_contact_iterations = 60; // active-set rounds per solve
   double contact_tolerance = 1e-9; // penetration allowed, relative to the model's bounding-box diagonal
+  double budget_us = 0;            // graceful degradation: per-solve time budget (0: none), see set_budget
   CapacitanceOptions capacitance;
 };
 
@@ -58,6 +60,11 @@ struct SolveReport {
   int contact_iterations = 0;
   bool contact_converged = true;
   double max_penetration = 0;                       // after the solve, length units (0 without an obstacle)
+  // Graceful degradation (set_budget): the user constraints were moved to a coarser level.
+  bool degraded = false;
+  int level = -1;            // the coarsest constraint level of the user constraints solved (-1: none)
+  bool over_budget = false;  // even the coarsest level was predicted over the budget (solved there anyway)
+  double predicted_us = 0;   // the cost model's prediction for the set solved
   CapacitanceCounters capacitance;                  // cumulative
 };
 
@@ -84,6 +91,19 @@ class Simulator {
   void displace(std::int32_t vertex, const Eigen::Vector3d& u);
   void constrain_normal(std::int32_t vertex, double normal_displacement, std::optional<Eigen::Vector3d> normal = std::nullopt);
   void release(std::int32_t vertex);
+  // The constraint level of later displace / constrain_normal calls (hierarchical constraints,
+  // algorithms.md §10): the prescribed displacement acts at the level-l vertex and the unknown
+  // traction is a multiple of φ[l, vertex]. -1 (default) = the model's finest level. Throws
+  // gf::Error for a level the model does not store.
+  void set_constraint_level(int level);
+  // Graceful degradation (paper §8.2, algorithms.md §10): before each solve, predict its cost from
+  // flop counts (capacitance update or refactorisation, the solve) at a flop rate calibrated at
+  // start-up and corrected by every measured solve; while the prediction exceeds `us`, move every
+  // user constraint one level coarser (to an ancestor vertex of that level; constraints that land
+  // on the same vertex merge, their prescribed displacements averaged). 0 turns it off.
+  void set_budget(double us);
+  double flops_per_us() const { return flop_rate_; }
+  int constraint_level() const { return constraint_level_; }
   void clear();  // every traction, constraint, the body force and the probe
   void set_obstacle(const Obstacle& obstacle);
   const Obstacle& obstacle() const { return obstacle_; }
@@ -111,13 +131,21 @@ class Simulator {
   double model_size() const { return model_size_; }                  // bounding-box diagonal
 
  private:
+  struct Term {  // one GF column of the field with its traction weight (physical)
+    std::int32_t vertex;
+    int level;
+    Eigen::Vector3d w;
+  };
   struct UserConstraint {
     Constraint c;
     Eigen::Vector3d displacement = Eigen::Vector3d::Zero();  // full
     double normal_displacement = 0;                          // normal only
   };
-  void check_free(std::int32_t vertex, const char* what) const;
-  void build_constraints();  // constraints_, prescribed_, p̄ from the state
+  void check_free(std::int32_t vertex, const char* what, int level) const;
+  void build_constraints(const std::vector<UserConstraint>& users);  // constraints_, prescribed_, p̄
+  std::vector<UserConstraint> coarsened(const std::vector<UserConstraint>& users) const;  // one level coarser
+  double predict_flops(const std::vector<UserConstraint>& users) const;
+  void calibrate();
   std::size_t constraint_index_of(std::int32_t vertex) const;
   void set_traction_field(const std::vector<Eigen::Vector3d>& constraint_traction);
   void solve_fixed_set();    // one solve of constraints_ (user + contact)
@@ -155,21 +183,22 @@ class Simulator {
   std::vector<double> prescribed_, solved_prescribed_;
   Eigen::MatrixXd pbar_;                        // n x 3 physical: p̄, on pbar_vertices_
   std::vector<std::int32_t> pbar_vertices_;
+  std::vector<Term> load_terms_, field_terms_;  // p̄ as columns; p̄ + D g_S as columns (levels as constrained)
+  int constraint_level_ = -1;
+  std::vector<std::pair<std::int32_t, double>> basis_scratch_;
   Eigen::VectorXd rhs_, solved_gs_;             // D^T v0 and g_S (E-scaled), capacitance order
   // The traction field p̄ + D g_S (physical), on traction_vertices_.
   std::vector<std::int32_t> traction_vertices_;
   Eigen::MatrixXd traction_field_;
   // Terms currently inside each accumulator (temporal coherence): scaled weights by vertex.
   struct Applied {
-    Eigen::MatrixXd w;  // n x 3
-    std::vector<std::int32_t> vertices;
-    std::vector<char> in;
+    std::unordered_map<std::int64_t, Eigen::Vector3d> w;  // key level * n + vertex -> scaled weight
     Eigen::Vector3d body = Eigen::Vector3d::Zero();
     std::int64_t adds = 0;
   };
-  void sync(GreensAccumulator& acc, Applied& applied, const std::vector<std::int32_t>& vertices, const Eigen::MatrixXd& weights_physical,
-            const Eigen::Vector3d& body_physical);
+  void sync(GreensAccumulator& acc, Applied& applied, const std::vector<Term>& terms, const Eigen::Vector3d& body_physical);
   Applied load_applied_, field_applied_;
+  std::unordered_map<std::int64_t, Eigen::Vector3d> target_;  // sync's scratch
   std::vector<char> mark_;                      // scratch, all 0 between calls
   std::vector<std::int32_t> slot_;              // scratch, all -1 between calls
   Eigen::MatrixXd field_;         // n x 3: u at free vertices, p / E at fixed ones
@@ -183,6 +212,8 @@ class Simulator {
   double model_size_ = 1;
   Eigen::Vector3d centroid_ = Eigen::Vector3d::Zero();
   double bounding_radius_ = 0;
+  double flop_rate_ = 0;        // flops per microsecond of capacitance work (calibrated, then corrected)
+  double last_predicted_flops_ = 0;
 };
 
 // The direct solver of the model's own discretisation (the BEM on its finest mesh and material),

@@ -1,0 +1,214 @@
+// Hierarchical constraints in the simulator (algorithms.md §10, paper eq. 65-69): the CMA on the
+// hierarchy equals a direct BEM solve of the same hierarchical boundary value problem, in which
+// every constrained level-l vertex k carries the traction field g φ[l,k] with g unknown.
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <cstdio>
+#include <random>
+
+#include "formats/greens_file.h"
+#include "formats/hier_greens_file.h"
+#include "gf/bem_assembly.h"
+#include "gf/dense_lu.h"
+#include "gf/error.h"
+#include "gf/green_functions.h"
+#include "gf/greens_operator.h"
+#include "gf/hierarchical_greens.h"
+#include "gf/loop_subdivide.h"
+#include "gf/shapes.h"
+#include "gf/simulator.h"
+
+using namespace gf;
+
+namespace {
+
+struct Model {
+  formats::MeshFile mesh;
+  formats::GreensFile greens;
+  Material material{2.5, 0.3};
+};
+
+const Model& model() {
+  static const Model m = [] {
+    Model out;
+    const TriMesh base = make_icosahedron();
+    out.mesh.topology = check_closed_manifold(base, "ico");
+    out.mesh.mesh = loop_subdivide(base, 3);
+    out.mesh.support = select_support(out.mesh.mesh, {"lowest:0.2"}, "ico");
+    GreenFunctions gfs = compute_green_functions(out.mesh.mesh.finest_mesh(), out.mesh.support->fixed, out.material);
+    out.greens = formats::make_greens_file(out.mesh, std::move(gfs), "free", false, "{}");
+    return out;
+  }();
+  return m;
+}
+
+struct HierConstraint {
+  std::int32_t vertex;
+  int level;
+  Eigen::Vector3d u;
+};
+
+// Direct solve of H u = G p with p = Σ_i g_i φ[l_i, k_i] + p̄ (physical units).
+void direct_solve(const Model& m, HierarchicalFilter filter, const std::vector<HierConstraint>& cs, std::int32_t loaded,
+                  const Eigen::Vector3d& load, Eigen::MatrixXd& u, Eigen::MatrixXd& p) {
+  const TriMesh mesh = m.mesh.mesh.finest_mesh();
+  const std::int64_t n = mesh.num_vertices();
+  const BemMatrices bem = assemble_bem_matrices(mesh, m.material);
+  const Support& sup = *m.mesh.support;
+  const HierarchicalBasis H(m.mesh.mesh, sup, filter);
+  const std::vector<std::int32_t> free = sup.free_domain();
+  std::vector<int> constrained(static_cast<std::size_t>(n), -1);
+  for (std::size_t i = 0; i < cs.size(); ++i) constrained[cs[i].vertex] = static_cast<int>(i);
+  // Unknown columns: u at free unconstrained vertices, p at fixed ones, g per constraint.
+  Eigen::MatrixXd A(3 * n, 3 * n);
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(3 * n);
+  std::vector<std::pair<char, std::int32_t>> unknown;  // ('u', v), ('p', v), ('g', i)
+  Eigen::Index col = 0;
+  for (std::int64_t v = 0; v < n; ++v) {
+    if (sup.fixed[v]) {
+      A.middleCols<3>(col) = -bem.G.middleCols<3>(3 * v);
+      unknown.push_back({'p', static_cast<std::int32_t>(v)});
+    } else if (constrained[v] < 0) {
+      A.middleCols<3>(col) = bem.H.middleCols<3>(3 * v);
+      unknown.push_back({'u', static_cast<std::int32_t>(v)});
+    } else {
+      const HierConstraint& c = cs[static_cast<std::size_t>(constrained[v])];
+      b.noalias() -= bem.H.middleCols<3>(3 * v) * c.u;
+      // -G φ[l,k]: the traction field's columns, weighted by the basis function's nodal values.
+      const Eigen::SparseMatrix<double> B = H.basis(c.level);
+      const std::int64_t k = std::lower_bound(free.begin(), free.end(), c.vertex) - free.begin();
+      Eigen::MatrixXd gcol = Eigen::MatrixXd::Zero(3 * n, 3);
+      for (Eigen::SparseMatrix<double>::InnerIterator it(B, k); it; ++it)
+        gcol.noalias() -= it.value() * bem.G.middleCols<3>(3 * static_cast<Eigen::Index>(free[it.row()]));
+      A.middleCols<3>(col) = gcol;
+      unknown.push_back({'g', constrained[v]});
+    }
+    col += 3;
+  }
+  b.noalias() += bem.G.middleCols<3>(3 * loaded) * load;
+  const Eigen::VectorXd x = DenseLU(A).solve(b);
+  u = Eigen::MatrixXd::Zero(n, 3);
+  p = Eigen::MatrixXd::Zero(n, 3);
+  p.row(loaded) = load.transpose();
+  for (std::size_t j = 0; j < unknown.size(); ++j) {
+    const Eigen::Vector3d xj = x.segment<3>(3 * static_cast<Eigen::Index>(j));
+    const auto [kind, idx] = unknown[j];
+    if (kind == 'u') u.row(idx) = xj.transpose();
+    else if (kind == 'p') p.row(idx) = xj.transpose();
+    else {
+      const HierConstraint& c = cs[static_cast<std::size_t>(idx)];
+      u.row(c.vertex) = c.u.transpose();
+      const Eigen::SparseMatrix<double> B = H.basis(c.level);
+      const std::int64_t k = std::lower_bound(free.begin(), free.end(), c.vertex) - free.begin();
+      for (Eigen::SparseMatrix<double>::InnerIterator it(B, k); it; ++it) p.row(free[it.row()]) += it.value() * xj.transpose();
+    }
+  }
+}
+
+double relative(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) { return (a - b).norm() / b.norm(); }
+
+}  // namespace
+
+TEST(HierarchicalSimulator, MixedLevelsEqualADirectSolveOfTheHierarchicalProblem) {
+  const Model& m = model();
+  for (HierarchicalFilter filter : {HierarchicalFilter::linear, HierarchicalFilter::butterfly}) {
+    const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, filter, 0, 0, true);
+    auto op = std::make_shared<DenseGreensOperator>(h);
+    Simulator sim(op);
+    // Constraints at levels 0, 1, 2 and 3 (finest), on free vertices of those levels near the top.
+    std::vector<HierConstraint> cs;
+    const auto& V = m.mesh.mesh.V;
+    const auto& lc = m.mesh.mesh.level_count;
+    for (int level = 0; level <= 3; ++level) {
+      int taken = 0;
+      for (std::int64_t v = level ? lc[level - 1] : 0; v < lc[level] && taken < 2; ++v)
+        if (!m.mesh.support->fixed[v] && V(v, 2) > 0.2) {
+          cs.push_back({static_cast<std::int32_t>(v), level, Eigen::Vector3d(0.01 * level, -0.02, -0.03 + 0.005 * taken)});
+          ++taken;
+        }
+    }
+    ASSERT_EQ(cs.size(), 8u);
+    for (const auto& c : cs) {
+      sim.set_constraint_level(c.level);
+      sim.displace(c.vertex, c.u);
+    }
+    std::int32_t loaded = -1;
+    for (std::int64_t v = lc[3] - 1; v >= 0 && loaded < 0; --v)
+      if (!m.mesh.support->fixed[v] && V(v, 2) < 0.1) loaded = static_cast<std::int32_t>(v);
+    const Eigen::Vector3d load(0.05, 0.02, -0.04);
+    sim.set_traction(loaded, load);
+    const SolveReport r = sim.solve();
+    EXPECT_EQ(r.constraints, 8);
+    Eigen::MatrixXd u, p;
+    direct_solve(m, filter, cs, loaded, load, u, p);
+    EXPECT_LT(relative(sim.displacements(), u), 1e-9) << to_string(filter);
+    EXPECT_LT(relative(sim.tractions(), p), 1e-9) << to_string(filter);
+    // The force is Σ g_i ∫φ[l_i, k_i] = Σ_v a_v (p_v - p̄_v) over the free vertices.
+    Eigen::Vector3d reaction = Eigen::Vector3d::Zero();
+    const Eigen::MatrixXd P = sim.tractions();
+    for (std::int64_t v = 0; v < P.rows(); ++v)
+      if (!m.mesh.support->fixed[v]) reaction += m.greens.nodal_area[v] * (P.row(v).transpose() - (v == loaded ? load : Eigen::Vector3d::Zero()));
+    EXPECT_LT((r.force - reaction).norm(), 1e-9 * r.force.norm()) << to_string(filter);
+  }
+}
+
+TEST(HierarchicalSimulator, CoarseConstraintsCutTheCapacitanceSize) {
+  const Model& m = model();
+  const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 0, 0, true);
+  auto op = std::make_shared<DenseGreensOperator>(h);
+  EXPECT_EQ(op->levels_text(), "0, 1, 2, 3");
+  Simulator sim(op);
+  EXPECT_THROW(sim.set_constraint_level(7), Error);
+  sim.set_constraint_level(1);
+  // A level-3 vertex is not a level-1 vertex.
+  const std::int32_t fine = static_cast<std::int32_t>(m.mesh.mesh.level_count[2] + 5);
+  try {
+    sim.displace(fine, Eigen::Vector3d::Zero());
+    ADD_FAILURE() << "accepted a fine vertex at level 1";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("not a level-1 vertex"), std::string::npos) << e.what();
+  }
+}
+
+// Graceful degradation: a large patch at the finest level is over a small budget; the simulator
+// moves it to coarser levels, predicts within the budget, and the solution stays close to the
+// finest one (the popping: the jump when the level changes).
+TEST(HierarchicalSimulator, DegradesToACoarserLevelUnderABudget) {
+  const Model& m = model();
+  const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 0, 0, true);
+  auto op = std::make_shared<DenseGreensOperator>(h);
+  const auto& V = m.mesh.mesh.V;
+  std::vector<std::int32_t> patch;
+  for (std::int64_t v = 0; v < V.rows(); ++v)
+    if (!m.mesh.support->fixed[v] && V(v, 2) > 0.55) patch.push_back(static_cast<std::int32_t>(v));
+  ASSERT_GT(patch.size(), 60u);
+  auto press = [&](Simulator& sim, double depth) {
+    for (std::int32_t v : patch) sim.displace(v, Eigen::Vector3d(0, 0, -depth));
+  };
+  Simulator fine(op), degraded(op);
+  press(fine, 0.02);
+  press(degraded, 0.02);
+  const SolveReport rf = fine.solve();
+  EXPECT_FALSE(rf.degraded);
+  EXPECT_EQ(rf.level, 3);
+  // A budget the finest patch cannot meet: the cost model says so and a coarser level is used.
+  const double budget = 50;  // us; the finest patch (m = 3 x 73) predicts about 1 ms
+  degraded.set_budget(budget);
+  const SolveReport rd = degraded.solve();
+  EXPECT_TRUE(rd.degraded);
+  EXPECT_LT(rd.level, 3);
+  EXPECT_LT(rd.constraints, rf.constraints);
+  EXPECT_TRUE(rd.over_budget || rd.predicted_us <= budget);
+  // Coarse constraints hold the coarse vertices; the force and the field stay close.
+  const double force_jump = (rd.force - rf.force).norm() / rf.force.norm();
+  const double field_jump = (degraded.displacements() - fine.displacements()).norm() / fine.displacements().norm();
+  std::printf("degradation: %lld -> %lld constraints, level %d, force jump %.3g, field jump %.3g, predicted %.1f us (budget %.1f)\n",
+              static_cast<long long>(rf.constraints), static_cast<long long>(rd.constraints), rd.level, force_jump, field_jump, rd.predicted_us,
+              budget);
+  EXPECT_LT(field_jump, 0.5);
+  // No budget again: back to the finest level, exactly the finest solution.
+  degraded.set_budget(0);
+  degraded.solve();
+  EXPECT_LT((degraded.displacements() - fine.displacements()).norm(), 1e-12 * fine.displacements().norm());
+}
