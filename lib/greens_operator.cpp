@@ -20,8 +20,10 @@ namespace {
 
 // Mesh, support, material and the rows; the columns are registered per level by the caller.
 void init_common(const formats::GreensFile& g, MultiresMesh& mesh, Support& support, Eigen::VectorXd& area, double& E,
-                 double& nu, std::string& method, std::vector<std::int32_t>& row_of_vertex, std::int64_t& num_free) {
+                 double& nu, std::string& method, std::vector<std::int32_t>& row_of_vertex, std::int64_t& num_free,
+                 std::string* discretisation = nullptr) {
   method = g.method;
+  if (discretisation) *discretisation = g.discretisation;
   if (!g.mesh.support) throw Error("the model has no support");
   mesh = g.mesh.mesh;
   support = *g.mesh.support;
@@ -184,7 +186,7 @@ class DenseAccumulator final : public GreensAccumulator {
 
 DenseGreensOperator::DenseGreensOperator(std::shared_ptr<const formats::GreensFile> greens) {
   const formats::GreensFile& g = *greens;
-  init_common(g, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_);
+  init_common(g, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_, &discretisation_);
   if (g.xi.cols() != 3 * static_cast<Eigen::Index>(g.column_vertices.size()) || g.xi.rows() != 3 * num_vertices())
     throw Error("the dense model's GF columns are not in memory");
   const int level = file_level(g);
@@ -199,7 +201,7 @@ DenseGreensOperator::DenseGreensOperator(std::shared_ptr<const formats::GreensFi
 
 DenseGreensOperator::DenseGreensOperator(const formats::HierGreensFile& h) {
   if (!h.dense) throw Error("the hierarchy is stored as thresholded wavelet blocks: use the wavelet operator");
-  init_common(h.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_);
+  init_common(h.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_, &discretisation_);
   xi_.assign(h.levels.size(), nullptr);
   for (std::size_t l = 0; l < h.levels.size(); ++l) {
     auto g = std::make_shared<formats::GreensFile>(formats::level_greens_file(h, static_cast<int>(l)));
@@ -424,7 +426,7 @@ void WaveletGreensOperator::build_transforms(LiftingIntegrals integrals) {
 }
 
 WaveletGreensOperator::WaveletGreensOperator(const formats::SparseGreensFile& s) {
-  init_common(s.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_);
+  init_common(s.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_, &discretisation_);
   scheme_ = s.scheme;
   epsilon_ = s.sparse.epsilon;
   const int level = file_level(s.greens);
@@ -438,7 +440,7 @@ WaveletGreensOperator::WaveletGreensOperator(const formats::SparseGreensFile& s)
 }
 
 WaveletGreensOperator::WaveletGreensOperator(const formats::WaveletGreensFile& w) {
-  init_common(w.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_);
+  init_common(w.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_, &discretisation_);
   if (w.greens.xi.rows() != 3 * num_vertices()) throw Error("the wavelet model's GF columns are not in memory");
   scheme_ = w.scheme;
   epsilon_ = 0;
@@ -455,7 +457,7 @@ WaveletGreensOperator::WaveletGreensOperator(const formats::WaveletGreensFile& w
 
 WaveletGreensOperator::WaveletGreensOperator(const formats::HierGreensFile& h) {
   if (h.dense) throw Error("the hierarchy is stored dense: use the dense operator");
-  init_common(h.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_);
+  init_common(h.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_, &discretisation_);
   scheme_ = h.scheme;
   epsilon_ = h.epsilon;
   columns_.resize(h.levels.size());

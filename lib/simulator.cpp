@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <cmath>
 #include <set>
 #include <utility>
@@ -10,6 +11,9 @@
 
 #include "gf/bem_reference_solver.h"
 #include "gf/closed_manifold.h"
+#include "gf/fem_materials.h"
+#include "gf/fem_reference_solver.h"
+#include "gf/tet_mesh.h"
 #include "gf/error.h"
 
 namespace gf {
@@ -821,9 +825,41 @@ Eigen::Vector3d Simulator::proxy_position() {
   return model_->mesh().V.row(proxy_vertex_).transpose() + displacement(proxy_vertex_);
 }
 
+namespace {
+// A number after "key": in the GF file's discretisation JSON (written by gf-precompute).
+std::optional<double> json_number(const std::string& json, const std::string& key) {
+  const std::string k = "\"" + key + "\": ";
+  const std::size_t at = json.find(k);
+  if (at == std::string::npos) return std::nullopt;
+  const char* p = json.c_str() + at + k.size();
+  char* end = nullptr;
+  const double v = std::strtod(p, &end);
+  if (end == p) return std::nullopt;
+  return v;
+}
+}  // namespace
+
 std::shared_ptr<const ReferenceSolver> make_reference_solver(const GreensOperator& model) {
   if (model.method().rfind("bem", 0) == 0)
     return std::make_shared<BemReferenceSolver>(model.mesh().finest_mesh(), Material{model.youngs_modulus(), model.poisson_ratio()});
+  if (model.method().rfind("fem", 0) == 0) {
+    // The same tetrahedral mesh again (TetGen is deterministic for the same surface and switches),
+    // homogeneous isotropic material only: the regions are recorded as text, not re-read.
+    const std::string& d = model.discretisation();
+    const auto q = json_number(d, "radius_edge_ratio_bound"), a = json_number(d, "max_volume_bound");
+    if (!q || !a) throw Error("the FEM model does not record its tetrahedral mesh options (radius_edge_ratio_bound, max_volume_bound)");
+    const std::size_t list = d.find("\"materials\": [\"base: isotropic");
+    const std::size_t close = list == std::string::npos ? list : d.find(']', list);
+    if (list == std::string::npos || d.find("\", \"", list) < close)
+      throw Error("--reference on FEM models supports a homogeneous isotropic material only (this model records another)");
+    TetMeshOptions tets;
+    tets.radius_edge_ratio = *q;
+    tets.max_volume = *a;
+    tets.order = model.method() == "fem-quadratic-tet" ? 2 : 1;
+    MaterialLayout layout;
+    layout.base = isotropic_material(model.youngs_modulus(), model.poisson_ratio());
+    return std::make_shared<FemReferenceSolver>(model.mesh().finest_mesh(), tets, layout, "model");
+  }
   throw Error(fmt::format("no direct solver for models computed by '{}'", model.method()));
 }
 

@@ -89,6 +89,7 @@ class GreensOperator {
   bool is_fixed(std::int32_t vertex) const { return support_.fixed[static_cast<std::size_t>(vertex)] != 0; }
   bool has_body_force() const { return has_body_force_; }
   const std::string& method() const { return method_; }  // how the GFs were computed, e.g. "bem-linear-collocation"
+  const std::string& discretisation() const { return discretisation_; }  // the GF file's JSON record of it
   virtual std::string kind() const = 0;  // "dense" | "wavelet <scheme> eps <ε>"
 
   virtual std::unique_ptr<GreensAccumulator> accumulator() const = 0;
@@ -114,7 +115,7 @@ class GreensOperator {
   Eigen::VectorXd nodal_area_;
   double youngs_modulus_ = 1, poisson_ratio_ = 0.3;
   bool has_body_force_ = false;
-  std::string method_;
+  std::string method_, discretisation_;
   std::vector<std::int32_t> row_of_vertex_;     // vertex -> row block in domain order
   std::vector<std::vector<std::int32_t>> column_of_vertex_;  // [level][vertex] -> block column, -1; empty: level not stored
   std::vector<Eigen::VectorXd> phi_integral_;   // [level][column], coarse levels
