@@ -11,6 +11,7 @@
 
 #include "gf/bem_reference_solver.h"
 #include "gf/closed_manifold.h"
+#include "gf/dense_lu.h"
 #include "gf/fem_materials.h"
 #include "gf/fem_reference_solver.h"
 #include "gf/tet_mesh.h"
@@ -77,6 +78,10 @@ Simulator::Simulator(std::shared_ptr<const GreensOperator> model, std::shared_pt
   bounding_radius_ = 0;
   for (std::int64_t v = 0; v < n; ++v) bounding_radius_ = std::max(bounding_radius_, (V.row(v).transpose() - centroid_).norm());
   if (options_.budget_us > 0) calibrate();
+  // Warm up LAPACK / OpenBLAS (its first call starts threads, milliseconds) here rather than in
+  // the first frame of a haptic loop.
+  DenseLU warm(Eigen::MatrixXd::Identity(4, 4));
+  (void)warm;
 }
 
 Simulator::~Simulator() = default;
@@ -349,6 +354,20 @@ void Simulator::calibrate() {
     best = std::min(best, std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
   }
   flop_rate_ = 2.0 * static_cast<double>(m * m * 3) / std::max(best, 1e-3);
+  // Reading capacitance entries: dense storage is a copy, wavelet storage a selective
+  // reconstruction per block after scattering the column: time a few, in flop equivalents.
+  std::vector<std::int32_t> free;
+  for (std::int64_t v = 0; v < num_vertices() && free.size() < 64; v += std::max<std::int64_t>(1, num_vertices() / 64))
+    if (model_->has_column(static_cast<std::int32_t>(v))) free.push_back(static_cast<std::int32_t>(v));
+  if (free.size() >= 8) {
+    const std::vector<std::int32_t> rows(free.begin(), free.begin() + 8);
+    Eigen::MatrixXd out(3 * rows.size(), 3);
+    const auto t0 = std::chrono::steady_clock::now();
+    for (std::size_t c = 8; c < std::min<std::size_t>(free.size(), 24); ++c) model_->column_blocks(free[c], rows, out);
+    const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+    const double blocks = 8.0 * static_cast<double>(std::min<std::size_t>(free.size(), 24) - 8);
+    block_read_flops_ = std::max(18.0, us / std::max(blocks, 1.0) * flop_rate_);
+  }
 }
 
 double Simulator::predict_flops(const std::vector<UserConstraint>& users) const {
@@ -370,7 +389,7 @@ double Simulator::predict_flops(const std::vector<UserConstraint>& users) const 
   }
   const double m_old = static_cast<double>(capacitance_.scalar_size());
   changed += std::max(0.0, static_cast<double>(current.size()) - (s - changed));  // removals
-  const double block_read = model_->kind() == "dense" ? 18.0 : 600.0;  // flops per 3x3 block of Ξ_SS
+  const double block_read = block_read_flops_;  // per 3x3 block of Ξ_SS (calibrated)
   const double update = changed * (CapacitanceMatrix::update_flops(std::max(m, m_old), 3) + 2 * s * block_read);
   const double factor = CapacitanceMatrix::factor_flops(m) + s * s * block_read;
   return (changed > 0 ? std::min(update, factor) : 0.0) + 2.0 * m * m + 18.0 * s;

@@ -214,6 +214,7 @@ class Simulator {
   double bounding_radius_ = 0;
   double flop_rate_ = 0;        // flops per microsecond of capacitance work (calibrated, then corrected)
   double last_predicted_flops_ = 0;
+  double block_read_flops_ = 18;  // cost of reading one capacitance block, in flops (calibrated)
 };
 
 // The direct solver of the model's own discretisation (the BEM on its finest mesh and material),
