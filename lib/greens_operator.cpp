@@ -159,6 +159,11 @@ class DenseAccumulator final : public GreensAccumulator {
   void rows(const std::vector<std::int32_t>& vertices, Eigen::Ref<Eigen::MatrixXd> out) override {
     for (std::size_t a = 0; a < vertices.size(); ++a) out.row(static_cast<Eigen::Index>(a)) = row(vertices[a]).transpose();
   }
+  void up_to_level(int level, Eigen::Ref<Eigen::MatrixXd> out) override {
+    flush();
+    const std::int64_t nl = op_.mesh().level_count[static_cast<std::size_t>(level)];
+    for (std::int64_t v = 0; v < nl; ++v) out.row(v) = v_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
+  }
   void all(Eigen::Ref<Eigen::MatrixXd> out) override {
     flush();
     const std::int64_t n = op_.num_vertices();
@@ -388,6 +393,15 @@ class WaveletAccumulator final : public GreensAccumulator {
   }
   void rows(const std::vector<std::int32_t>& vertices, Eigen::Ref<Eigen::MatrixXd> out) override {
     for (std::size_t a = 0; a < vertices.size(); ++a) out.row(static_cast<Eigen::Index>(a)) = row(vertices[a]).transpose();
+  }
+  void up_to_level(int level, Eigen::Ref<Eigen::MatrixXd> out) override {
+    const std::int64_t n = op_.num_vertices(), nf = op_.num_free_;
+    work_.resize(3 * n);
+    for (std::int64_t r = 0; r < n; ++r) work_.segment<3>(3 * r) = g4_.segment<3>(4 * r);
+    op_.free_w_->inverse_to_level(work_.data(), level);
+    op_.fixed_w_->inverse_to_level(work_.data() + 3 * nf, level);
+    const std::int64_t nl = op_.mesh().level_count[static_cast<std::size_t>(level)];
+    for (std::int64_t v = 0; v < nl; ++v) out.row(v) = work_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
   }
   void all(Eigen::Ref<Eigen::MatrixXd> out) override {
     // One inverse transform per domain (§8 step 7) on a 3-per-vertex copy: g stays the coefficients.

@@ -13,6 +13,7 @@
 #include "gf/closed_manifold.h"
 #include "gf/dense_lu.h"
 #include "gf/fem_materials.h"
+#include "gf/loop_subdivide.h"
 #include "gf/fem_reference_solver.h"
 #include "gf/tet_mesh.h"
 #include "gf/error.h"
@@ -810,6 +811,37 @@ Eigen::MatrixXd Simulator::displacements(const std::vector<std::int32_t>& vertic
 const Eigen::MatrixXd& Simulator::displacements() {
   evaluate_field();
   return displacement_;
+}
+
+Eigen::MatrixXd Simulator::displacements_at_level(int level) {
+  const MultiresMesh& mesh = model_->mesh();
+  if (level < 0 || level > mesh.levels) throw Error(fmt::format("level {} is outside 0..{}", level, mesh.levels));
+  const std::int64_t nl = mesh.level_count[static_cast<std::size_t>(level)];
+  Eigen::MatrixXd u(nl, 3);
+  if (reference_) {
+    u = displacements().topRows(nl);
+    return u;
+  }
+  sync(*field_sum_, field_applied_, field_terms_, body_force_);
+  field_sum_->up_to_level(level, u);
+  for (std::int64_t v = 0; v < nl; ++v)
+    if (model_->is_fixed(static_cast<std::int32_t>(v))) u.row(v).setZero();
+  std::size_t o = 0;
+  for (const Constraint& c : constraints_) {
+    if (!c.normal_only && c.vertex < nl) u.row(c.vertex) = Eigen::RowVector3d(prescribed_[o], prescribed_[o + 1], prescribed_[o + 2]);
+    o += c.size();
+  }
+  return u;
+}
+
+MatrixX3d Simulator::detail_positions(int level) {
+  const MultiresMesh& mesh = model_->mesh();
+  MatrixX3d u = displacements_at_level(level);
+  for (int l = level; l < mesh.levels; ++l) {
+    const SubdivisionStep step = subdivide_connectivity(mesh.faces[static_cast<std::size_t>(l)], u.rows());
+    u = loop_positions(u, mesh.faces[static_cast<std::size_t>(l)], step, mesh.weights);
+  }
+  return mesh.V + u;
 }
 
 Eigen::Vector3d Simulator::traction(std::int32_t vertex) {

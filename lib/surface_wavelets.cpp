@@ -206,7 +206,12 @@ void SurfaceWaveletTransform::forward_one(double* x) const {
   }
 }
 
-void SurfaceWaveletTransform::inverse_one(double* x) const {
+void SurfaceWaveletTransform::inverse_to_level(double* x, int level) const {
+  if (level < 0 || level > levels_) throw Error(fmt::format("wavelet transform: level {} is outside 0..{}", level, levels_));
+  inverse_one(x, level);
+}
+
+void SurfaceWaveletTransform::inverse_one(double* x, int max_level) const {
   const std::int64_t n0 = count_[0];
   const std::int64_t* pp = pred_ptr_.data();
   const std::int32_t* pi = pred_idx_.data();
@@ -215,7 +220,7 @@ void SurfaceWaveletTransform::inverse_one(double* x) const {
   const std::int32_t* ui = upd_idx_.data();
   const double* uw = upd_w_.data();
   const bool lifted = is_lifted(scheme_);
-  for (int l = 0; l < levels_; ++l) {
+  for (int l = 0; l < std::min(levels_, max_level); ++l) {
     const std::int64_t b = count_[l], e = count_[l + 1];
     if (lifted)
       for (std::int64_t j = b; j < e; ++j) {

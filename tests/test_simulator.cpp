@@ -177,7 +177,9 @@ TEST(Capacitance, UpdatesAgreeWithRefactoring) {
   }
   EXPECT_EQ(updated.counters().factorisations, 1);  // the empty set at construction
   EXPECT_GT(updated.counters().removals, 10);
-  RecordProperty("worst_relative_difference", std::to_string(worst));
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3g", worst);
+  RecordProperty("worst_relative_difference", text);
 }
 
 TEST(Capacitance, CacheReturnsAFactorisationWhenASetComesBack) {
@@ -364,4 +366,29 @@ TEST(Simulator, BadInputIsRefusedAndTheStateSurvives) {
   EXPECT_THROW(sim.set_obstacle(bad), Error);
   sim.displace(free, Eigen::Vector3d(0, 0, -0.01));
   EXPECT_EQ(sim.solve().constraints, 1);
+}
+
+// Level of detail: the field at the level-l vertices only, and the finest surface drawn from it.
+TEST(Simulator, LevelOfDetail) {
+  const Model& m = small_model();  // L = 2
+  Simulator dense(m.dense);
+  const formats::WaveletGreensFile w = formats::make_wavelet_greens_file(*m.greens, WaveletScheme::linear, false);
+  Simulator fast(std::make_shared<WaveletGreensOperator>(w));  // unlifted: coarse coefficients are samples
+  random_problem(dense, 6, 21);
+  random_problem(fast, 6, 21);
+  dense.solve();
+  fast.solve();
+  const Eigen::MatrixXd& all = dense.displacements();
+  for (int l = 0; l <= 2; ++l) {
+    const std::int64_t nl = m.mesh.mesh.level_count[static_cast<std::size_t>(l)];
+    EXPECT_LT(relative(dense.displacements_at_level(l), all.topRows(nl)), 1e-15) << l;
+    EXPECT_LT(relative(fast.displacements_at_level(l), all.topRows(nl)), 1e-10) << l;
+  }
+  // Drawn at the finest level: exactly the rest positions plus the displacements.
+  EXPECT_LT((dense.detail_positions(2) - (m.mesh.mesh.V + all)).norm(), 1e-15 * m.mesh.mesh.V.norm());
+  // From level 1: the Loop-refined coarse displacements, close to the finest field.
+  const double err = (dense.detail_positions(1) - (m.mesh.mesh.V + all)).norm() / all.norm();
+  EXPECT_LT(err, 0.5);
+  EXPECT_GT(err, 0.0);
+  EXPECT_THROW(dense.displacements_at_level(3), Error);
 }

@@ -59,6 +59,10 @@ class GreensAccumulator {
   virtual Eigen::Vector3d row(std::int32_t vertex) = 0;
   // Every vertex (n x 3, by vertex index).
   virtual void all(Eigen::Ref<Eigen::MatrixXd> out) = 0;
+  // Level of detail (paper §9.1): the field at the level-l vertices K(l) = 0..n_l-1 (n_l x 3).
+  // Dense storage: the exact values there; wavelet storage: the inverse transform run only up to
+  // level l (for lifted schemes these are level-l scaling coefficients, smoothed values).
+  virtual void up_to_level(int level, Eigen::Ref<Eigen::MatrixXd> out) = 0;
 };
 
 class GreensOperator {

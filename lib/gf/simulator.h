@@ -116,6 +116,12 @@ class Simulator {
   Eigen::Vector3d displacement(std::int32_t vertex);
   Eigen::MatrixXd displacements(const std::vector<std::int32_t>& vertices);
   const Eigen::MatrixXd& displacements();  // n x 3 by vertex
+  // Level of detail (paper §9.1-9.2): displacements at the level-l vertices only (n_l x 3; from a
+  // partial inverse transform on wavelet models), and the finest surface drawn from them: the rest
+  // positions plus the level-l displacements refined by Loop subdivision (for Loop's linearity this
+  // is the coarse deformed mesh subdivided plus the rest shape's detail: displacement mapping).
+  Eigen::MatrixXd displacements_at_level(int level);
+  MatrixX3d detail_positions(int level);
   Eigen::Vector3d traction(std::int32_t vertex);  // applied, contact or support traction
   Eigen::MatrixXd tractions();                    // n x 3 by vertex
   const Eigen::Vector3d& constraint_force() const { return last_.force; }

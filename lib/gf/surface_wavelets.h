@@ -96,10 +96,14 @@ class SurfaceWaveletTransform {
   // data of a row-major |D| x 3 matrix (e.g. MatrixX3d of per-vertex vectors) is one block vector.
   void forward(double* x, std::int64_t columns = 1, std::int64_t stride = 0) const;
   void inverse(double* x, std::int64_t columns = 1, std::int64_t stride = 0) const;
+  // Level of detail (paper §9.1): only the inverse steps up to level `level` (0..L); afterwards the
+  // level-`level` domain vertices (locals [0, level_counts()[level])) hold that level's scaling
+  // coefficients and the finer slots are untouched details.
+  void inverse_to_level(double* x, int level) const;
 
  private:
   void forward_one(double* x) const;
-  void inverse_one(double* x) const;
+  void inverse_one(double* x, int max_level = 1 << 30) const;
 
   WaveletScheme scheme_;
   LiftingIntegrals integrals_;
