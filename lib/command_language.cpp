@@ -81,6 +81,10 @@ bool parse_command(std::string_view line, Command& c) {
     arity(w, 2, "release V");
     c.kind = K::release;
     c.vertex = vertex(w[1]);
+  } else if (k == "displacements" && w.size() == 2) {
+    c.kind = K::displacements;
+    c.scalar = 1;  // a level is given
+    c.vertex = vertex(w[1]);
   } else if (k == "clear" || k == "solve" || k == "displacements" || k == "contact" || k == "proxy" || k == "quit" || k == "help") {
     arity(w, 1, std::string(k).c_str());
     c.kind = k == "clear" ? K::clear : k == "solve" ? K::solve : k == "displacements" ? K::displacements
@@ -193,7 +197,7 @@ bool CommandInterpreter::execute(const Command& c, std::string& reply) {
       reply += "ok " + g17(sim_.traction(c.vertex)) + "\n";
       return true;
     case K::displacements: {
-      const Eigen::MatrixXd& u = sim_.displacements();
+      const Eigen::MatrixXd u = c.scalar > 0 ? sim_.displacements_at_level(c.vertex) : sim_.displacements();
       reply += fmt::format("ok {}\n", u.rows());
       for (Eigen::Index v = 0; v < u.rows(); ++v) reply += g17(Eigen::Vector3d(u.row(v).transpose())) + "\n";
       return true;
@@ -238,7 +242,7 @@ bool CommandInterpreter::execute_line(std::string_view line, std::int64_t line_n
 const char* command_language_help() {
   return "traction V PX PY PZ | force V FX FY FZ | displace V UX UY UZ | normal V UN [NX NY NZ] | release V | clear | "
          "gravity GX GY GZ | bodyforce BX BY BZ | probe sphere CX CY CZ R | probe plane PX PY PZ NX NY NZ | "
-         "probe point X Y Z | probe off | level L|finest | budget US | solve | displacement V | displacements | tractionat V | contact | proxy | help | quit";
+         "probe point X Y Z | probe off | level L|finest | budget US | solve | displacement V | displacements [L] | tractionat V | contact | proxy | help | quit";
 }
 
 }  // namespace gf
