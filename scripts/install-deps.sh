@@ -15,6 +15,7 @@ packages=(
   libgtest-dev googletest  # unit and regression tests under CTest
   libbenchmark-dev   # bench/ targets
   libtet1.5-dev tetgen calculix-ccx  # tetrahedral meshes and the independent reference solver
+  python3 gnuplot-nox povray fonts-dejavu-core  # Makefile.models paper/demo: results scripts, plots, pictures
 )
 
 missing=()
