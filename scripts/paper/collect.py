@@ -373,7 +373,7 @@ def main():
     ap.add_argument("--families", default="", help="NAME=m1,m2,m3 ...")
     ap.add_argument("--hier", default="")
     ap.add_argument("--reference", default="")
-    ap.add_argument("--settings", default="", help="NAME|src|levels|fix|method|scheme|eps|fit ...")
+    ap.add_argument("--settings", default="", help="NAME|src|levels|fix|method|scheme|eps|fit ... (fit's blanks as ~)")
     a = ap.parse_args()
     paper, out = a.paper, a.out
     models = a.models.split()
@@ -384,7 +384,7 @@ def main():
         f = s.split("|")
         if len(f) >= 7:
             settings[f[0]] = dict(src=f[1], levels=f[2], fix=f[3], method=f[4], scheme=f[5], epsilon=f[6],
-                                  fit=" ".join(f[7:]).replace("--fit ", "").strip() if len(f) > 7 else "")
+                                  fit=" ".join(f[7:]).replace("~", " ").strip() if len(f) > 7 else "")
 
     # Table I
     t1h = ["model", "source", "levels", "faces", "vertices", "free", "fixed", "free_per_level", "dense_free_free_mb",

@@ -46,6 +46,8 @@ def cmd_scenario(a):
     V, F = read_obj(a.surface)
     N = vertex_normals(V, F)
     u = parse_axis(a.at)
+    if a.up:
+        parse_axis(a.up)
     v = max(range(len(V)), key=lambda i: dot(V[i], u))
     p, n = V[v], N[v]
     d = diagonal(V)
@@ -57,7 +59,7 @@ def cmd_scenario(a):
         f"farthest along {a.at}",
         f"# sphere radius {r:.6g} ({a.radius} diag), depth up to {a.depth * d:.6g} ({a.depth} diag) in {a.frames} steps",
         f"# poke-vertex {v}",
-        f"# poke-up {a.at}",
+        f"# poke-up {a.up or a.at}",
         "solve",
     ]
     for k in range(1, a.frames + 1):
@@ -141,19 +143,24 @@ def cmd_scene(a):
     lo, hi = bounding_box(V + D)
     c = scale(add(lo, hi), 0.5)
     n = vertex_normals(V, F)[vertex]
-    # Look at the dent from the side it faces, a little from above: the horizontal part of the poke
-    # normal, or (a poke from straight above) the axis across which the model is thinnest.
+    # See the dent in profile: a poke from above is seen across the model's thinnest horizontal axis,
+    # a little from above; a poke from the side from beside it (perpendicular to the poke, turned a
+    # little towards it, a little from above).
     h = sub(n, scale(u, dot(n, u)))
     if norm(h) < 0.3:
         others = [k for k in range(3) if abs(u[k]) == 0]
         k = min(others, key=lambda k: hi[k] - lo[k])
         h = [0.0, 0.0, 0.0]
         h[k] = 1.0
-    h = normalize(h)
-    view = normalize(add(h, scale(u, 0.8)))
+        view = normalize(add(h, scale(u, 0.8)))
+    else:
+        h = normalize(h)
+        side = normalize(cross(u, h))
+        view = normalize(add(add(side, scale(h, 0.6)), scale(u, 0.35)))
     right = normalize(cross(u, view))
     up = normalize(cross(view, right))
-    pts = V + D
+    r = sphere[3]
+    pts = V + D + [add(sphere[:3], scale(e, k * r)) for e in (right, up) for k in (-1.0, 1.0)]
     w = max(dot(sub(p, c), right) for p in pts) - min(dot(sub(p, c), right) for p in pts)
     hgt = max(dot(sub(p, c), up) for p in pts) - min(dot(sub(p, c), up) for p in pts)
     shift = 0.58 * w
@@ -196,6 +203,7 @@ def main():
     sc = s.add_parser("scenario", help="write a poke scenario for gf-simulate")
     sc.add_argument("surface")
     sc.add_argument("--at", default="+z", help="poke the vertex farthest along this axis: +x, -x, +y, -y, +z, -z")
+    sc.add_argument("--up", default="", help="the picture's up axis (default: --at)")
     sc.add_argument("--radius", type=float, default=0.12, help="probe sphere radius, fraction of the bounding-box diagonal")
     sc.add_argument("--depth", type=float, default=0.08, help="deepest indentation, fraction of the bounding-box diagonal")
     sc.add_argument("--frames", type=int, default=3, help="indentation steps after the undeformed frame")
