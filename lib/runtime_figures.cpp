@@ -127,13 +127,16 @@ RuntimeFigures measure_runtime(std::shared_ptr<const GreensOperator> model, cons
     }
   };
   std::vector<std::int32_t> patch = nearest(s);
-  for (std::int64_t widen = 4; !usable(patch); widen *= 4) {
+  bool patch_ok = true;
+  for (std::int64_t widen = 4; patch_ok && !usable(patch); widen *= 4) {
     f.patch_spread = true;
-    patch = spread(nearest(widen * s));
-    if (widen * s >= static_cast<std::int64_t>(free.size()) && !usable(patch))
-      throw Error(fmt::format("no {} vertices of this model give a regular capacitance matrix", s));
+    if (widen * s >= 4 * static_cast<std::int64_t>(free.size())) patch_ok = false;  // every spread tried
+    else patch = spread(nearest(widen * s));
   }
-  f.patch_size = s;
+  // No s vertices give a regular C (a very coarse threshold): the patch and capacitance figures
+  // stay 0 with patch_size 0, the others are still measured.
+  f.patch_size = patch_ok ? s : 0;
+  if (patch_ok) {
   {
     Simulator sim(model, sopt);
     const double size = sim.model_size();
@@ -195,6 +198,8 @@ RuntimeFigures measure_runtime(std::shared_ptr<const GreensOperator> model, cons
     (normal_only ? f.capacitance_update_normal_us : f.capacitance_update_us) = median(update_t);
     if (!normal_only) f.capacitance_factor_us = median(factor_t);
   }
+
+  }  // patch_ok
 
   // Column sums and the full evaluation. Dense accumulators defer their sums to the evaluation,
   // so a column's cost is (k columns + evaluation - evaluation alone) / k.
