@@ -103,12 +103,9 @@ void write_frames_file(const std::string& path, const FramesFile& f, h5::Provena
   if (f.timings) w.write("/frames/microseconds", us);
   w.commit();
   if (path == "-") return;
-  try {
-    write_file_atomic(xdmf_sidecar_path(path), format_xdmf(f, std::filesystem::path(path).filename().string()));
-  } catch (...) {
-    std::remove(path.c_str());  // no half-written pair
-    throw;
-  }
+  PendingOutput pending(path);  // no frames file without its sidecar (an error or a signal removes it)
+  write_file_atomic(xdmf_sidecar_path(path), format_xdmf(f, std::filesystem::path(path).filename().string()));
+  pending.keep();
 }
 
 FramesFile read_frames_file(const std::string& path) {
@@ -118,6 +115,8 @@ FramesFile read_frames_file(const std::string& path) {
   f.surface.V = r.read_matrix<double>("/surface/vertices", -1, 3);
   f.surface.F = r.read_matrix<std::int32_t>("/surface/faces", -1, 3);
   const std::int64_t n = f.surface.V.rows();
+  if (f.surface.F.size() > 0 && (f.surface.F.minCoeff() < 0 || f.surface.F.maxCoeff() >= n))
+    throw Error(fmt::format("{}: /surface/faces refers to vertices outside /surface/vertices ({})", path, n));
   const std::int64_t count = r.attr_int("/frames", "count");
   if (count < 0) throw Error(fmt::format("{}: /frames count is {}", path, count));
   f.model = r.attr_string("/frames", "model");
@@ -137,6 +136,8 @@ FramesFile read_frames_file(const std::string& path) {
   const std::vector<double> us = f.timings ? r.read_shape<double>("/frames/microseconds", h5::Dims{F}) : std::vector<double>(F, 0.0);
   if (ptr.front() != 0 || ptr.back() != static_cast<std::int64_t>(contact.size()))
     throw Error(fmt::format("{}: /frames/contact_ptr does not match /frames/contact_vertices", path));
+  for (std::uint64_t i = 0; i < F; ++i)
+    if (ptr[i + 1] < ptr[i]) throw Error(fmt::format("{}: /frames/contact_ptr is not ascending", path));
   for (std::uint64_t i = 0; i < F; ++i) {
     Frame fr;
     const std::string g = frame_group(i);
@@ -150,7 +151,6 @@ FramesFile read_frames_file(const std::string& path) {
     fr.max_penetration = penetration[i];
     fr.level = level[i];
     fr.degraded = degraded[i] != 0;
-    if (ptr[i + 1] < ptr[i]) throw Error(fmt::format("{}: /frames/contact_ptr is not ascending", path));
     fr.contact.assign(contact.begin() + ptr[i], contact.begin() + ptr[i + 1]);
     for (std::int32_t v : fr.contact)
       if (v < 0 || v >= n) throw Error(fmt::format("{}: frame {} has contact vertex {} outside the mesh", path, i, v));

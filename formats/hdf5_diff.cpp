@@ -19,12 +19,19 @@ struct Listing {
   std::map<std::string, H5O_type_t> objects;  // path -> group / dataset
 };
 
+// A structure HDF5 cannot read (a metadata checksum that does not match, a broken index): the
+// comparison stops with an error instead of listing what it could read as differences.
+[[noreturn]] void damaged(const std::string& file, const std::string& what) {
+  H5Eclear2(H5E_DEFAULT);
+  throw Error(fmt::format("{}: cannot read {}: the file is damaged (checksum mismatch or broken structure)", file, what));
+}
+
 Listing list_objects(const std::string& path) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   if (f < 0) throw Error(fmt::format("{}: cannot open as HDF5", path));
   Listing l;
-  H5Ovisit(
+  const herr_t rc = H5Ovisit(
       f, H5_INDEX_NAME, H5_ITER_INC,
       [](hid_t, const char* name, const H5O_info_t* info, void* data) -> herr_t {
         auto* lst = static_cast<Listing*>(data);
@@ -34,6 +41,7 @@ Listing list_objects(const std::string& path) {
       },
       &l);
   H5Fclose(f);
+  if (rc < 0) damaged(path, "its list of objects");
   return l;
 }
 
@@ -46,9 +54,14 @@ struct AttrValue {
 std::map<std::string, AttrValue> read_attrs(const std::string& file, const std::string& object) {
   std::map<std::string, AttrValue> out;
   const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (f < 0) damaged(file, "the file");
   const hid_t o = H5Oopen(f, object.c_str(), H5P_DEFAULT);
+  if (o < 0) {
+    H5Fclose(f);
+    damaged(file, object);
+  }
   std::vector<std::string> names;
-  H5Aiterate2(
+  const herr_t rc = H5Aiterate2(
       o, H5_INDEX_NAME, H5_ITER_INC, nullptr,
       [](hid_t, const char* name, const H5A_info_t*, void* data) -> herr_t {
         static_cast<std::vector<std::string>*>(data)->push_back(name);
@@ -57,6 +70,7 @@ std::map<std::string, AttrValue> read_attrs(const std::string& file, const std::
       &names);
   H5Oclose(o);
   H5Fclose(f);
+  if (rc < 0) damaged(file, "the attributes of " + object);
   Reader r(file);
   for (const auto& n : names) {
     AttrValue v;
@@ -77,7 +91,11 @@ std::map<std::string, AttrValue> read_attrs(const std::string& file, const std::
 
 H5T_class_t dataset_class(const std::string& file, const std::string& path) {
   const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
-  const hid_t d = H5Dopen2(f, path.c_str(), H5P_DEFAULT);
+  const hid_t d = f < 0 ? -1 : H5Dopen2(f, path.c_str(), H5P_DEFAULT);
+  if (d < 0) {
+    if (f >= 0) H5Fclose(f);
+    damaged(file, path);
+  }
   const hid_t t = H5Dget_type(d);
   const H5T_class_t c = H5Tget_class(t);
   H5Tclose(t);

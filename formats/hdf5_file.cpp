@@ -1,9 +1,11 @@
 #include "formats/hdf5_file.h"
 
 #include <hdf5.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <cstring>
 #include <mutex>
 #include <optional>
@@ -12,6 +14,7 @@
 
 #include "gf/atomic_file.h"
 #include "gf/error.h"
+#include "gf/memory.h"
 #include "gf/sha256.h"
 
 namespace gf::h5 {
@@ -19,7 +22,12 @@ namespace {
 
 std::once_flag g_quiet_once;
 void silence_hdf5() {
-  std::call_once(g_quiet_once, [] { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); });
+  std::call_once(g_quiet_once, [] {
+    // No library shutdown at exit: gf closes every file itself, and libhdf5's shutdown crashes on a
+    // file whose close failed (an I/O error): the process must exit 1 with its message, not SIGSEGV.
+    H5dont_atexit();
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  });
 }
 
 // The innermost HDF5 error description, for messages ("Input/output error", "file signature not found").
@@ -36,7 +44,23 @@ std::string hdf5_reason() {
       },
       &walk);
   H5Eclear2(H5E_DEFAULT);
+  // The file driver's read/write failures carry the system's message ("No space left on device")
+  // among times, addresses and sizes: keep the message.
+  const std::size_t at = walk.text.find("error message = '");
+  if (at != std::string::npos) {
+    const std::size_t from = at + 17, to = walk.text.find('\'', from);
+    if (to != std::string::npos) return walk.text.substr(from, to - from);
+  }
   return walk.text;
+}
+
+// Why a read failed, said plainly: a checksum that does not match (HDF5 checks one on every
+// piece of metadata of the 1.10 format and the Fletcher32 filter one on the data) is a damaged file.
+std::string read_failure() {
+  const std::string why = hdf5_reason();
+  if (why.find("checksum") != std::string::npos || why.find("filter") != std::string::npos)
+    return "checksum mismatch: the file is corrupt (" + why + ")";
+  return why.empty() ? std::string("unreadable (a damaged file?)") : why;
 }
 
 struct Id {
@@ -131,26 +155,46 @@ Writer::Writer(std::string path) : path_(std::move(path)), impl_(std::make_uniqu
   Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
   H5Pset_obj_track_times(fcpl, false);  // the root group's header: no timestamps
   Id fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+  // The 1.10 file format: every piece of metadata (superblock, object headers with their
+  // attributes, group and chunk indexes, heaps) carries a checksum the library verifies on read,
+  // as the Fletcher32 filter does for the data. The older default format leaves attributes and
+  // indexes unchecked: a flipped byte there changed values silently or crashed libhdf5.
+  H5Pset_libver_bounds(fapl, H5F_LIBVER_V110, H5F_LIBVER_V110);
   std::string target;
   if (path_ == "-") {
+    // Through a temporary file, not the in-memory driver: H5Fget_file_image of a 1.10-format file
+    // still open for writing gives an image whose superblock checksum does not match. The bytes on
+    // stdout are then exactly those `-o FILE` writes.
     impl_->to_stdout = true;
-    H5Pset_fapl_core(fapl, 1 << 20, false);
-    target = "gf-stdout-image";
+    impl_->temp.emplace((std::filesystem::temp_directory_path() / "gf-stdout.h5").string());
   } else {
     impl_->temp.emplace(path_);
-    target = impl_->temp->temp_path();
   }
+  target = impl_->temp->temp_path();
   impl_->file = Id(H5Fcreate(target.c_str(), H5F_ACC_TRUNC, fcpl, fapl), H5Fclose);
   if (impl_->file < 0) throw Error(fmt::format("{}: cannot create output: {}", path_, hdf5_reason()));
   impl_->ocpl = Id(H5Pcreate(H5P_GROUP_CREATE), H5Pclose);
   H5Pset_obj_track_times(impl_->ocpl, false);
 }
 
-Writer::~Writer() {
-  if (impl_ && !impl_->committed) {
-    impl_->file.reset();
-    if (impl_->temp) impl_->temp->discard();
+namespace {
+// Closes the file of a write that failed or was abandoned and removes it. HDF5 flushes on close;
+// after a failed write (a full disk) that flush fails again and leaves the file half closed, so
+// the temporary file's space is given back first (its content is thrown away anyway).
+void abandon(Writer::Impl& impl) {
+  if (impl.file >= 0) {
+    if (impl.temp && ::truncate(impl.temp->temp_path().c_str(), 0) != 0) {
+      // nothing more to give back; close anyway
+    }
+    impl.file.reset();
+    H5Eclear2(H5E_DEFAULT);
   }
+  if (impl.temp) impl.temp->discard();
+}
+}  // namespace
+
+Writer::~Writer() {
+  if (impl_ && !impl_->committed) abandon(*impl_);
 }
 
 void Writer::create_group(const std::string& path) {
@@ -209,7 +253,7 @@ void Writer::write(const std::string& path, const T* data, const Dims& dims, con
 namespace {
 Id open_object(hid_t file, const std::string& object, const std::string& fname) {
   Id obj(H5Oopen(file, object.c_str(), H5P_DEFAULT), H5Oclose);
-  if (obj < 0) throw Error(fmt::format("{}: no object {}", fname, object));
+  if (obj < 0) throw Error(fmt::format("{}: cannot open {}: {}", fname, object, read_failure()));
   return obj;
 }
 
@@ -263,17 +307,11 @@ void Writer::write_provenance(const Provenance& p) {
 
 void Writer::commit() {
   if (impl_->committed) throw Error(fmt::format("{}: committed twice", path_));
-  if (impl_->to_stdout) {
-    if (H5Fflush(impl_->file, H5F_SCOPE_GLOBAL) < 0)
-      throw Error(fmt::format("{}: cannot flush: {}", path_, hdf5_reason()));
-    const ssize_t size = H5Fget_file_image(impl_->file, nullptr, 0);
-    if (size < 0) throw Error(fmt::format("{}: cannot build the file image: {}", path_, hdf5_reason()));
-    std::string image(static_cast<std::size_t>(size), '\0');
-    H5Fget_file_image(impl_->file, image.data(), image.size());
-    impl_->file.reset();
-    impl_->committed = true;
-    write_stdout(image);
-    return;
+  // Flush first: if that fails (a full disk), the file can still be closed cleanly and removed.
+  if (H5Fflush(impl_->file, H5F_SCOPE_GLOBAL) < 0) {
+    const std::string why = hdf5_reason();
+    abandon(*impl_);
+    throw Error(fmt::format("{}: cannot write output: {}", path_, why.empty() ? "flush failed (disk full?)" : why));
   }
   const herr_t rc = H5Fclose(impl_->file.id);
   impl_->file.id = H5I_INVALID_HID;
@@ -281,6 +319,13 @@ void Writer::commit() {
     const std::string why = hdf5_reason();
     impl_->temp->discard();
     throw Error(fmt::format("{}: cannot write output: {}", path_, why.empty() ? "close failed (disk full?)" : why));
+  }
+  if (impl_->to_stdout) {
+    const std::string image = read_file_bytes(impl_->temp->temp_path());
+    impl_->temp->discard();
+    impl_->committed = true;
+    write_stdout(image);
+    return;
   }
   impl_->temp->commit();
   impl_->committed = true;
@@ -316,7 +361,7 @@ Reader::Reader(std::string path) : path_(std::move(path)), impl_(std::make_uniqu
       throw Error(fmt::format("{}: not an HDF5 file (a gf tool's output was expected)", path_));
     impl_->file = Id(H5Fopen(path_.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
   }
-  if (impl_->file < 0) throw Error(fmt::format("{}: cannot open as HDF5: {}", path_, hdf5_reason()));
+  if (impl_->file < 0) throw Error(fmt::format("{}: cannot open as HDF5: {}", path_, read_failure()));
 }
 
 Reader::~Reader() = default;
@@ -326,33 +371,41 @@ const std::string& Reader::sha256() const {
   return impl_->sha;
 }
 
-bool Reader::exists(const std::string& path) const {
+namespace {
+// Whether every link of `path` exists, parent first (H5Lexists fails on a missing parent). A
+// failure to look a link up (a damaged group) is an error, not an absent object.
+bool link_exists(hid_t file, const std::string& fname, const std::string& path) {
   if (path == "/") return true;
   std::size_t pos = 0;
   while (true) {
     pos = path.find('/', pos + 1);
     const std::string prefix = path.substr(0, pos);
-    if (!prefix.empty() && H5Lexists(impl_->file, prefix.c_str(), H5P_DEFAULT) <= 0) {
-      H5Eclear2(H5E_DEFAULT);
-      return false;
-    }
+    const htri_t e = prefix.empty() ? 1 : H5Lexists(file, prefix.c_str(), H5P_DEFAULT);
+    if (e < 0) throw Error(fmt::format("{}: cannot look up {}: {}", fname, prefix, read_failure()));
+    if (e == 0) return false;
     if (pos == std::string::npos) return true;
   }
 }
+}  // namespace
+
+bool Reader::exists(const std::string& path) const { return link_exists(impl_->file, path_, path); }
 
 bool Reader::has_attr(const std::string& object, const std::string& name) const {
   if (!exists(object)) return false;
-  Id obj(H5Oopen(impl_->file, object.c_str(), H5P_DEFAULT), H5Oclose);
-  return obj >= 0 && H5Aexists(obj, name.c_str()) > 0;
+  Id obj = open_object(impl_->file, object, path_);
+  const htri_t e = H5Aexists(obj, name.c_str());
+  if (e < 0) throw Error(fmt::format("{}: cannot look up attribute '{}' of {}: {}", path_, name, object, read_failure()));
+  return e > 0;
 }
 
 namespace {
 Id open_attr(hid_t file, const std::string& fname, const std::string& object, const std::string& name) {
   Id obj = open_object(file, object, fname);
-  if (H5Aexists(obj, name.c_str()) <= 0)
-    throw Error(fmt::format("{}: attribute '{}' of {} is missing", fname, name, object));
+  const htri_t e = H5Aexists(obj, name.c_str());
+  if (e < 0) throw Error(fmt::format("{}: cannot look up attribute '{}' of {}: {}", fname, name, object, read_failure()));
+  if (e == 0) throw Error(fmt::format("{}: attribute '{}' of {} is missing", fname, name, object));
   Id a(H5Aopen(obj, name.c_str(), H5P_DEFAULT), H5Aclose);
-  if (a < 0) throw Error(fmt::format("{}: cannot open attribute '{}' of {}", fname, name, object));
+  if (a < 0) throw Error(fmt::format("{}: cannot open attribute '{}' of {}: {}", fname, name, object, read_failure()));
   return a;
 }
 
@@ -369,7 +422,7 @@ std::vector<T> read_attr_numbers(hid_t file, const std::string& fname, const std
   if (n < 0 || n > (1 << 24)) throw Error(fmt::format("{}: attribute '{}' of {} has a bad size", fname, name, object));
   std::vector<T> v(static_cast<std::size_t>(n));
   if (n > 0 && H5Aread(a, Type<T>::mem(), v.data()) < 0)
-    throw Error(fmt::format("{}: cannot read attribute '{}' of {}: {}", fname, name, object, hdf5_reason()));
+    throw Error(fmt::format("{}: cannot read attribute '{}' of {}: {}", fname, name, object, read_failure()));
   return v;
 }
 }  // namespace
@@ -379,11 +432,17 @@ std::string Reader::attr_string(const std::string& object, const std::string& na
   Id t(H5Aget_type(a), H5Tclose);
   if (H5Tget_class(t) != H5T_STRING)
     throw Error(fmt::format("{}: attribute '{}' of {} is not a string", path_, name, object));
+  {
+    // One string: H5Aread writes every element, so an array of strings would overrun the buffer.
+    Id sp(H5Aget_space(a), H5Sclose);
+    if (H5Sget_simple_extent_npoints(sp) != 1)
+      throw Error(fmt::format("{}: attribute '{}' of {} is not a single string", path_, name, object));
+  }
   if (H5Tis_variable_str(t) > 0) {
     Id mt(H5Tcopy(H5T_C_S1), H5Tclose);
     H5Tset_size(mt, H5T_VARIABLE);
     char* p = nullptr;
-    if (H5Aread(a, mt, &p) < 0) throw Error(fmt::format("{}: cannot read attribute '{}'", path_, name));
+    if (H5Aread(a, mt, &p) < 0) throw Error(fmt::format("{}: cannot read attribute '{}': {}", path_, name, read_failure()));
     std::string s = p ? p : "";
     H5free_memory(p);
     return s;
@@ -391,7 +450,7 @@ std::string Reader::attr_string(const std::string& object, const std::string& na
   const std::size_t size = H5Tget_size(t);
   if (size > (1u << 26)) throw Error(fmt::format("{}: attribute '{}' of {} is too large", path_, name, object));
   std::string s(size, '\0');
-  if (H5Aread(a, t, s.data()) < 0) throw Error(fmt::format("{}: cannot read attribute '{}'", path_, name));
+  if (H5Aread(a, t, s.data()) < 0) throw Error(fmt::format("{}: cannot read attribute '{}': {}", path_, name, read_failure()));
   s.resize(std::strlen(s.c_str()));
   return s;
 }
@@ -457,13 +516,9 @@ struct OpenDataset {
 template <class T>
 OpenDataset open_dataset(hid_t file, const std::string& fname, const std::string& path) {
   OpenDataset o;
-  if (H5Lexists(file, path.substr(0, path.rfind('/') ? path.rfind('/') : 1).c_str(), H5P_DEFAULT) < 0 ||
-      H5Lexists(file, path.c_str(), H5P_DEFAULT) <= 0) {
-    H5Eclear2(H5E_DEFAULT);
-    throw Error(fmt::format("{}: dataset {} is missing", fname, path));
-  }
+  if (!link_exists(file, fname, path)) throw Error(fmt::format("{}: dataset {} is missing", fname, path));
   o.ds = Id(H5Dopen2(file, path.c_str(), H5P_DEFAULT), H5Dclose);
-  if (o.ds < 0) throw Error(fmt::format("{}: {} is not a dataset", fname, path));
+  if (o.ds < 0) throw Error(fmt::format("{}: cannot open dataset {}: {}", fname, path, read_failure()));
   o.type = Id(H5Dget_type(o.ds), H5Tclose);
   if (H5Tget_class(o.type) != Type<T>::cls)
     throw Error(fmt::format("{}: dataset {} holds {} values, {} expected", fname, path, class_name(H5Tget_class(o.type)),
@@ -480,20 +535,52 @@ OpenDataset open_dataset(hid_t file, const std::string& fname, const std::string
 template <class T>
 void read_into(const OpenDataset& o, const std::string& fname, const std::string& path, hid_t mspace, hid_t fspace,
                T* out) {
-  if (H5Dread(o.ds, Type<T>::mem(), mspace, fspace, H5P_DEFAULT, out) < 0) {
-    const std::string why = hdf5_reason();
-    throw Error(fmt::format("{}: cannot read dataset {}: {}", fname, path,
-                            why.find("checksum") != std::string::npos || why.find("filter") != std::string::npos
-                                ? "checksum mismatch: the file is corrupt (" + why + ")"
-                                : why));
+  if (H5Dread(o.ds, Type<T>::mem(), mspace, fspace, H5P_DEFAULT, out) < 0)
+    throw Error(fmt::format("{}: cannot read dataset {}: {}", fname, path, read_failure()));
+}
+
+// `total` elements of T must be in the file and fit in memory: gf writes every element, so a
+// dataset with chunks missing (an extent that claims data the file does not hold, read back as
+// fill values) is damaged, and one larger than the available memory is refused before the
+// allocation rather than by the out-of-memory killer. Layouts gf never writes are refused too
+// (external raw files and virtual datasets read other files).
+template <class T>
+void check_storage(const OpenDataset& o, const std::string& fname, const std::string& path, std::uint64_t total) {
+  if (total == 0) return;
+  Id dcpl(H5Dget_create_plist(o.ds), H5Pclose);
+  const H5D_layout_t layout = H5Pget_layout(dcpl);
+  bool stored = false;
+  if (layout == H5D_CHUNKED) {
+    const int rank = H5Pget_chunk(dcpl, 0, nullptr);
+    std::vector<hsize_t> chunk(static_cast<std::size_t>(std::max(rank, 0)));
+    std::uint64_t expected = 1;
+    if (rank == static_cast<int>(o.dims.size()) && H5Pget_chunk(dcpl, rank, chunk.data()) == rank) {
+      for (std::size_t i = 0; i < chunk.size(); ++i) expected *= chunk[i] > 0 ? (o.dims[i] + chunk[i] - 1) / chunk[i] : 0;
+      hsize_t written = 0;
+      stored = expected > 0 && H5Dget_num_chunks(o.ds, o.space, &written) >= 0 && written == expected;
+    }
+  } else if (layout == H5D_CONTIGUOUS) {
+    stored = H5Pget_external_count(dcpl) == 0 &&
+             H5Dget_storage_size(o.ds) >= total * static_cast<std::uint64_t>(H5Tget_size(o.type));
+  } else {
+    stored = layout == H5D_COMPACT;
   }
+  H5Eclear2(H5E_DEFAULT);
+  if (!stored)
+    throw Error(fmt::format("{}: dataset {} {} is not fully stored in the file (damaged, or not written by gf)", fname, path,
+                            dims_text(o.dims)));
+  const double bytes = static_cast<double>(total) * sizeof(T);
+  const std::int64_t available = available_memory_bytes();
+  if (available > 0 && bytes > static_cast<double>(available))
+    throw Error(fmt::format("{}: dataset {} {} needs {}, more than the {} of memory available", fname, path, dims_text(o.dims),
+                            format_bytes(bytes), format_bytes(static_cast<double>(available))));
 }
 }  // namespace
 
 Dims Reader::dims(const std::string& path) const {
   if (!exists(path)) throw Error(fmt::format("{}: dataset {} is missing", path_, path));
   Id ds(H5Dopen2(impl_->file, path.c_str(), H5P_DEFAULT), H5Dclose);
-  if (ds < 0) throw Error(fmt::format("{}: {} is not a dataset", path_, path));
+  if (ds < 0) throw Error(fmt::format("{}: cannot open dataset {}: {}", path_, path, read_failure()));
   Id sp(H5Dget_space(ds), H5Sclose);
   const int rank = H5Sget_simple_extent_ndims(sp);
   std::vector<hsize_t> hd(static_cast<std::size_t>(std::max(rank, 0)));
@@ -510,6 +597,7 @@ std::vector<T> Reader::read(const std::string& path, Dims* dims_out) const {
       throw Error(fmt::format("{}: dataset {} is absurdly large {}", path_, path, dims_text(o.dims)));
     total *= d;
   }
+  check_storage<T>(o, path_, path, total);
   std::vector<T> v(static_cast<std::size_t>(total));
   if (total > 0) read_into(o, path_, path, H5S_ALL, H5S_ALL, v.data());
   if constexpr (std::is_floating_point_v<T>) {
@@ -557,6 +645,7 @@ std::vector<T> Reader::read_slab(const std::string& path, const Dims& offset, co
       throw Error(fmt::format("{}: slab outside dataset {} {}", path_, path, dims_text(o.dims)));
     total *= count[i];
   }
+  check_storage<T>(o, path_, path, total);
   std::vector<T> v(static_cast<std::size_t>(total));
   if (total == 0) return v;
   std::vector<hsize_t> off(offset.begin(), offset.end()), cnt(count.begin(), count.end());

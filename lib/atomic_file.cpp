@@ -118,6 +118,21 @@ void TempOutput::commit() {
   done_ = true;
 }
 
+PendingOutput::PendingOutput(std::string path) : path_(std::move(path)) {
+  if (path_ != "-") slot_ = register_temp(path_);
+}
+
+PendingOutput::~PendingOutput() {
+  if (kept_ || path_ == "-") return;
+  unregister_temp(slot_);
+  ::unlink(path_.c_str());
+}
+
+void PendingOutput::keep() {
+  unregister_temp(slot_);
+  kept_ = true;
+}
+
 void write_stdout(std::string_view bytes) {
   std::size_t off = 0;
   std::fflush(stdout);

@@ -1,7 +1,9 @@
 // gf-simulate: run the capacitance matrix algorithm on a model (gf-greens, gf-wavelet-greens or
 // gf-sparse-greens): a scenario file to a frames file, or a command stream on stdin/stdout for a
 // haptics loop or any program at the other end of a pipe (formats/stream.md).
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 #include <string>
@@ -133,8 +135,10 @@ int main(int argc, char** argv) {
         ++number;
         reply.clear();
         const bool go_on = interp.execute_line(line, number, reply);
-        std::fwrite(reply.data(), 1, reply.size(), stdout);
-        std::fflush(stdout);
+        // A reply that cannot be written (a full disk behind a redirection) ends the session with
+        // an error rather than answering into the void.
+        if (std::fwrite(reply.data(), 1, reply.size(), stdout) != reply.size() || std::fflush(stdout) != 0)
+          throw gf::Error(fmt::format("-: cannot write the reply to line {} to standard output: {}", number, std::strerror(errno)));
         if (!go_on) break;
       }
       return;

@@ -1,4 +1,5 @@
 // gf-subdivide: a closed triangle mesh -> a multiresolution Loop mesh with its support (gf-mesh).
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -76,8 +77,14 @@ int main(int argc, char** argv) {
                           .str();
     prov.inputs.emplace_back(input, gf::sha256_hex(bytes));
 
-    if (!export_mesh.empty()) gf::write_mesh(export_mesh, file.mesh.finest_mesh());
+    // Both outputs or neither: the exported mesh is removed if the mesh file cannot be written.
+    std::optional<gf::PendingOutput> exported;
+    if (!export_mesh.empty()) {
+      gf::write_mesh(export_mesh, file.mesh.finest_mesh());
+      exported.emplace(export_mesh);
+    }
     gf::formats::write_mesh_file(output, file, prov);
+    if (exported) exported->keep();
     if (gf::verbosity() >= gf::Verbosity::normal) {
       if (file.fit) fmt::print(stderr, "{}", gf::fit_summary(*file.fit));
       fmt::print(stderr, "{}", gf::mesh_summary(file.mesh, file.topology, file.support ? &*file.support : nullptr));

@@ -30,6 +30,23 @@ class TempOutput {
   bool done_ = false;
 };
 
+// A committed output whose set is not complete yet (a frames file before its XDMF sidecar, a
+// mesh file before its --export-mesh): removed on destruction (an error unwinding) and on
+// SIGINT/SIGTERM/SIGHUP until keep(), so that a set of outputs appears whole or not at all.
+class PendingOutput {
+ public:
+  explicit PendingOutput(std::string path);
+  ~PendingOutput();
+  PendingOutput(const PendingOutput&) = delete;
+  PendingOutput& operator=(const PendingOutput&) = delete;
+  void keep();  // the set is complete: leave the file in place
+
+ private:
+  std::string path_;
+  int slot_ = -1;
+  bool kept_ = false;
+};
+
 // Writes `bytes` to `path` atomically, or to stdout when path is "-".
 void write_file_atomic(const std::string& path, std::string_view bytes);
 
