@@ -8,7 +8,6 @@
 #include <sstream>
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/IO/OFF.h>
 #include <CGAL/IO/PLY.h>
 #include <CGAL/IO/STL.h>
 #include <fmt/core.h>
@@ -102,6 +101,247 @@ PolygonSoup parse_obj(const std::string& text, const std::string& name) {
   return soup;
 }
 
+// ASCII OFF is parsed here too: CGAL's OFF reader reads past its buffers on malformed colour
+// fields (found by fuzz/fuzz_mesh_off). Line by line, as every writer lays OFF out: the header
+// keyword ([ST][C][N]OFF, optional; the counts may follow it on the same line), the counts
+// "V F [E]", V vertex lines (the first three numbers: normals, colours and texture coordinates
+// after them are ignored), F face lines "k i_1 ... i_k [colour]" with 0-based indices. '#' starts
+// a comment, blank lines are skipped. Binary and higher-dimensional OFF are refused.
+// A token as a message shows it: at most 20 characters, control and non-ASCII bytes as \xNN.
+std::string shown(const std::string& t) {
+  std::string out;
+  for (std::size_t i = 0; i < t.size() && i < 20; ++i) {
+    const unsigned char c = static_cast<unsigned char>(t[i]);
+    out += c >= 0x20 && c < 0x7f ? std::string(1, static_cast<char>(c)) : fmt::format("\\x{:02x}", c);
+  }
+  return t.size() > 20 ? out + "..." : out;
+}
+
+PolygonSoup parse_off(const std::string& text, const std::string& name) {
+  PolygonSoup soup;
+  std::size_t line_no = 0, pos = 0;
+  std::vector<std::string> tok;
+  auto next_line = [&] {
+    while (pos < text.size()) {
+      const std::size_t eol = std::min(text.find('\n', pos), text.size());
+      std::string line = text.substr(pos, eol - pos);
+      pos = eol + 1;
+      ++line_no;
+      const std::size_t hash = line.find('#');
+      if (hash != std::string::npos) line.resize(hash);
+      std::istringstream ls(line);
+      tok.clear();
+      for (std::string t; ls >> t;) tok.push_back(t);
+      if (!tok.empty()) return true;
+    }
+    return false;
+  };
+  auto count = [&](const std::string& t, const char* what) {
+    char* end = nullptr;
+    const unsigned long long v = std::strtoull(t.c_str(), &end, 10);
+    if (t.empty() || t[0] == '-' || t[0] == '+' || *end != '\0' || v > (1ull << 40))
+      throw Error(fmt::format("{}:{}: '{}' is not a {}", name, line_no, shown(t), what));
+    return static_cast<std::size_t>(v);
+  };
+  if (!next_line()) throw Error(fmt::format("{}: no OFF header or counts", name));
+  std::size_t first = 0;
+  const std::string& h = tok[0];
+  if (h.size() >= 3 && h.compare(h.size() - 3, 3, "OFF") == 0) {
+    const std::string prefix = h.substr(0, h.size() - 3);
+    for (char ch : prefix) {
+      if (ch == '4' || ch == 'n')
+        throw Error(fmt::format("{}:{}: '{}': only 3-D OFF files are supported", name, line_no, h));
+      if (std::string("STCN").find(ch) == std::string::npos)
+        throw Error(fmt::format("{}:{}: '{}' is not an OFF header", name, line_no, shown(h)));
+    }
+    if (tok.size() > 1 && tok[1] == "BINARY")
+      throw Error(fmt::format("{}: binary OFF is not supported (convert it to ASCII OFF, PLY or STL)", name));
+    first = 1;
+  }
+  if (first == 1) {
+    if (tok.size() > 1) tok.erase(tok.begin());
+    else if (!next_line()) throw Error(fmt::format("{}: no vertex and face counts after the OFF header", name));
+  }
+  if (first == 0 && (tok[0].empty() || !std::isdigit(static_cast<unsigned char>(tok[0][0]))))
+    throw Error(fmt::format("{}:{}: not an OFF file (no OFF header, and '{}' is not a vertex count)", name, line_no, shown(tok[0])));
+  if (tok.size() < 2) throw Error(fmt::format("{}:{}: the counts line needs the numbers of vertices and faces", name, line_no));
+  const std::size_t nv = count(tok[0], "vertex count"), nf = count(tok[1], "face count");
+  for (std::size_t i = 0; i < nv; ++i) {
+    if (!next_line()) throw Error(fmt::format("{}: the file ends after {} of its {} vertices", name, i, nv));
+    if (tok.size() < 3) throw Error(fmt::format("{}:{}: vertex line has fewer than 3 coordinates", name, line_no));
+    std::array<double, 3> p{};
+    for (int d = 0; d < 3; ++d) {
+      char* end = nullptr;
+      p[d] = std::strtod(tok[d].c_str(), &end);
+      if (end == tok[d].c_str() || *end != '\0')
+        throw Error(fmt::format("{}:{}: '{}' is not a number", name, line_no, shown(tok[d])));
+    }
+    soup.points.push_back(p);
+  }
+  for (std::size_t f = 0; f < nf; ++f) {
+    if (!next_line()) throw Error(fmt::format("{}: the file ends after {} of its {} faces", name, f, nf));
+    const std::size_t k = count(tok[0], "vertex count of a face");
+    if (k < 3) throw Error(fmt::format("{}:{}: face record has {} vertices", name, line_no, k));
+    if (tok.size() < k + 1) throw Error(fmt::format("{}:{}: face record lists fewer than its {} vertices", name, line_no, k));
+    std::vector<std::size_t> poly(k);
+    for (std::size_t j = 0; j < k; ++j) poly[j] = count(tok[j + 1], "vertex index");
+    soup.polygons.push_back(std::move(poly));
+  }
+  return soup;
+}
+
+// CGAL's PLY reader trusts the header (a 'property' line before any 'element' line indexes an
+// empty list: found by fuzz/fuzz_mesh_ply), so the header is checked here first: 'ply', a
+// 'format' line (ascii, binary_little_endian or binary_big_endian), 'element NAME COUNT' before
+// its 'property TYPE NAME' or 'property list TYPE TYPE NAME' lines with known types, comments,
+// 'end_header'; and the counts against the bytes after the header (an item takes one at least).
+// CGAL also reads the properties it uses with the types it expects without checking them (a
+// vertex coordinate 'property uint8 z' is a null dereference: found by fuzz/fuzz_mesh_ply), so
+// those names must have those types: vertex x, y, z a float type; halfedge source and target
+// uint, u and v float.
+void check_ply_header(const std::string& bytes, const std::string& name) {
+  static const char* const types[] = {"char", "uchar", "short", "ushort", "int", "uint", "float", "double",
+                                      "int8", "uint8", "int16", "uint16", "int32", "uint32", "float32", "float64"};
+  auto known = [](const std::string& t) { return std::find(std::begin(types), std::end(types), t) != std::end(types); };
+  std::size_t line_no = 0, pos = 0;
+  bool format = false, element = false, ended = false;
+  std::string element_name, format_name;
+  struct Property {
+    bool list = false;
+    std::string count_type, type;
+  };
+  struct Element {
+    std::string name;
+    unsigned long long count = 0;
+    std::vector<Property> properties;
+  };
+  std::vector<Element> elements;
+  auto is_float = [](const std::string& t) { return t == "float" || t == "double" || t == "float32" || t == "float64"; };
+  unsigned long long items = 0;
+  while (!ended && pos < bytes.size()) {
+    const std::size_t eol = std::min(bytes.find('\n', pos), bytes.size());
+    std::string line = bytes.substr(pos, eol - pos);
+    pos = eol + 1;
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream ls(line);
+    std::vector<std::string> tok;
+    for (std::string t; ls >> t;) tok.push_back(t);
+    auto bad = [&](const std::string& why) {
+      return Error(fmt::format("{}:{}: {} (PLY header line '{}')", name, line_no, why, line.size() > 40 ? line.substr(0, 40) + "..." : line));
+    };
+    if (line_no == 1) {
+      if (tok.size() != 1 || tok[0] != "ply") throw bad("the first line of a PLY file is 'ply'");
+      continue;
+    }
+    if (tok.empty() || tok[0] == "comment" || tok[0] == "obj_info") continue;
+    if (tok[0] == "end_header") {
+      ended = true;
+    } else if (tok[0] == "format") {
+      if (tok.size() != 3 || (tok[1] != "ascii" && tok[1] != "binary_little_endian" && tok[1] != "binary_big_endian"))
+        throw bad("unknown PLY format");
+      format = true;
+      format_name = tok[1];
+    } else if (tok[0] == "element") {
+      char* e = nullptr;
+      const unsigned long long n = tok.size() == 3 ? std::strtoull(tok[2].c_str(), &e, 10) : 0;
+      if (tok.size() != 3 || tok[2].empty() || !std::isdigit(static_cast<unsigned char>(tok[2][0])) || *e != '\0' || n > (1ull << 40))
+        throw bad("an element line is 'element NAME COUNT'");
+      items += n;
+      element = true;
+      element_name = tok[1];
+      elements.push_back(Element{tok[1], n, {}});
+    } else if (tok[0] == "property") {
+      if (!element) throw bad("a property before any element");
+      const bool ok = tok.size() == 3 ? known(tok[1])
+                                      : tok.size() == 5 && tok[1] == "list" && known(tok[2]) && known(tok[3]) && tok[2].find("float") == std::string::npos &&
+                                            tok[2] != "double";
+      if (!ok) throw bad("a property line is 'property TYPE NAME' or 'property list COUNT_TYPE TYPE NAME'");
+      elements.back().properties.push_back(tok.size() == 3 ? Property{false, "", tok[1]} : Property{true, tok[2], tok[3]});
+      if (tok.size() == 3) {
+        const std::string& type = tok[1];
+        const std::string& prop = tok[2];
+        if ((element_name == "vertex" || element_name == "vertices") && (prop == "x" || prop == "y" || prop == "z") && !is_float(type))
+          throw bad(fmt::format("vertex coordinate '{}' must be float or double, not {}", prop, type));
+        if (element_name == "halfedge" && (prop == "source" || prop == "target") && type != "uint" && type != "uint32")
+          throw bad(fmt::format("halfedge '{}' must be uint, not {}", prop, type));
+        if (element_name == "halfedge" && (prop == "u" || prop == "v") && type != "float" && type != "float32")
+          throw bad(fmt::format("halfedge '{}' must be float, not {}", prop, type));
+      }
+    } else {
+      throw bad("unknown PLY header keyword");
+    }
+  }
+  if (!ended) throw Error(fmt::format("{}: the PLY header has no end_header line", name));
+  if (!format) throw Error(fmt::format("{}: the PLY header has no format line", name));
+  const std::size_t body = bytes.size() - std::min(pos, bytes.size());
+  if (items > body)
+    throw Error(fmt::format("{}: the PLY header announces {} items, but only {} bytes follow it", name, items, body));
+
+  // The body, walked once as the header describes it: CGAL sizes each list by the count it reads
+  // from the data (a binary count of 2e9 allocated 8 GB: found by fuzz/fuzz_mesh_ply), so every
+  // count must fit in what is left of the file.
+  auto size_of = [](const std::string& t) -> std::size_t {
+    if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+    if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+    if (t == "double" || t == "float64") return 8;
+    return 4;
+  };
+  auto truncated = [&](const Element& e, unsigned long long item) {
+    return Error(fmt::format("{}: the PLY data ends inside item {} of element '{}' (or a list there is longer than the file)", name,
+                             item, shown(e.name)));
+  };
+  if (format_name == "ascii") {
+    std::size_t at = pos;
+    auto next_token = [&](std::string& t) {
+      while (at < bytes.size() && std::isspace(static_cast<unsigned char>(bytes[at]))) ++at;
+      const std::size_t from = at;
+      while (at < bytes.size() && !std::isspace(static_cast<unsigned char>(bytes[at]))) ++at;
+      t.assign(bytes, from, at - from);
+      return !t.empty();
+    };
+    std::string t;
+    for (const Element& e : elements)
+      for (unsigned long long i = 0; i < e.count; ++i)
+        for (const Property& p : e.properties) {
+          if (!next_token(t)) throw truncated(e, i);
+          if (!p.list) continue;
+          char* end = nullptr;
+          const long long k = std::strtoll(t.c_str(), &end, 10);
+          if (*end != '\0' || k < 0)
+            throw Error(fmt::format("{}: item {} of element '{}' has list length '{}'", name, i, shown(e.name), shown(t)));
+          // Each entry takes a character and a separator at least.
+          if (static_cast<unsigned long long>(k) > (bytes.size() - at) / 2 + 1) throw truncated(e, i);
+          for (long long j = 0; j < k; ++j)
+            if (!next_token(t)) throw truncated(e, i);
+        }
+  } else {
+    const bool big = format_name == "binary_big_endian";
+    std::size_t at = pos;
+    auto read_count = [&](const std::string& type, const Element& e, unsigned long long i) -> unsigned long long {
+      const std::size_t n = size_of(type);
+      if (bytes.size() - at < n) throw truncated(e, i);
+      unsigned char b[8] = {};
+      for (std::size_t j = 0; j < n; ++j) b[j] = static_cast<unsigned char>(bytes[at + (big ? n - 1 - j : j)]);
+      at += n;
+      std::uint64_t v = 0;
+      for (std::size_t j = 0; j < n; ++j) v |= static_cast<std::uint64_t>(b[j]) << (8 * j);
+      const bool is_signed = type[0] != 'u';
+      if (is_signed && (v >> (8 * n - 1)) & 1u)
+        throw Error(fmt::format("{}: item {} of element '{}' has a negative list length", name, i, shown(e.name)));
+      return v;
+    };
+    for (const Element& e : elements)
+      for (unsigned long long i = 0; i < e.count; ++i)
+        for (const Property& p : e.properties) {
+          const unsigned long long k = p.list ? read_count(p.count_type, e, i) : 1;
+          const std::size_t n = size_of(p.type);
+          if (k > (bytes.size() - at) / n) throw truncated(e, i);
+          at += static_cast<std::size_t>(k) * n;
+        }
+  }
+}
+
 bool looks_binary_stl(const std::string& b) {
   if (b.size() < 84) return false;
   std::uint32_t n = 0;
@@ -137,8 +377,9 @@ PolygonSoup parse_polygon_soup(const std::string& bytes, const std::string& name
   bool ok = false;
   try {
     switch (format) {
-      case MeshFormat::obj: {
-        PolygonSoup soup = parse_obj(normalise_text(bytes), name);
+      case MeshFormat::obj:
+      case MeshFormat::off: {
+        PolygonSoup soup = format == MeshFormat::obj ? parse_obj(normalise_text(bytes), name) : parse_off(normalise_text(bytes), name);
         if (soup.points.empty()) throw Error(fmt::format("{}: no vertices found", name));
         if (soup.polygons.empty()) throw Error(fmt::format("{}: no faces found", name));
         for (std::size_t f = 0; f < soup.polygons.size(); ++f)
@@ -148,14 +389,11 @@ PolygonSoup parse_polygon_soup(const std::string& bytes, const std::string& name
                                       v + 1, soup.points.size()));
         return soup;
       }
-      case MeshFormat::off: {
-        std::istringstream is(normalise_text(bytes));
-        ok = CGAL::IO::read_OFF(is, points, polygons);
-        break;
-      }
       case MeshFormat::ply: {
         const bool ascii = bytes.substr(0, 512).find("format ascii") != std::string::npos;
-        std::istringstream is(ascii ? normalise_text(bytes) : bytes, std::ios::in | std::ios::binary);
+        const std::string text = ascii ? normalise_text(bytes) : bytes;
+        check_ply_header(text, name);  // what CGAL reads
+        std::istringstream is(text, std::ios::in | std::ios::binary);
         ok = CGAL::IO::read_PLY(is, points, polygons);
         break;
       }

@@ -120,7 +120,7 @@ TEST_F(MeshInput, BadInputIsRefusedWithAClearMessage) {
   expect_refused("this is not a mesh\n", "garbage.obj", "not an OBJ statement");
   expect_refused("v 1 2\n", "short.obj", "fewer than 3");
   expect_refused("v 1 2 x\n", "word.obj", "not a number");
-  expect_refused("\x01\x02\x03 binary junk", "junk.off", "empty");  // OFF header missing
+  expect_refused("\x01\x02\x03 binary junk", "junk.off", "not an OFF file");  // OFF header missing
   expect_refused(verts, "nofaces.obj", "no faces");
   // Open boundary: drop one face.
   expect_refused(verts + faces.substr(0, faces.rfind("f ")), "open.obj", "open boundary");
@@ -149,4 +149,45 @@ TEST_F(MeshInput, BadInputIsRefusedWithAClearMessage) {
   expect_refused(verts + faces + "f 1 2 99\n", "range.obj", "");
   // Unknown extension.
   expect_refused(octa_obj, "mesh.xyz", "unknown mesh format");
+}
+
+// PLY input reaches CGAL's reader only after gf has walked its header and body: what CGAL trusts
+// (declared property types, list lengths read from the data) is checked first (fuzz findings;
+// the inputs themselves are in fuzz/corpus/fuzz_mesh_ply/regression-*).
+TEST_F(MeshInput, PlyIsCheckedBeforeCgalReadsIt) {
+  auto binary_tetra = [](bool big, const std::string& z_type, std::uint32_t last_count) {
+    auto put = [big](std::string& out, const void* p, std::size_t n) {
+      const char* c = static_cast<const char*>(p);
+      for (std::size_t i = 0; i < n; ++i) out += c[big ? n - 1 - i : i];
+    };
+    std::string s = std::string("ply\nformat ") + (big ? "binary_big_endian" : "binary_little_endian") +
+                    " 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty " + z_type +
+                    " z\nelement face 4\nproperty list uint int vertex_indices\nend_header\n";
+    const float V[4][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+    const std::int32_t F[4][3] = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}};
+    for (const auto& v : V) {
+      put(s, &v[0], 4);
+      put(s, &v[1], 4);
+      put(s, &v[2], 4);
+    }
+    for (int f = 0; f < 4; ++f) {
+      const std::uint32_t k = f == 3 ? last_count : 3;
+      put(s, &k, 4);
+      for (int j = 0; j < 3; ++j) put(s, &F[f][j], 4);
+    }
+    return s;
+  };
+  for (const bool big : {false, true}) {
+    const TriMesh m = load(binary_tetra(big, "float", 3), big ? "be.ply" : "le.ply");
+    EXPECT_EQ(m.num_vertices(), 4);
+    EXPECT_EQ(m.num_faces(), 4);
+    EXPECT_NEAR(signed_volume(m), 1.0 / 6.0, 1e-7);
+  }
+  expect_refused(binary_tetra(false, "float", 2000000000u), "huge.ply", "longer than the file");
+  expect_refused(binary_tetra(true, "float", 4), "long.ply", "longer than the file");
+  expect_refused(binary_tetra(false, "uint", 3), "uintz.ply", "vertex coordinate 'z' must be float or double");
+  expect_refused("ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n"
+                 "property list uchar int vertex_indices\nend_header\n0 0 0\n999999999 1 2 3\n",
+                 "ascii.ply", "longer than the file");
+  expect_refused("ply\nformat ascii 1.0\nproperty float x\nend_header\n", "noelement.ply", "a property before any element");
 }

@@ -1,5 +1,6 @@
-// Reading and writing surface meshes through CGAL's readers: OBJ, OFF, PLY (ASCII or binary) and
-// STL (ASCII or binary). The format comes from the file name's extension, or from the content
+// Reading and writing surface meshes: OBJ and ASCII OFF by gf's own parsers (line-numbered
+// messages; binary OFF is refused), PLY (ASCII or binary) and STL (ASCII or binary) through
+// CGAL's readers. The format comes from the file name's extension, or from the content
 // when reading "-" (stdin). Text quirks are normalised before parsing: CRLF line endings, tabs,
 // `f v/vt/vn` records, `mtllib` lines naming missing files.
 #pragma once
