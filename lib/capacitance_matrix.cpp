@@ -114,7 +114,7 @@ void CapacitanceMatrix::refactor(const std::vector<Constraint>& set) {
     try {
       lu.factor(st.matrix);
     } catch (const Error&) {
-      throw Error(fmt::format("the capacitance matrix of {} constrained vertices is singular: the constraints are dependent, "
+      throw Error(fmt::format("the capacitance matrix of {} constrained vertices is singular (cond_1 = inf): the constraints are dependent, "
                               "or more than the model can hold", s));
     }
     st.inverse = lu.solve(Eigen::MatrixXd::Identity(m, m));
@@ -165,7 +165,7 @@ void CapacitanceMatrix::add(const Constraint& c) {
   const Eigen::MatrixXd schur = d - crow * u;
   Eigen::FullPivLU<Eigen::MatrixXd> slu(schur);
   if (!slu.isInvertible())
-    throw Error(fmt::format("adding vertex {} makes the capacitance matrix singular: its constraint depends on the others", c.vertex));
+    throw Error(fmt::format("adding vertex {} makes the capacitance matrix singular (cond_1 = inf): its constraint depends on the others", c.vertex));
   const Eigen::MatrixXd sinv = slu.inverse();
   // Lower bound of the new cond_1 (S^-1 is a block of the new inverse), in O(m).
   double norm_c = 0;

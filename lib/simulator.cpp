@@ -21,8 +21,13 @@
 namespace gf {
 
 namespace {
+// Specified values and probe positions are finite and at most 1e100 in magnitude: no sum of GF
+// terms can then overflow, and an answer is never "inf" or "nan" (garbage, not a solution).
+constexpr double kMaxMagnitude = 1e100;
 void require_finite(const Eigen::Vector3d& x, const char* what) {
   if (!x.allFinite()) throw Error(fmt::format("the {} is not finite", what));
+  if (x.cwiseAbs().maxCoeff() > kMaxMagnitude)
+    throw Error(fmt::format("the {} is out of range (a magnitude above {:g})", what, kMaxMagnitude));
 }
 }  // namespace
 
@@ -149,6 +154,8 @@ void Simulator::displace(std::int32_t vertex, const Eigen::Vector3d& u) {
 void Simulator::constrain_normal(std::int32_t vertex, double normal_displacement, std::optional<Eigen::Vector3d> normal) {
   check_free(vertex, "normal", constraint_level_);
   if (!std::isfinite(normal_displacement)) throw Error("the normal displacement is not finite");
+  if (std::abs(normal_displacement) > kMaxMagnitude)
+    throw Error(fmt::format("the normal displacement is out of range (a magnitude above {:g})", kMaxMagnitude));
   Eigen::Vector3d n = normal ? *normal : Eigen::Vector3d(normals_.row(vertex).transpose());
   if (!n.allFinite() || n.norm() < 1e-12) throw Error(fmt::format("normal: vertex {} has no usable normal", vertex));
   n.normalize();
@@ -193,8 +200,8 @@ void Simulator::clear() {
 void Simulator::set_obstacle(const Obstacle& obstacle) {
   Obstacle o = obstacle;
   require_finite(o.center, "probe position");
-  if (o.kind == Obstacle::Kind::sphere && !(o.radius > 0 && std::isfinite(o.radius)))
-    throw Error(fmt::format("the probe sphere's radius must be a finite number > 0, not {}", o.radius));
+  if (o.kind == Obstacle::Kind::sphere && !(o.radius > 0 && o.radius <= kMaxMagnitude))
+    throw Error(fmt::format("the probe sphere's radius must be a number in (0, {:g}], not {}", kMaxMagnitude, o.radius));
   if (o.kind == Obstacle::Kind::plane) {
     require_finite(o.normal, "probe plane normal");
     if (o.normal.norm() < 1e-12) throw Error("the probe plane's normal is zero");
