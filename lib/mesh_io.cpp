@@ -199,7 +199,7 @@ PolygonSoup parse_off(const std::string& text, const std::string& name) {
 // vertex coordinate 'property uint8 z' is a null dereference: found by fuzz/fuzz_mesh_ply), so
 // those names must have those types: vertex x, y, z a float type; halfedge source and target
 // uint, u and v float.
-void check_ply_header(const std::string& bytes, const std::string& name) {
+std::string check_ply_header(const std::string& bytes, const std::string& name) {
   static const char* const types[] = {"char", "uchar", "short", "ushort", "int", "uint", "float", "double",
                                       "int8", "uint8", "int16", "uint16", "int32", "uint32", "float32", "float64"};
   auto known = [](const std::string& t) { return std::find(std::begin(types), std::end(types), t) != std::end(types); };
@@ -238,6 +238,8 @@ void check_ply_header(const std::string& bytes, const std::string& name) {
     if (tok[0] == "end_header") {
       ended = true;
     } else if (tok[0] == "format") {
+      // CGAL takes the format from line 2 and only from there: anywhere else it would disagree.
+      if (line_no != 2 || format) throw bad("the format line is line 2, and there is one");
       if (tok.size() != 3 || (tok[1] != "ascii" && tok[1] != "binary_little_endian" && tok[1] != "binary_big_endian"))
         throw bad("unknown PLY format");
       format = true;
@@ -273,7 +275,7 @@ void check_ply_header(const std::string& bytes, const std::string& name) {
     }
   }
   if (!ended) throw Error(fmt::format("{}: the PLY header has no end_header line", name));
-  if (!format) throw Error(fmt::format("{}: the PLY header has no format line", name));
+  if (!format) throw Error(fmt::format("{}: the PLY header has no format line (line 2)", name));
   const std::size_t body = bytes.size() - std::min(pos, bytes.size());
   if (items > body)
     throw Error(fmt::format("{}: the PLY header announces {} items, but only {} bytes follow it", name, items, body));
@@ -340,6 +342,7 @@ void check_ply_header(const std::string& bytes, const std::string& name) {
           at += static_cast<std::size_t>(k) * n;
         }
   }
+  return format_name;
 }
 
 bool looks_binary_stl(const std::string& b) {
@@ -390,9 +393,11 @@ PolygonSoup parse_polygon_soup(const std::string& bytes, const std::string& name
         return soup;
       }
       case MeshFormat::ply: {
-        const bool ascii = bytes.substr(0, 512).find("format ascii") != std::string::npos;
+        // The header says whether the body is text (normalised like OBJ and OFF, then checked
+        // again as CGAL will read it) or binary (read as it is).
+        const bool ascii = check_ply_header(bytes, name) == "ascii";
         const std::string text = ascii ? normalise_text(bytes) : bytes;
-        check_ply_header(text, name);  // what CGAL reads
+        if (ascii) check_ply_header(text, name);
         std::istringstream is(text, std::ios::in | std::ios::binary);
         ok = CGAL::IO::read_PLY(is, points, polygons);
         break;

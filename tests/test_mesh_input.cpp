@@ -190,4 +190,8 @@ TEST_F(MeshInput, PlyIsCheckedBeforeCgalReadsIt) {
                  "property list uchar int vertex_indices\nend_header\n0 0 0\n999999999 1 2 3\n",
                  "ascii.ply", "longer than the file");
   expect_refused("ply\nformat ascii 1.0\nproperty float x\nend_header\n", "noelement.ply", "a property before any element");
+  // CGAL reads the format from line 2 only: a binary file that says 'ascii' later is refused.
+  expect_refused("ply\nformat binary_little_endian 1.0\nformat ascii 1.0\nelement vertex 0\nend_header\n", "twoformats.ply",
+                 "the format line is line 2");
+  expect_refused("ply\ncomment first\nformat ascii 1.0\nelement vertex 0\nend_header\n", "late.ply", "the format line is line 2");
 }
