@@ -16,6 +16,7 @@ packages=(
   libbenchmark-dev   # bench/ targets
   libtet1.5-dev tetgen calculix-ccx  # tetrahedral meshes and the independent reference solver
   python3 gnuplot-nox povray fonts-dejavu-core  # Makefile.models paper/demo: results scripts, plots, pictures
+  clang libclang-rt-14-dev  # fuzz/: libFuzzer (cmake --preset fuzz) and the corpus replays in the tests
 )
 
 missing=()

@@ -19,3 +19,16 @@ endforeach()
 
 # find_package(gf) from an installed tree, in a program built without the project's flags.
 add_test(NAME InstallAndFindPackage COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer/run.sh ${CMAKE_BINARY_DIR})
+
+# A long --stream run in miniature (docs/hardening.md; the 10^6-command run is the same script):
+# random valid and invalid commands, contact on and off, on a dense and a thresholded model; every
+# reply well-formed, no crash. Needs python3 (scripts/install-deps.sh installs it).
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  foreach(kind dense sparse)
+    add_test(NAME Hardening.LongStreamRun.${kind}
+             COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/long_stream_run.py ${CMAKE_BINARY_DIR}
+                     --commands 40000 --kind ${kind} --seed 7)
+    set_tests_properties(Hardening.LongStreamRun.${kind} PROPERTIES TIMEOUT 600)
+  endforeach()
+endif()
