@@ -24,7 +24,9 @@ if(GF_NATIVE AND NOT GF_SANITIZE)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 if(GF_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -g)
+  # Line tables only (-g1): the sanitizers' stack traces need no more, and full debug information
+  # of Eigen-heavy code under ASan made the build several times slower (too slow for CI).
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -g1)
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(GF_FUZZ)
