@@ -52,7 +52,6 @@ Eigen::Vector3d vec(const std::vector<std::string_view>& w, std::size_t i, const
   return Eigen::Vector3d(number(w[i], what), number(w[i + 1], what), number(w[i + 2], what));
 }
 
-std::string g17(double x) { return fmt::format("{:.17g}", x); }
 std::string g17(const Eigen::Vector3d& x) { return fmt::format("{:.17g} {:.17g} {:.17g}", x[0], x[1], x[2]); }
 
 }  // namespace
@@ -107,6 +106,13 @@ bool parse_command(std::string_view line, Command& c) {
     c.kind = K::budget;
     c.scalar = number(w[1], "budget");
     if (c.scalar < 0) throw UsageError("the budget must be >= 0 microseconds");
+  } else if (k == "degrade") {
+    arity(w, 2, "degrade uniform|graded|graded-outskirts");
+    c.kind = K::degrade;
+    if (w[1] == "uniform") c.vertex = 0;
+    else if (w[1] == "graded") c.vertex = 1;
+    else if (w[1] == "graded-outskirts") c.vertex = 2;
+    else throw UsageError("'degrade' takes uniform, graded or graded-outskirts");
   } else if (k == "probe") {
     if (w.size() < 2) throw UsageError("'probe' needs a kind: probe sphere CX CY CZ R | probe plane PX PY PZ NX NY NZ | probe point X Y Z | probe off");
     const std::string_view p = w[1];
@@ -181,12 +187,15 @@ bool CommandInterpreter::execute(const Command& c, std::string& reply) {
     case K::probe_off: sim_.set_obstacle(Obstacle{}); break;
     case K::level: sim_.set_constraint_level(c.vertex); break;
     case K::budget: sim_.set_budget(c.scalar); break;
+    case K::degrade:
+      sim_.set_degradation(c.vertex == 1 ? Degradation::graded : c.vertex == 2 ? Degradation::graded_outskirts : Degradation::uniform);
+      break;
     case K::solve: {
       const SolveReport r = sim_.solve();
       ++solves_;
       if (on_solve_) on_solve_(r);
       reply += fmt::format("ok force {} constraints {} us {:.1f}", g17(r.force), r.constraints, r.microseconds);
-      if (r.degraded) reply += fmt::format(" level {}{}", r.level, r.over_budget ? " over-budget" : "");
+      if (r.degraded) reply += fmt::format(" level {}{}{}", r.level, r.over_budget ? " over-budget" : "", r.ill_conditioned ? " ill-conditioned" : "");
       reply += "\n";
       return true;
     }
@@ -242,7 +251,7 @@ bool CommandInterpreter::execute_line(std::string_view line, std::int64_t line_n
 const char* command_language_help() {
   return "traction V PX PY PZ | force V FX FY FZ | displace V UX UY UZ | normal V UN [NX NY NZ] | release V | clear | "
          "gravity GX GY GZ | bodyforce BX BY BZ | probe sphere CX CY CZ R | probe plane PX PY PZ NX NY NZ | "
-         "probe point X Y Z | probe off | level L|finest | budget US | solve | displacement V | displacements [L] | tractionat V | contact | proxy | help | quit";
+         "probe point X Y Z | probe off | level L|finest | budget US | degrade uniform|graded|graded-outskirts | solve | displacement V | displacements [L] | tractionat V | contact | proxy | help | quit";
 }
 
 }  // namespace gf

@@ -39,6 +39,8 @@ Simulator::Simulator(std::shared_ptr<const GreensOperator> model, std::shared_pt
     : model_(std::move(model)), reference_(std::move(reference)), options_(options), capacitance_(*model_, options.capacitance) {
   if (!(options_.density >= 0) || !std::isfinite(options_.density)) throw UsageError("the density must be a finite number >= 0");
   if (!(options_.budget_us >= 0) || !std::isfinite(options_.budget_us)) throw UsageError("the budget must be a finite number >= 0");
+  if (!(options_.flops_per_us >= 0) || !std::isfinite(options_.flops_per_us)) throw UsageError("the flop rate must be a finite number >= 0");
+  if (!(options_.degrade_max_condition >= 1)) throw UsageError("the degradation's condition limit must be >= 1");
   const std::int64_t n = model_->num_vertices();
   if (reference_ && reference_->num_nodes() != n)
     throw Error(fmt::format("the reference solver has {} nodes, the model {} vertices", reference_->num_nodes(), n));
@@ -351,6 +353,10 @@ void Simulator::set_budget(double us) {
 }
 
 void Simulator::calibrate() {
+  if (options_.flops_per_us > 0) {  // given: deterministic (block reads at their flop count)
+    flop_rate_ = options_.flops_per_us;
+    return;
+  }
   // The capacitance work is dense matrix products: time one of a typical size.
   const Eigen::Index m = 256;
   Eigen::MatrixXd A = Eigen::MatrixXd::Random(m, m), B = Eigen::MatrixXd::Random(m, 3), C(m, 3);
@@ -403,14 +409,17 @@ double Simulator::predict_flops(const std::vector<UserConstraint>& users) const 
   return (changed > 0 ? std::min(update, factor) : 0.0) + 2.0 * m * m + 18.0 * s;
 }
 
-std::vector<Simulator::UserConstraint> Simulator::coarsened(const std::vector<UserConstraint>& users) const {
+std::vector<Simulator::UserConstraint> Simulator::coarsened(const std::vector<UserConstraint>& users,
+                                                           const std::vector<char>* coarsen) const {
   const MultiresMesh& mesh = model_->mesh();
   std::vector<UserConstraint> out;
-  std::unordered_map<std::int32_t, std::pair<std::size_t, int>> at;  // vertex -> (index in out, merged count)
-  for (const UserConstraint& uc : users) {
+  std::unordered_map<std::int32_t, std::size_t> at;  // vertex -> index in out
+  for (std::size_t i = 0; i < users.size(); ++i) {
+    const UserConstraint& uc = users[i];
     UserConstraint c = uc;
+    if (c.sources.empty()) c.sources.push_back(uc.c.vertex);
     const int target = uc.c.level - 1;
-    if (target >= 0 && model_->has_level(target)) {
+    if ((!coarsen || (*coarsen)[i]) && target >= 0 && model_->has_level(target)) {
       // An ancestor of that level: the first parent that is free and has a column there.
       std::int32_t v = uc.c.vertex;
       while (v >= 0 && mesh.level_of(v) > target) {
@@ -425,54 +434,191 @@ std::vector<Simulator::UserConstraint> Simulator::coarsened(const std::vector<Us
     }
     auto it = at.find(c.c.vertex);
     if (it == at.end()) {
-      at[c.c.vertex] = {out.size(), 1};
-      out.push_back(c);
-    } else {  // merge: the mean of the prescribed values
-      UserConstraint& m = out[it->second.first];
-      const double k = ++it->second.second;
-      if (m.c.normal_only == c.c.normal_only && m.c.level == c.c.level) {
-        m.displacement += (c.displacement - m.displacement) / k;
-        m.normal_displacement += (c.normal_displacement - m.normal_displacement) / k;
-      }
+      at[c.c.vertex] = out.size();
+      out.push_back(std::move(c));
+      continue;
+    }
+    UserConstraint& m = out[it->second];
+    if (m.c.level == c.c.level) {
+      if (m.c.normal_only == c.c.normal_only) m.sources.insert(m.sources.end(), c.sources.begin(), c.sources.end());
+    } else if (c.c.level > m.c.level) {  // the finer constraint holds the vertex
+      m = std::move(c);
     }
   }
+  // The values: a coarse vertex the user prescribed itself keeps the user's value there (the mean
+  // of its merged descendants would pull it toward the patch's rim); otherwise the mean of the
+  // values of the user constraints merged into it.
+  for (UserConstraint& c : out) {
+    const std::int32_t own = user_index_[c.c.vertex];
+    if (own >= 0 && user_[static_cast<std::size_t>(own)].c.normal_only == c.c.normal_only) {
+      const UserConstraint& u = user_[static_cast<std::size_t>(own)];
+      c.displacement = u.displacement;
+      c.normal_displacement = u.normal_displacement;
+      if (u.c.normal_only) c.c.normal = u.c.normal;
+      c.sources.assign(1, c.c.vertex);
+      continue;
+    }
+    c.displacement.setZero();
+    c.normal_displacement = 0;
+    for (std::int32_t v : c.sources) {
+      const UserConstraint& u = user_[static_cast<std::size_t>(user_index_[v])];
+      c.displacement += u.displacement;
+      c.normal_displacement += u.normal_displacement;
+    }
+    c.displacement /= static_cast<double>(c.sources.size());
+    c.normal_displacement /= static_cast<double>(c.sources.size());
+  }
   return out;
+}
+
+// Whether coarsening changed nothing: the same constraints at the same levels.
+bool Simulator::same_levels(const std::vector<UserConstraint>& a, const std::vector<UserConstraint>& b) {
+  return a.size() == b.size() &&
+         std::equal(a.begin(), a.end(), b.begin(), [](const UserConstraint& x, const UserConstraint& y) { return x.c.level == y.c.level; });
+}
+
+std::vector<Simulator::UserConstraint> Simulator::degrade_uniform(std::vector<UserConstraint> users, double& flops) {
+  while (flops / flop_rate_ > options_.budget_us) {
+    std::vector<UserConstraint> coarser = coarsened(users);
+    if (same_levels(coarser, users)) {
+      last_.over_budget = true;  // nothing coarser to go to: solve here and say so
+      break;
+    }
+    users = std::move(coarser);
+    last_.degraded = true;
+    flops = predict_flops(users);
+  }
+  return users;
+}
+
+std::vector<Simulator::UserConstraint> Simulator::degrade_graded(std::vector<UserConstraint> users, double& flops) {
+  const MatrixX3d& V = model_->mesh().V;
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (const UserConstraint& uc : users) centre += V.row(uc.c.vertex).transpose();
+  if (!users.empty()) centre /= static_cast<double>(users.size());
+  while (flops / flop_rate_ > options_.budget_us) {
+    int finest = -1;
+    for (const UserConstraint& uc : users) finest = std::max(finest, uc.c.level);
+    if (finest <= 0 || !model_->has_level(finest - 1)) {
+      last_.over_budget = true;  // nothing coarser to go to: solve here and say so
+      break;
+    }
+    // The constraints at the finest level present, in the order they coarsen: the middle first
+    // (graded) or the outskirts first (ties by vertex, so the choice is deterministic).
+    std::vector<std::size_t> ring;
+    for (std::size_t i = 0; i < users.size(); ++i)
+      if (users[i].c.level == finest) ring.push_back(i);
+    std::vector<double> r2(users.size(), 0);
+    for (std::size_t i : ring) r2[i] = (V.row(users[i].c.vertex).transpose() - centre).squaredNorm();
+    const bool outskirts_first = options_.degradation == Degradation::graded_outskirts;
+    std::sort(ring.begin(), ring.end(), [&](std::size_t a, std::size_t b) {
+      if (r2[a] != r2[b]) return outskirts_first ? r2[a] > r2[b] : r2[a] < r2[b];
+      return users[a].c.vertex < users[b].c.vertex;
+    });
+    std::vector<char> mask(users.size(), 0);
+    auto coarsen_first = [&](std::size_t k) {
+      std::fill(mask.begin(), mask.end(), 0);
+      for (std::size_t j = 0; j < k; ++j) mask[ring[j]] = 1;
+      return coarsened(users, &mask);
+    };
+    std::vector<UserConstraint> all = coarsen_first(ring.size());
+    const double all_flops = predict_flops(all);
+    if (all_flops / flop_rate_ > options_.budget_us) {  // the whole ring and more: go on a level down
+      users = std::move(all);
+      flops = all_flops;
+      last_.degraded = true;
+      continue;
+    }
+    // The fewest constraints, in that order, whose coarsening meets the budget (the cost falls
+    // with the count, so bisect).
+    std::size_t lo = 0, hi = ring.size();  // lo: over the budget; hi: within it
+    std::vector<UserConstraint> best = std::move(all);
+    double best_flops = all_flops;
+    while (hi - lo > 1) {
+      const std::size_t mid = lo + (hi - lo) / 2;
+      std::vector<UserConstraint> trial = coarsen_first(mid);
+      const double f = predict_flops(trial);
+      if (f / flop_rate_ <= options_.budget_us) {
+        hi = mid;
+        best = std::move(trial);
+        best_flops = f;
+      } else {
+        lo = mid;
+      }
+    }
+    users = std::move(best);
+    flops = best_flops;
+    last_.degraded = true;
+    break;
+  }
+  return users;
 }
 
 void Simulator::solve_fixed_set() {
   last_.degraded = false;
   last_.over_budget = false;
+  last_.ill_conditioned = false;
   last_.predicted_us = 0;
-  if (options_.budget_us > 0 && !reference_) {
-    std::vector<UserConstraint> users = user_;
-    double flops = predict_flops(users);
-    while (flops / flop_rate_ > options_.budget_us) {
-      std::vector<UserConstraint> coarser = coarsened(users);
-      if (coarser.size() == users.size() &&
-          std::equal(coarser.begin(), coarser.end(), users.begin(), [](const UserConstraint& a, const UserConstraint& b) { return a.c.level == b.c.level; })) {
-        last_.over_budget = true;  // nothing coarser to go to: solve here and say so
-        break;
-      }
-      users = std::move(coarser);
-      last_.degraded = true;
-      flops = predict_flops(users);
-    }
+  last_.coarsened = 0;
+  const std::vector<UserConstraint>* solved = &user_;
+  std::vector<UserConstraint> users;
+  const bool degrading = options_.budget_us > 0 && !reference_;
+  if (degrading) {
+    double flops = predict_flops(user_);
+    users = options_.degradation == Degradation::uniform ? degrade_uniform(user_, flops) : degrade_graded(user_, flops);
     last_.predicted_us = flops / flop_rate_;
     last_predicted_flops_ = flops;
-    last_.level = -1;
-    for (const UserConstraint& uc : users) last_.level = last_.level < 0 ? uc.c.level : std::min(last_.level, uc.c.level);
-    build_constraints(users);
-  } else {
-    build_constraints(user_);
-    last_.level = -1;
-    for (const UserConstraint& uc : user_) last_.level = last_.level < 0 ? uc.c.level : std::min(last_.level, uc.c.level);
+    solved = &users;
   }
-  field_valid_ = false;
-  if (reference_) {
-    solve_reference();
-    return;
+  int asked = -1;
+  for (const UserConstraint& uc : user_) asked = std::max(asked, uc.c.level);
+  for (;;) {
+    last_.level = -1;
+    last_.coarsened = 0;
+    for (const UserConstraint& uc : *solved) {
+      last_.level = last_.level < 0 ? uc.c.level : std::min(last_.level, uc.c.level);
+      if (uc.c.level < asked) ++last_.coarsened;
+    }
+    build_constraints(*solved);
+    solved_sources_.clear();
+    if (solved != &user_)  // degraded: where each constraint's value came from (reproduce)
+      for (const UserConstraint& uc : *solved)
+        solved_sources_.push_back(uc.sources.empty() ? std::vector<std::int32_t>{uc.c.vertex} : uc.sources);
+    field_valid_ = false;
+    if (reference_) {
+      solve_reference();
+      return;
+    }
+    try {
+      const CapacitanceCounters before = capacitance_.counters();
+      capacitance_.set(constraints_);
+      const CapacitanceCounters& after = capacitance_.counters();
+      const bool changed = after.factorisations != before.factorisations || after.additions != before.additions ||
+                           after.removals != before.removals || after.cache_hits != before.cache_hits;
+      // Degrading, the set must also be well enough conditioned for the GFs' own error: on
+      // thresholded GFs, cond_1 amplifies their relative error ε into the solution's.
+      if (degrading && changed && !(capacitance_.condition_1() <= options_.degrade_max_condition))
+        throw Error(fmt::format("cond_1 = {:.3g} is above the degradation limit {:.3g}", capacitance_.condition_1(), options_.degrade_max_condition));
+      break;
+    } catch (const Error&) {
+      // Degrading, a set the capacitance matrix refuses (thresholded GFs cannot tell adjacent
+      // fine vertices apart) moves one level coarser as a whole, until it solves or nothing is
+      // coarser; without a budget the refusal stands.
+      if (!degrading) throw;
+      std::vector<UserConstraint> coarser = coarsened(*solved);
+      if (same_levels(coarser, *solved)) throw;
+      users = std::move(coarser);
+      solved = &users;
+      last_.degraded = true;
+      last_.ill_conditioned = true;
+      last_predicted_flops_ = predict_flops(users);
+      last_.predicted_us = last_predicted_flops_ / flop_rate_;
+    }
   }
-  capacitance_.set(constraints_);
+  solve_current_set();
+}
+
+void Simulator::solve_current_set() {
   // The capacitance matrix keeps its own order of the constraints: map to ours.
   const auto& order = capacitance_.constraints();
   for (std::size_t i = 0; i < constraints_.size(); ++i) slot_[constraints_[i].vertex] = static_cast<std::int32_t>(i);
@@ -503,6 +649,47 @@ void Simulator::solve_fixed_set() {
   }
   for (const Constraint& c : constraints_) slot_[c.vertex] = -1;
   set_traction_field(p);
+}
+
+Simulator::Reproduction Simulator::reproduce(const Eigen::MatrixXd& field) {
+  if (reference_) throw Error("reproduce: not available with direct (reference) solves");
+  if (field.rows() != num_vertices() || field.cols() != 3)
+    throw Error(fmt::format("reproduce: the field is {} x {}, not {} x 3", field.rows(), field.cols(), num_vertices()));
+  if (solved_constraints_.empty() || capacitance_.constraints().size() != constraints_.size()) {
+    Reproduction r;
+    r.displacement = displacements();
+    r.force = last_.force;
+    return r;
+  }
+  const std::vector<double> saved = prescribed_;
+  const SolveReport saved_report = last_;
+  std::size_t o = 0;
+  for (std::size_t i = 0; i < constraints_.size(); ++i) {
+    const Constraint& c = constraints_[i];
+    // A user constraint takes the field where its values came from (its own vertex, or the mean
+    // over the vertices merged into it); a contact constraint the field at its vertex.
+    Eigen::Vector3d x = Eigen::Vector3d::Zero();
+    if (i < solved_sources_.size()) {  // empty when not degraded
+      for (std::int32_t v : solved_sources_[i]) x += field.row(v).transpose();
+      x /= static_cast<double>(solved_sources_[i].size());
+    } else {
+      x = field.row(c.vertex).transpose();
+    }
+    if (c.normal_only) prescribed_[o] = c.normal.dot(x);
+    else
+      for (int a = 0; a < 3; ++a) prescribed_[o + a] = x[a];
+    o += c.size();
+  }
+  Reproduction r;
+  solve_current_set();
+  field_valid_ = false;
+  r.displacement = displacements();
+  r.force = last_.force;
+  prescribed_ = saved;
+  solve_current_set();
+  field_valid_ = false;
+  last_ = saved_report;
+  return r;
 }
 
 void Simulator::solve_reference() {
@@ -786,7 +973,8 @@ SolveReport Simulator::solve() {
   last_.capacitance = capacitance_.counters();
   last_.microseconds = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
   // The cost model learns from what solves really take (a plain solve, no contact rounds).
-  if (options_.budget_us > 0 && obstacle_.kind == Obstacle::Kind::none && last_predicted_flops_ > 1e5 && last_.microseconds > 0)
+  if (options_.budget_us > 0 && options_.flops_per_us == 0 && obstacle_.kind == Obstacle::Kind::none && last_predicted_flops_ > 1e5 &&
+      last_.microseconds > 0)
     flop_rate_ = 0.7 * flop_rate_ + 0.3 * (last_predicted_flops_ / last_.microseconds);
   return last_;
 }

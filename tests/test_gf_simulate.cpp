@@ -197,3 +197,47 @@ TEST(GfSimulate, BadInputGivesAClearErrorAndNoOutput) {
   expect_failure(b.greens + " --scenario " + ok, "needs -o", 2);
   expect_failure(b.greens, "--scenario", 2);
 }
+
+// Degradation from the command line: a hierarchy, a budget, graded coarsening and blending with a
+// fixed cost model give the same bytes on every run; --detail-level draws the OBJ frames from a
+// coarse level; bad levels are usage errors.
+TEST(GfSimulate, DegradationFlagsAndLevelOfDetail) {
+  const Built& b = built();
+  const std::string hier = scratch("sim.hier.h5");
+  auto r = run(tool("gf-hier") + " " + b.greens + " --dense -q -o " + hier);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::string scen;
+  for (int t = 1; t <= 6; ++t) {
+    for (int k = 0; k < 4 * t && k < static_cast<int>(b.free_by_height.size()); ++k)
+      scen += "displace " + std::to_string(b.free_by_height[k]) + " 0 0 " + std::to_string(-0.004 * t) + "\n";
+    scen += "solve\n";
+  }
+  const std::string path = scratch("degrade.txt");
+  gf::test::write_text(path, scen);
+  const std::string out1 = scratch("degrade1.frames.h5");
+  const std::string cmd = tool("gf-simulate") + " " + hier + " --scenario " + path +
+                          " --budget-us 50 --flops-per-us 2000 --degrade graded --blend-frames 3 --no-timings -q -o " + out1;
+  r = run(cmd);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string first = sha256_file_hex(out1);
+  ASSERT_EQ(run(cmd).exit_code, 0);
+  EXPECT_EQ(sha256_file_hex(out1), first);
+  const formats::FramesFile f = formats::read_frames_file(out1);
+  ASSERT_EQ(f.frames.size(), 6u);
+  EXPECT_FALSE(f.frames.front().degraded);
+  EXPECT_TRUE(f.frames.back().degraded);  // 4 vertices more (m = 72) predict about 190 us at 2000 flops/us
+  EXPECT_LT(f.frames.back().level, 2);
+  // Level of detail: the OBJ frames drawn from level 0 differ from the full solution's.
+  const std::string full = scratch("lod_full"), coarse = scratch("lod_l0");
+  ASSERT_EQ(run(tool("gf-simulate") + " " + b.sparse + " --scenario " + path + " -q -o " + scratch("lod1.frames.h5") + " --obj-frames " + full).exit_code, 0);
+  r = run(tool("gf-simulate") + " " + b.sparse + " --scenario " + path + " -q -o " + scratch("lod2.frames.h5") + " --obj-frames " + coarse +
+          " --detail-level 0");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(gf::test::read_text(full + "/frame_000005.obj"), gf::test::read_text(coarse + "/frame_000005.obj"));
+  r = run(tool("gf-simulate") + " " + b.sparse + " --scenario " + path + " -q -o " + scratch("lod3.frames.h5") + " --obj-frames " + coarse +
+          " --detail-level 9");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--detail-level 9 is outside 0..2"), std::string::npos) << r.err;
+  r = run(tool("gf-simulate") + " " + hier + " --scenario " + path + " -q -o " + scratch("lod4.frames.h5") + " --degrade sideways");
+  EXPECT_EQ(r.exit_code, 2);
+}

@@ -10,11 +10,13 @@
 #include "formats/greens_file.h"
 #include "formats/hier_greens_file.h"
 #include "gf/bem_assembly.h"
+#include "gf/degradation_study.h"
 #include "gf/dense_lu.h"
 #include "gf/error.h"
 #include "gf/green_functions.h"
 #include "gf/greens_operator.h"
 #include "gf/hierarchical_greens.h"
+#include "gf/level_blend.h"
 #include "gf/loop_subdivide.h"
 #include "gf/shapes.h"
 #include "gf/simulator.h"
@@ -211,4 +213,197 @@ TEST(HierarchicalSimulator, DegradesToACoarserLevelUnderABudget) {
   degraded.set_budget(0);
   degraded.solve();
   EXPECT_LT((degraded.displacements() - fine.displacements()).norm(), 1e-12 * fine.displacements().norm());
+}
+
+// Graded degradation (beyond the paper): only part of an over-budget patch coarsens, as few
+// constraints as the budget needs, the middle first (graded) or the outskirts first; the set
+// still solves and holds its vertices.
+TEST(HierarchicalSimulator, GradedDegradationCoarsensPartOfTheSet) {
+  const Model& m = model();
+  const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 0, 0, true);
+  auto op = std::make_shared<DenseGreensOperator>(h);
+  const auto& V = m.mesh.mesh.V;
+  std::vector<std::int32_t> patch;
+  for (std::int64_t v = 0; v < V.rows(); ++v)
+    if (!m.mesh.support->fixed[v] && V(v, 2) > 0.55) patch.push_back(static_cast<std::int32_t>(v));
+  SimulatorOptions so;
+  so.flops_per_us = 2000;  // a fixed cost model: the same sets on every machine
+  Simulator probe(op, so);
+  probe.set_budget(1e12);  // predictions only
+  for (std::int32_t v : patch) probe.displace(v, Eigen::Vector3d(0, 0, -0.02));
+  const double budget = 0.5 * probe.solve().predicted_us;
+  Simulator uniform(op, so), graded(op, so), outskirts(op, so), fine(op, so);
+  graded.set_degradation(Degradation::graded);
+  outskirts.set_degradation(Degradation::graded_outskirts);
+  for (Simulator* s : {&uniform, &graded, &outskirts, &fine}) {
+    for (std::int32_t v : patch) s->displace(v, Eigen::Vector3d(0, 0, -0.02));
+    if (s != &fine) s->set_budget(budget);
+  }
+  const SolveReport ru = uniform.solve();
+  fine.solve();
+  ASSERT_TRUE(ru.degraded);
+  EXPECT_EQ(ru.coarsened, ru.constraints);  // uniform moved every constraint
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (std::int32_t v : patch) centre += V.row(v).transpose();
+  centre /= static_cast<double>(patch.size());
+  const double fine_norm = fine.displacements().norm();
+  const double eu = (uniform.displacements() - fine.displacements()).norm() / fine_norm;
+  for (Simulator* s : {&graded, &outskirts}) {
+    const SolveReport r = s->solve();
+    ASSERT_TRUE(r.degraded);
+    EXPECT_TRUE(r.over_budget || r.predicted_us <= budget * (1 + 1e-9));
+    EXPECT_GT(r.coarsened, 0);
+    EXPECT_LT(r.coarsened, r.constraints);  // only part of the set moved
+    EXPECT_GT(r.constraints, ru.constraints);
+    // Where the coarse constraints are: the middle (graded) or the outskirts.
+    double fine_r = 0, coarse_r = 0;
+    int fine_n = 0, coarse_n = 0;
+    for (const Constraint& c : s->constrained()) {
+      const double rr = (V.row(c.vertex).transpose() - centre).norm();
+      if (c.level == 3) fine_r += rr, ++fine_n;
+      else coarse_r += rr, ++coarse_n;
+    }
+    ASSERT_GT(fine_n, 0);
+    ASSERT_GT(coarse_n, 0);
+    if (s == &graded) EXPECT_LT(coarse_r / coarse_n, fine_r / fine_n);
+    else EXPECT_GT(coarse_r / coarse_n, fine_r / fine_n);
+    // It solves the set it chose: the constrained vertices sit where prescribed.
+    for (const Constraint& c : s->constrained()) EXPECT_LT((s->displacement(c.vertex) - Eigen::Vector3d(0, 0, -0.02)).norm(), 1e-10);
+    const double e = (s->displacements() - fine.displacements()).norm() / fine_norm;
+    std::printf("%s: %lld of %lld constraints coarsened (uniform %lld of %lld); field error %.3g (uniform %.3g)\n",
+                s == &graded ? "graded" : "graded-outskirts", static_cast<long long>(r.coarsened), static_cast<long long>(r.constraints),
+                static_cast<long long>(ru.coarsened), static_cast<long long>(ru.constraints), e, eu);
+    EXPECT_LT(e, eu);
+  }
+}
+
+// The popping of a growing pressed patch: graded degradation (the middle first) cuts the largest
+// frame-to-frame jump and the error of the plain (uniform) switch (measured: 2.3x and 1.8x).
+TEST(HierarchicalSimulator, GradedDegradationPopsLessThanTheUniformSwitch) {
+  const Model& m = model();
+  const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 0, 0, true);
+  auto op = std::make_shared<DenseGreensOperator>(h);
+  PressedPatchOptions o;
+  o.patch_vertices = 90;
+  o.frames = 24;
+  o.depth = 0.01;
+  o.budget_us = 1e12;     // predictions only, to size the budget below
+  o.flops_per_us = 2000;  // a fixed cost model: the same levels on every machine
+  const PressedPatchStudy none = study_pressed_patch(op, o);
+  EXPECT_FALSE(none.frames.back().degraded);
+  EXPECT_LT(none.max_error_u, 1e-12);
+  EXPECT_LT(none.max_pop_u, 1e-12);
+  double most = 0;
+  for (const auto& f : none.frames) most = std::max(most, f.predicted_us);
+  o.budget_us = most / 2;  // the patch outgrows the budget late in the run
+  const PressedPatchStudy plain = study_pressed_patch(op, o);
+  o.degradation = Degradation::graded;
+  const PressedPatchStudy graded = study_pressed_patch(op, o);
+  for (const auto* s : {&plain, &graded})
+    std::printf("pressed patch: switches %d, max pop u %.4f f %.4f, max error u %.4f f %.4f, levels %d..%d\n", s->level_switches, s->max_pop_u,
+                s->max_pop_f, s->max_error_u, s->max_error_f, s->frames.front().level, s->frames.back().level);
+  ASSERT_GT(plain.level_switches, 0);
+  ASSERT_TRUE(plain.frames.back().degraded);
+  ASSERT_TRUE(graded.frames.back().degraded);
+  EXPECT_GT(plain.max_pop_u, 0.05);
+  EXPECT_LT(graded.max_pop_u, 0.5 * plain.max_pop_u);
+  EXPECT_LT(graded.max_error_u, 0.75 * plain.max_error_u);  // measured 0.55x: the rim it keeps fine is where most error is
+  EXPECT_LT(graded.max_pop_f, 0.5 * plain.max_pop_f);
+}
+
+// Blending over a level switch: a fixed patch pressed steadily deeper, whose budget drops mid-run,
+// switches level once; LevelBlend spreads that jump over the next frames, measured against the
+// finest solution's own motion, without holding the motion back.
+TEST(HierarchicalSimulator, BlendingSpreadsTheJumpOfALevelSwitch) {
+  const Model& m = model();
+  const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 0, 0, true);
+  auto op = std::make_shared<DenseGreensOperator>(h);
+  const auto& V = m.mesh.mesh.V;
+  std::vector<std::int32_t> patch;
+  for (std::int64_t v = 0; v < V.rows(); ++v)
+    if (!m.mesh.support->fixed[v] && V(v, 2) > 0.55) patch.push_back(static_cast<std::int32_t>(v));
+  ASSERT_GT(patch.size(), 60u);
+  SimulatorOptions so;
+  so.flops_per_us = 2000;
+  const int frames = 14, drop = 6, K = 4;
+  auto run = [&](int blend_frames, std::vector<Eigen::MatrixXd>& u, std::vector<Eigen::Vector3d>& f, bool budget) {
+    Simulator sim(op, so);
+    LevelBlend blend(blend_frames);
+    SolveReport previous;
+    for (int t = 0; t < frames; ++t) {
+      for (std::int32_t v : patch) sim.displace(v, Eigen::Vector3d(0, 0, -0.002 * (t + 1) * (1 + V(v, 0))));
+      if (budget && t == drop) sim.set_budget(1);  // nothing fine fits: the coarsest level
+      const SolveReport r = sim.solve();
+      Eigen::MatrixXd x = sim.displacements();
+      Eigen::Vector3d force = r.force;
+      blend.apply(t > 0 && level_switched(previous, r), x, force, [&](const Eigen::MatrixXd& field) { return sim.reproduce(field); });
+      previous = r;
+      u.push_back(x);
+      f.push_back(force);
+    }
+  };
+  std::vector<Eigen::MatrixXd> uf, up, ub;
+  std::vector<Eigen::Vector3d> ff, fp, fb;
+  run(0, uf, ff, false);
+  run(0, up, fp, true);
+  run(K, ub, fb, true);
+  const double scale = uf.back().rowwise().norm().maxCoeff(), fscale = ff.back().norm();
+  auto pop = [&](const std::vector<Eigen::MatrixXd>& u, int t) {
+    return ((u[t] - u[t - 1]) - (uf[t] - uf[t - 1])).rowwise().norm().maxCoeff() / scale;
+  };
+  auto fpop = [&](const std::vector<Eigen::Vector3d>& f, int t) { return ((f[t] - f[t - 1]) - (ff[t] - ff[t - 1])).norm() / fscale; };
+  double plain_max = 0, blend_max = 0, plain_fmax = 0, blend_fmax = 0;
+  for (int t = 1; t < frames; ++t) {
+    plain_max = std::max(plain_max, pop(up, t));
+    blend_max = std::max(blend_max, pop(ub, t));
+    plain_fmax = std::max(plain_fmax, fpop(fp, t));
+    blend_fmax = std::max(blend_fmax, fpop(fb, t));
+  }
+  std::printf("level switch at frame %d: max pop u %.4f plain, %.4f blended over %d frames; force %.4f, %.4f\n", drop, plain_max, blend_max, K,
+              plain_fmax, blend_fmax);
+  EXPECT_GT(plain_max, 0.02);
+  // The jump is spread over K + 1 frames: each frame's pop is about 1/(K+1) of it.
+  EXPECT_LT(blend_max, 0.35 * plain_max);
+  EXPECT_LT(blend_fmax, 0.35 * plain_fmax);
+  // Before the switch and K frames after it the blended run is the plain one.
+  for (int t : {drop - 1, drop + K, frames - 1}) EXPECT_LT((ub[t] - up[t]).norm(), 1e-9 * up[t].norm()) << t;
+}
+
+TEST(HierarchicalSimulator, FactorisationCostFallsPerCoarserLevel) {
+  const Model& m = model();
+  const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 0, 0, true);
+  auto op = std::make_shared<DenseGreensOperator>(h);
+  const auto levels = time_factorisation_by_level(*op, farthest_from_support(*op), 200, 1);
+  ASSERT_EQ(levels.size(), 4u);
+  for (std::size_t l = 1; l < levels.size(); ++l) {
+    EXPECT_GT(levels[l].vertices, 2 * levels[l - 1].vertices) << l;  // about 4x per level
+    EXPECT_EQ(levels[l].scalar_size, 3 * levels[l].vertices);
+    EXPECT_LT(levels[l].condition, 1e12);
+  }
+}
+
+// With degradation on, a set the capacitance matrix refuses as singular (thresholded GFs cannot
+// tell adjacent fine vertices apart) moves a level coarser until it solves, and says so; without
+// a budget the refusal stands.
+TEST(HierarchicalSimulator, DegradationCoarsensASingularSet) {
+  const Model& m = model();
+  const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 2.0, 0, false);
+  auto op = std::make_shared<WaveletGreensOperator>(h);
+  const auto& V = m.mesh.mesh.V;
+  std::vector<std::int32_t> patch;
+  for (std::int64_t v = 0; v < V.rows(); ++v)
+    if (!m.mesh.support->fixed[v] && V(v, 2) > 0.55) patch.push_back(static_cast<std::int32_t>(v));
+  SimulatorOptions so;
+  so.flops_per_us = 2000;
+  Simulator plain(op, so), degrading(op, so);
+  degrading.set_budget(1e12);  // every set fits: only the conditioning coarsens
+  for (Simulator* s : {&plain, &degrading})
+    for (std::int32_t v : patch) s->displace(v, Eigen::Vector3d(0, 0, -0.02));
+  EXPECT_THROW(plain.solve(), Error);
+  const SolveReport r = degrading.solve();
+  EXPECT_TRUE(r.degraded);
+  EXPECT_TRUE(r.ill_conditioned);
+  EXPECT_LT(r.level, 3);
+  EXPECT_TRUE(degrading.displacements().allFinite());
+  for (const Constraint& c : degrading.constrained()) EXPECT_LT((degrading.displacement(c.vertex) - Eigen::Vector3d(0, 0, -0.02)).norm(), 1e-9);
 }

@@ -6,6 +6,7 @@
 #include <cstring>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,7 @@
 #include "gf/mesh_io.h"
 #include "gf/runtime_figures.h"
 #include "gf/sha256.h"
+#include "gf/level_blend.h"
 #include "gf/simulator.h"
 #include "tool_main.h"
 
@@ -79,7 +81,13 @@ int main(int argc, char** argv) {
   scen->excludes(str);
   tim->excludes(scen)->excludes(str);
   app.add_option("-o,--output", output, "Frames file (gf-frames, with an .xdmf sidecar; '-' writes stdout)")->needs(scen);
-  app.add_option("--obj-frames", obj_dir, "Also write one OBJ per frame (deformed surface) into this folder")->needs(scen);
+  auto* obj = app.add_option("--obj-frames", obj_dir, "Also write one OBJ per frame (deformed surface) into this folder")->needs(scen);
+  int detail_level = -1;
+  app.add_option("--detail-level", detail_level,
+                 "Draw the OBJ frames at level of detail L (paper §9.2, Fig. 12): the level-L displacements refined to the finest "
+                 "mesh by Loop subdivision, plus the rest shape's detail (displacement mapping)")
+      ->check(CLI::NonNegativeNumber)
+      ->needs(obj);
   app.add_flag("--reference", reference, "Solve every frame directly (assemble and factor the switched BEM system): slow, exact");
   app.add_option("--density", options.density, "Mass per volume, for the 'gravity' command (body force = density * g)")
       ->check(gf::tool::finite_non_negative);
@@ -89,6 +97,22 @@ int main(int argc, char** argv) {
   app.add_option("--budget-us", options.budget_us,
                  "Per-solve time budget in microseconds: over it, constraints move to coarser levels of a hierarchical model "
                  "(0: none; the 'budget' command changes it)")
+      ->check(gf::tool::finite_non_negative);
+  std::string degrade = "uniform";
+  int blend_frames = 0;
+  app.add_option("--degrade", degrade,
+                 "How a set over the budget coarsens: uniform (every constraint a level at a time, the paper's), graded "
+                 "(as few as the budget needs, the middle of the set first) or graded-outskirts (the same, the outskirts first); "
+                 "the 'degrade' command changes it")
+      ->check(CLI::IsMember({"uniform", "graded", "graded-outskirts"}));
+  app.add_option("--blend-frames", blend_frames,
+                 "Scenario: when the solved constraint level changes, fade the jump of the recorded displacements and force "
+                 "over N frames (geomorphing; 0: record the solutions as they are)")
+      ->check(CLI::Range(0, 100000))
+      ->needs(scen);
+  app.add_option("--flops-per-us", options.flops_per_us,
+                 "The degradation cost model's rate (flops per microsecond; 0: calibrate at start-up and learn from every "
+                 "solve). A fixed rate makes the levels chosen, and the frames file, the same on every machine")
       ->check(gf::tool::finite_non_negative);
   app.add_option("--cache-mb", cache_mb, "Memory for cached capacitance factorisations, MiB")->check(gf::tool::finite_non_negative);
   app.add_flag("--float32", float32, "Store the frames' fields as float32");
@@ -107,6 +131,9 @@ int main(int argc, char** argv) {
     gf::h5::Reader reader(model_path);
     const std::shared_ptr<const gf::GreensOperator> model = gf::load_greens_operator(reader);
     options.capacitance.cache_bytes = static_cast<std::int64_t>(cache_mb * 1024 * 1024);
+    options.degradation = degrade == "graded"             ? gf::Degradation::graded
+                          : degrade == "graded-outskirts" ? gf::Degradation::graded_outskirts
+                                                          : gf::Degradation::uniform;
     std::shared_ptr<const gf::ReferenceSolver> direct;
     if (reference) direct = gf::make_reference_solver(*model);
     if (!timing_json.empty()) {
@@ -144,6 +171,10 @@ int main(int argc, char** argv) {
       return;
     }
 
+    if (detail_level > model->mesh().levels)
+      throw gf::UsageError(fmt::format("--detail-level {} is outside 0..{} (the model's levels)", detail_level, model->mesh().levels));
+    if (detail_level >= 0 && reference) throw gf::UsageError("--detail-level draws from the GFs: not with --reference");
+    std::vector<gf::MatrixX3d> detail_frames;  // the OBJ frames' positions at --detail-level
     gf::formats::FramesFile frames;
     frames.surface = model->mesh().finest_mesh();
     frames.model = model_path;
@@ -152,11 +183,17 @@ int main(int argc, char** argv) {
     frames.timings = !no_timings;
     frames.float32 = float32;
     std::int64_t current_line = 0;
+    gf::LevelBlend blend(blend_frames);
+    std::optional<gf::SolveReport> previous;
     gf::CommandInterpreter interp(sim, [&](const gf::SolveReport& r) {
       gf::formats::Frame f;
       f.displacement = sim.displacements();
       if (!no_tractions) f.traction = sim.tractions();
       f.force = r.force;
+      const bool switched = previous && gf::level_switched(*previous, r);
+      previous = r;
+      blend.apply(switched, f.displacement, f.force, [&](const Eigen::MatrixXd& field) { return sim.reproduce(field); });
+      if (detail_level >= 0) detail_frames.push_back(sim.detail_positions(detail_level));
       f.constraints = r.constraints;
       f.contact = sim.contact_vertices();
       f.line = current_line;
@@ -165,6 +202,8 @@ int main(int argc, char** argv) {
       f.max_penetration = r.max_penetration;
       f.level = r.level;
       f.degraded = r.degraded;
+      if (r.ill_conditioned)
+        gf::notice("{}:{}: the constraint set was singular at its level; solved at level {}", scenario, current_line, r.level);
       if (r.over_budget) gf::notice("{}:{}: over the budget even at level {} (predicted {:.0f} us)", scenario, current_line, r.level, r.predicted_us);
       if (!r.contact_converged) gf::notice("{}:{}: contact did not converge in {} rounds", scenario, current_line, r.contact_iterations);
       frames.frames.push_back(std::move(f));
@@ -191,6 +230,9 @@ int main(int argc, char** argv) {
                           .add("max_contact_iterations", options.max_contact_iterations)
                           .add("contact_tolerance", options.contact_tolerance)
                           .add("budget_us", options.budget_us)
+                          .add("degrade", degrade)
+                          .add("blend_frames", blend_frames)
+                          .add("flops_per_us", options.flops_per_us)
                           .add("float32", float32)
                           .str();
     prov.inputs.emplace_back(model_path, reader.sha256());
@@ -199,7 +241,8 @@ int main(int argc, char** argv) {
       std::filesystem::create_directories(obj_dir);
       for (std::size_t i = 0; i < frames.frames.size(); ++i) {
         gf::TriMesh m = frames.surface;
-        m.V += frames.frames[i].displacement;
+        if (detail_level >= 0) m.V = detail_frames[i];
+        else m.V += frames.frames[i].displacement;
         gf::write_file_atomic(fmt::format("{}/frame_{:06d}.obj", obj_dir, i), gf::format_mesh(m, gf::MeshFormat::obj));
       }
     }

@@ -44,11 +44,33 @@ struct Obstacle {
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); // plane: unit normal pointing out of the obstacle
 };
 
+// How graceful degradation coarsens a constraint set that is over the budget (set_budget).
+//   uniform: every user constraint one level coarser at a time (paper §8.2): the whole patch
+//            switches level at once, and the field jumps ("pops") by the level's error.
+//   graded:  beyond the paper (its §8 leaves smooth switching as future work): only as many of
+//            the constraints at the finest level present as the budget requires move one level
+//            coarser, those nearest the set's centroid first. The middle of a contact patch is
+//            smooth and a coarse basis holds it well; its edge, where the contact traction is
+//            singular, keeps the fine level. A growing patch then coarsens its inside gradually.
+//   graded_outskirts: the same, the outskirts first (farthest from the centroid) and the middle
+//            kept fine; measured against the other two by bench_hierarchy: it pops about as
+//            much as uniform, since the edge it coarsens is where the levels differ most.
+enum class Degradation { uniform, graded, graded_outskirts };
+
 struct SimulatorOptions {
   double density = 1.0;            // mass per volume, for gravity(): b = density g
   int max_contact_iterations = 60; // active-set rounds per solve
   double contact_tolerance = 1e-9; // penetration allowed, relative to the model's bounding-box diagonal
   double budget_us = 0;            // graceful degradation: per-solve time budget (0: none), see set_budget
+  Degradation degradation = Degradation::uniform;
+  // The cost model's rate in flops per microsecond: 0 calibrates it at start-up and corrects it
+  // by every measured solve (the levels chosen then depend on the machine and its load); a fixed
+  // rate makes degradation decisions deterministic (regression runs, tests).
+  double flops_per_us = 0;
+  // Degrading, a set whose cond_1(C) exceeds this also moves coarser (as a singular one does): the
+  // solution's relative error is up to cond_1 times the GFs' (ε on thresholded GFs). Without a
+  // budget only capacitance.max_condition applies.
+  double degrade_max_condition = 1e6;
   CapacitanceOptions capacitance;
 };
 
@@ -63,7 +85,9 @@ struct SolveReport {
   // Graceful degradation (set_budget): the user constraints were moved to a coarser level.
   bool degraded = false;
   int level = -1;            // the coarsest constraint level of the user constraints solved (-1: none)
+  std::int64_t coarsened = 0;  // user constraints solved below the finest level asked (after merging)
   bool over_budget = false;  // even the coarsest level was predicted over the budget (solved there anyway)
+  bool ill_conditioned = false;  // the set chosen was singular or above degrade_max_condition and moved coarser
   double predicted_us = 0;   // the cost model's prediction for the set solved
   CapacitanceCounters capacitance;                  // cumulative
 };
@@ -100,8 +124,13 @@ class Simulator {
   // flop counts (capacitance update or refactorisation, the solve) at a flop rate calibrated at
   // start-up and corrected by every measured solve; while the prediction exceeds `us`, move every
   // user constraint one level coarser (to an ancestor vertex of that level; constraints that land
-  // on the same vertex merge, their prescribed displacements averaged). 0 turns it off.
+  // on the same vertex merge: the value the user prescribed at that vertex if any, else their
+  // mean), or (Degradation::graded*) only some of them, as few as the budget needs. A set the
+  // capacitance matrix refuses as singular, or whose cond_1 is above degrade_max_condition, then
+  // moves a whole level coarser until it solves (SolveReport::ill_conditioned). 0 turns it off.
   void set_budget(double us);
+  void set_degradation(Degradation mode) { options_.degradation = mode; }
+  Degradation degradation() const { return options_.degradation; }
   double flops_per_us() const { return flop_rate_; }
   int constraint_level() const { return constraint_level_; }
   void clear();  // every traction, constraint, the body force and the probe
@@ -111,6 +140,18 @@ class Simulator {
   // Solves the current problem. Throws gf::Error for a singular constraint set (the previous
   // solution stays).
   SolveReport solve();
+
+  // The last solve's constraint set (its levels, its factorisation) with its prescribed values
+  // taken from `field` (n x 3) instead of the user's: at each constrained vertex, or for a
+  // constraint that degradation merged, the mean of `field` over the user's vertices it stands for
+  // (the normal component for normal-only ones): the displacements and force of that solve. One more C^-1 product and field update; the
+  // state is left as it was. LevelBlend uses it to measure what a level switch changes on the
+  // same data (the last frame's shape) rather than on new data.
+  struct Reproduction {
+    Eigen::MatrixXd displacement;
+    Eigen::Vector3d force = Eigen::Vector3d::Zero();
+  };
+  Reproduction reproduce(const Eigen::MatrixXd& field);
 
   // Results of the last solve (all zero before the first).
   Eigen::Vector3d displacement(std::int32_t vertex);
@@ -146,15 +187,23 @@ class Simulator {
     Constraint c;
     Eigen::Vector3d displacement = Eigen::Vector3d::Zero();  // full
     double normal_displacement = 0;                          // normal only
+    std::vector<std::int32_t> sources;  // degraded: the user-constrained vertices its value comes from (empty: its own)
   };
   void check_free(std::int32_t vertex, const char* what, int level) const;
   void build_constraints(const std::vector<UserConstraint>& users);  // constraints_, prescribed_, p̄
-  std::vector<UserConstraint> coarsened(const std::vector<UserConstraint>& users) const;  // one level coarser
+  // One level coarser: every constraint, or those with coarsen[i] != 0. Constraints that land on
+  // one vertex merge: the user's own value when the user constrained that vertex, else the mean
+  // of their values (at one level; the finer level wins otherwise).
+  std::vector<UserConstraint> coarsened(const std::vector<UserConstraint>& users, const std::vector<char>* coarsen = nullptr) const;
+  static bool same_levels(const std::vector<UserConstraint>& a, const std::vector<UserConstraint>& b);
+  std::vector<UserConstraint> degrade_uniform(std::vector<UserConstraint> users, double& flops);
+  std::vector<UserConstraint> degrade_graded(std::vector<UserConstraint> users, double& flops);
   double predict_flops(const std::vector<UserConstraint>& users) const;
   void calibrate();
   std::size_t constraint_index_of(std::int32_t vertex) const;
   void set_traction_field(const std::vector<Eigen::Vector3d>& constraint_traction);
   void solve_fixed_set();    // one solve of constraints_ (user + contact)
+  void solve_current_set();  // g_S and the traction field for the factorised set and prescribed_
   void solve_reference();
   void evaluate_field();
   // Signed distance of position x of vertex v to the obstacle (negative: penetrating); the
@@ -187,6 +236,7 @@ class Simulator {
   // The constraint list of a solve (user then contact) and its prescribed values (3 or 1 each).
   std::vector<Constraint> constraints_, solved_constraints_;
   std::vector<double> prescribed_, solved_prescribed_;
+  std::vector<std::vector<std::int32_t>> solved_sources_;  // degraded solves: per user constraint of constraints_, its sources
   Eigen::MatrixXd pbar_;                        // n x 3 physical: p̄, on pbar_vertices_
   std::vector<std::int32_t> pbar_vertices_;
   std::vector<Term> load_terms_, field_terms_;  // p̄ as columns; p̄ + D g_S as columns (levels as constrained)
