@@ -11,7 +11,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import paper_numbers as P  # noqa: E402
-from common import fail, num, read_csv, read_json, write_text_atomic  # noqa: E402
+from common import fail, num, read_csv, read_json, read_obj, write_text_atomic  # noqa: E402
 
 
 def f(x, digits=3, unit=""):
@@ -108,6 +108,9 @@ def main():
     ap.add_argument("--figures", default="")
     ap.add_argument("--scans", default="")
     ap.add_argument("--missing-scans", default="")
+    ap.add_argument("--out", default="", help="the models' folder (default: the paper folder's parent)")
+    ap.add_argument("--fig12", default="", help="MODEL:FRAMES ... drawn at levels of detail")
+    ap.add_argument("--fig12-levels", default="")
     ap.add_argument("-o", "--output", required=True)
     a = ap.parse_args()
     paper = a.paper
@@ -341,6 +344,39 @@ def main():
                   f"*{m}: {info.get('vertex', '')}; {info.get('sphere', '')}* "
                   f"([frames]({d.link(os.path.join(paper, m, 'poke.frames.h5'))}), "
                   f"[scenario]({d.link(os.path.join(paper, m, 'poke.txt'))}))", "")
+
+    # ---- Fig. 12: level of detail
+    fig12 = [w.split(":") for w in a.fig12.split()]
+    levels12 = a.fig12_levels.split()
+    if fig12 and levels12:
+        d.add("## Fig. 12: level of detail", "",
+              "The same poke on the sparse GFs, drawn from the displacements of constraint level l only (a partial "
+              "inverse transform of the wavelet GFs, paper §9.1), refined to the finest mesh by Loop subdivision plus "
+              "the rest shape's detail (displacement mapping, §9.2; `gf-simulate --detail-level`). The difference is "
+              "against the full solution's frame, relative to its largest displacement.", "")
+        rows = []
+        for m, frames in fig12:
+            full = os.path.join(paper, m, "poke_obj", f"frame_{int(frames):06d}.obj")
+            surface = os.path.join(a.out or os.path.dirname(paper.rstrip("/")), f"{m}.surface.obj")
+            if not (os.path.exists(full) and os.path.exists(surface)):
+                continue
+            V, _ = read_obj(surface)
+            X, _ = read_obj(full)
+            umax = max(sum((x[k] - v[k]) ** 2 for k in range(3)) ** 0.5 for x, v in zip(X, V))
+            for l in levels12:
+                obj = os.path.join(paper, m, f"detail-l{l}_obj", f"frame_{int(frames):06d}.obj")
+                png = os.path.join(paper, m, f"detail-l{l}.png")
+                if not (os.path.exists(obj) and os.path.exists(png)):
+                    continue
+                Y, _ = read_obj(obj)
+                diff = [sum((y[k] - x[k]) ** 2 for k in range(3)) ** 0.5 for x, y in zip(X, Y)]
+                rms = (sum(e * e for e in diff) / len(diff)) ** 0.5
+                rows.append([m, l, f(max(diff) / umax), f(rms / umax)])
+                d.add(f"![{m} at level of detail {l}]({d.link(png)})", "",
+                      f"*{m}, drawn from level {l}: max difference {f(max(diff) / umax)}, RMS {f(rms / umax)} of the largest "
+                      f"displacement* ([frames]({d.link(os.path.join(paper, m, f'detail-l{l}.frames.h5'))}))", "")
+        if rows:
+            d.add(table(["model", "level", "max difference", "RMS difference"], rows), "")
 
     # ---- missing measurements
     notes = machine.get("notes") or []
