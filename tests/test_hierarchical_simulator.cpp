@@ -45,6 +45,23 @@ const Model& model() {
   return m;
 }
 
+// Every level of the model's hierarchy stored dense (float64, unthresholded), built once.
+std::shared_ptr<const DenseGreensOperator> dense_hierarchy() {
+  static const auto op = std::make_shared<const DenseGreensOperator>(formats::make_hier_greens_file(
+      model().greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 0, 0, true));
+  return op;
+}
+
+// The free vertices above z = 0.55 (73 of them): a large patch on top of the sphere.
+std::vector<std::int32_t> top_patch() {
+  const Model& m = model();
+  const auto& V = m.mesh.mesh.V;
+  std::vector<std::int32_t> patch;
+  for (std::int64_t v = 0; v < V.rows(); ++v)
+    if (!m.mesh.support->fixed[v] && V(v, 2) > 0.55) patch.push_back(static_cast<std::int32_t>(v));
+  return patch;
+}
+
 struct HierConstraint {
   std::int32_t vertex;
   int level;
@@ -157,8 +174,7 @@ TEST(HierarchicalSimulator, MixedLevelsEqualADirectSolveOfTheHierarchicalProblem
 
 TEST(HierarchicalSimulator, CoarseConstraintsCutTheCapacitanceSize) {
   const Model& m = model();
-  const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 0, 0, true);
-  auto op = std::make_shared<DenseGreensOperator>(h);
+  const auto op = dense_hierarchy();
   EXPECT_EQ(op->levels_text(), "0, 1, 2, 3");
   Simulator sim(op);
   EXPECT_THROW(sim.set_constraint_level(7), Error);
@@ -177,13 +193,8 @@ TEST(HierarchicalSimulator, CoarseConstraintsCutTheCapacitanceSize) {
 // moves it to coarser levels, predicts within the budget, and the solution stays close to the
 // finest one (the popping: the jump when the level changes).
 TEST(HierarchicalSimulator, DegradesToACoarserLevelUnderABudget) {
-  const Model& m = model();
-  const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 0, 0, true);
-  auto op = std::make_shared<DenseGreensOperator>(h);
-  const auto& V = m.mesh.mesh.V;
-  std::vector<std::int32_t> patch;
-  for (std::int64_t v = 0; v < V.rows(); ++v)
-    if (!m.mesh.support->fixed[v] && V(v, 2) > 0.55) patch.push_back(static_cast<std::int32_t>(v));
+  const auto op = dense_hierarchy();
+  const std::vector<std::int32_t> patch = top_patch();
   ASSERT_GT(patch.size(), 60u);
   auto press = [&](Simulator& sim, double depth) {
     for (std::int32_t v : patch) sim.displace(v, Eigen::Vector3d(0, 0, -depth));
@@ -220,12 +231,9 @@ TEST(HierarchicalSimulator, DegradesToACoarserLevelUnderABudget) {
 // still solves and holds its vertices.
 TEST(HierarchicalSimulator, GradedDegradationCoarsensPartOfTheSet) {
   const Model& m = model();
-  const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 0, 0, true);
-  auto op = std::make_shared<DenseGreensOperator>(h);
+  const auto op = dense_hierarchy();
   const auto& V = m.mesh.mesh.V;
-  std::vector<std::int32_t> patch;
-  for (std::int64_t v = 0; v < V.rows(); ++v)
-    if (!m.mesh.support->fixed[v] && V(v, 2) > 0.55) patch.push_back(static_cast<std::int32_t>(v));
+  const std::vector<std::int32_t> patch = top_patch();
   SimulatorOptions so;
   so.flops_per_us = 2000;  // a fixed cost model: the same sets on every machine
   Simulator probe(op, so);
@@ -280,9 +288,7 @@ TEST(HierarchicalSimulator, GradedDegradationCoarsensPartOfTheSet) {
 // The popping of a growing pressed patch: graded degradation (the middle first) cuts the largest
 // frame-to-frame jump and the error of the plain (uniform) switch (measured: 2.3x and 1.8x).
 TEST(HierarchicalSimulator, GradedDegradationPopsLessThanTheUniformSwitch) {
-  const Model& m = model();
-  const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 0, 0, true);
-  auto op = std::make_shared<DenseGreensOperator>(h);
+  const auto op = dense_hierarchy();
   PressedPatchOptions o;
   o.patch_vertices = 90;
   o.frames = 24;
@@ -316,12 +322,9 @@ TEST(HierarchicalSimulator, GradedDegradationPopsLessThanTheUniformSwitch) {
 // finest solution's own motion, without holding the motion back.
 TEST(HierarchicalSimulator, BlendingSpreadsTheJumpOfALevelSwitch) {
   const Model& m = model();
-  const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 0, 0, true);
-  auto op = std::make_shared<DenseGreensOperator>(h);
+  const auto op = dense_hierarchy();
   const auto& V = m.mesh.mesh.V;
-  std::vector<std::int32_t> patch;
-  for (std::int64_t v = 0; v < V.rows(); ++v)
-    if (!m.mesh.support->fixed[v] && V(v, 2) > 0.55) patch.push_back(static_cast<std::int32_t>(v));
+  const std::vector<std::int32_t> patch = top_patch();
   ASSERT_GT(patch.size(), 60u);
   SimulatorOptions so;
   so.flops_per_us = 2000;
@@ -370,9 +373,7 @@ TEST(HierarchicalSimulator, BlendingSpreadsTheJumpOfALevelSwitch) {
 }
 
 TEST(HierarchicalSimulator, FactorisationCostFallsPerCoarserLevel) {
-  const Model& m = model();
-  const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 0, 0, true);
-  auto op = std::make_shared<DenseGreensOperator>(h);
+  const auto op = dense_hierarchy();
   const auto levels = time_factorisation_by_level(*op, farthest_from_support(*op), 200, 1);
   ASSERT_EQ(levels.size(), 4u);
   for (std::size_t l = 1; l < levels.size(); ++l) {
@@ -389,10 +390,7 @@ TEST(HierarchicalSimulator, DegradationCoarsensASingularSet) {
   const Model& m = model();
   const formats::HierGreensFile h = formats::make_hier_greens_file(m.greens, "ico", WaveletScheme::lifted_linear, HierarchicalFilter::linear, 2.0, 0, false);
   auto op = std::make_shared<WaveletGreensOperator>(h);
-  const auto& V = m.mesh.mesh.V;
-  std::vector<std::int32_t> patch;
-  for (std::int64_t v = 0; v < V.rows(); ++v)
-    if (!m.mesh.support->fixed[v] && V(v, 2) > 0.55) patch.push_back(static_cast<std::int32_t>(v));
+  const std::vector<std::int32_t> patch = top_patch();
   SimulatorOptions so;
   so.flops_per_us = 2000;
   Simulator plain(op, so), degrading(op, so);
