@@ -52,6 +52,7 @@ struct Obstacle {
 //            coarser, those nearest the set's centroid first. The middle of a contact patch is
 //            smooth and a coarse basis holds it well; its edge, where the contact traction is
 //            singular, keeps the fine level. A growing patch then coarsens its inside gradually.
+//            It halves the worst jump on some models and not on others (bench_hierarchy).
 //   graded_outskirts: the same, the outskirts first (farthest from the centroid) and the middle
 //            kept fine; measured against the other two by bench_hierarchy: it pops about as
 //            much as uniform, since the edge it coarsens is where the levels differ most.
