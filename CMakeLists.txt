@@ -8,6 +8,16 @@ endif()
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
+# ccache, where installed, recompiles only what changed. Paths are hashed relative to the
+# checkout (CCACHE_BASEDIR) so that two clones of the same commit on one machine share the cache.
+if(NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  find_program(GF_CCACHE ccache)
+  if(GF_CCACHE)
+    set(gf_launcher env CCACHE_BASEDIR=${PROJECT_SOURCE_DIR} CCACHE_NOHASHDIR=1 ${GF_CCACHE})
+    set(CMAKE_CXX_COMPILER_LAUNCHER ${gf_launcher})
+    set(CMAKE_C_COMPILER_LAUNCHER ${gf_launcher})
+  endif()
+endif()
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
@@ -22,7 +32,20 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 if(GF_NATIVE AND NOT GF_SANITIZE)
   add_compile_options($<$<CONFIG:Release>:-march=native>)
 endif()
-add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+option(GF_WERROR "Treat warnings as errors" ON)
+add_compile_options(-Wall -Wextra -Wshadow -Wconversion)
+if(GF_WERROR)
+  add_compile_options(-Werror)
+endif()
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND NOT GF_SANITIZE)
+  # GCC 12's flow analysis reports warnings in code it inlined from system headers,
+  # none of which is in gf's code: -W(maybe-)uninitialized and -Warray-bounds inside the AVX-512
+  # intrinsics that Eigen's vectorised kernels expand to at -O3 -march=native, and -Wrestrict
+  # inside std::string's operator+ (GCC bug 105329). They stay warnings (not errors) so that a
+  # real one in gf's own code is still seen; the sanitizer build (-O1) keeps them as errors.
+  add_compile_options(-Wno-error=maybe-uninitialized -Wno-error=uninitialized -Wno-error=array-bounds
+                      -Wno-error=restrict)
+endif()
 if(GF_SANITIZE)
   # Line tables only (-g1): the sanitizers' stack traces need no more, and full debug information
   # of Eigen-heavy code under ASan made the build several times slower (too slow for CI).
@@ -53,7 +76,7 @@ set(BLA_VENDOR OpenBLAS)
 find_package(BLAS REQUIRED)
 find_package(LAPACK REQUIRED)
 
-add_subdirectory(lib)
+add_subdirectory(lib)  # sets GF_COMPONENTS, used by cmake/gfConfig.cmake.in
 add_subdirectory(tools)
 
 if(GF_BUILD_TESTS)
@@ -81,3 +104,4 @@ write_basic_package_version_file(${CMAKE_BINARY_DIR}/gfConfigVersion.cmake
 install(FILES ${CMAKE_BINARY_DIR}/gfConfig.cmake ${CMAKE_BINARY_DIR}/gfConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/gf)
 install(DIRECTORY formats/ DESTINATION ${CMAKE_INSTALL_DOCDIR}/formats FILES_MATCHING PATTERN "*.md")
+install(FILES LICENSE README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})

@@ -7,10 +7,10 @@
 #include <cstdio>
 #include <random>
 
-#include "gf/bem_assembly.h"
-#include "gf/dense_lu.h"
-#include "gf/green_functions.h"
-#include "gf/shapes.h"
+#include "gf/bem/bem_assembly.h"
+#include "gf/core/dense_lu.h"
+#include "gf/bem/bem_greens_functions.h"
+#include "gf/mesh/shapes.h"
 
 using namespace gf;
 
@@ -27,7 +27,7 @@ double seconds(std::chrono::steady_clock::time_point t0) {
 }
 
 // One full run per size (these are seconds-long operations: one iteration is the measurement).
-void BM_GreenFunctions(benchmark::State& state) {
+void BM_GreensFunctions(benchmark::State& state) {
   const int level = static_cast<int>(state.range(0));
   const TriMesh mesh = make_icosphere(level);
   const std::vector<std::uint8_t> fixed = clamped_cap(mesh);
@@ -76,6 +76,6 @@ void BM_GreenFunctions(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_GreenFunctions)->Arg(3)->Arg(4)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK(BM_GreensFunctions)->Arg(3)->Arg(4)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
 
 BENCHMARK_MAIN();

@@ -1,6 +1,6 @@
-// FEM Green's function timings (issue 7) beside the BEM: the icosphere (cap z < -0.7 fixed,
+// FEM Green's function timings beside the BEM: the icosphere (cap z < -0.7 fixed,
 // E = 1, ν = 0.3), all free columns and B, linear and quadratic tetrahedra (TetGen -q1.5, no
-// volume bound, or the surface-matched bound of tests/calculix_support.h), against the BEM on the
+// volume bound, or the surface-matched bound of tests/support/calculix_support.h), against the BEM on the
 // same surface; and one FEM direct-solve frame (FemReferenceSolver: factor + solve per call, the
 // `gf-simulate --reference` baseline). Prints tets, nnz(L), times and the peak resident memory.
 //
@@ -15,10 +15,10 @@
 #include <cstdio>
 #include <cstdlib>
 
-#include "gf/fem_green_functions.h"
-#include "gf/fem_reference_solver.h"
-#include "gf/green_functions.h"
-#include "gf/shapes.h"
+#include "gf/fem/fem_greens_functions.h"
+#include "gf/fem/fem_reference_solver.h"
+#include "gf/bem/bem_greens_functions.h"
+#include "gf/mesh/shapes.h"
 
 using namespace gf;
 
@@ -51,17 +51,17 @@ double matched_volume(const TriMesh& m) {
 }
 
 // Args: icosphere level, tetrahedron order, volume bound (0: none, 1: surface-matched).
-void BM_FemGreenFunctions(benchmark::State& state) {
+void BM_FemGreensFunctions(benchmark::State& state) {
   const int level = static_cast<int>(state.range(0));
   const TriMesh mesh = make_icosphere(level);
   const std::vector<std::uint8_t> fixed = clamped_cap(mesh);
-  FemGreenOptions opt;
+  FemGreensOptions opt;
   opt.tets.order = static_cast<int>(state.range(1));
   opt.tets.max_volume = state.range(2) ? matched_volume(mesh) : 0.0;
   if (const char* b = std::getenv("GF_FEM_BLOCK_COLUMNS"); b && *b) opt.block_columns = std::atoi(b);
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
-    const FemGreenFunctions g = compute_fem_green_functions(mesh, fixed, Material{1.0, 0.3}, {}, opt);
+    const FemGreensFunctions g = compute_fem_greens_functions(mesh, fixed, Material{1.0, 0.3}, {}, opt);
     const double total = seconds(t0);
     benchmark::DoNotOptimize(g.gfs.xi.data());
     const FemStatistics& s = g.stats;
@@ -80,7 +80,7 @@ void BM_FemGreenFunctions(benchmark::State& state) {
   }
 }
 
-void BM_BemGreenFunctions(benchmark::State& state) {
+void BM_BemGreensFunctions(benchmark::State& state) {
   const char* on = std::getenv("GF_FEM_BENCH_BEM");
   if (!on || !*on || std::string(on) == "0") {
     state.SkipWithError("set GF_FEM_BENCH_BEM=1 to run the BEM beside the FEM");
@@ -90,7 +90,7 @@ void BM_BemGreenFunctions(benchmark::State& state) {
   const std::vector<std::uint8_t> fixed = clamped_cap(mesh);
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
-    const GreenFunctions g = compute_green_functions(mesh, fixed, Material{1.0, 0.3});
+    const GreensFunctions g = compute_greens_functions(mesh, fixed, Material{1.0, 0.3});
     benchmark::DoNotOptimize(g.xi.data());
     std::printf("BEM %d vertices: assembly %.2f s, LU %.2f s, solve %.2f s; total %.2f s; peak RSS %.2f GB\n",
                 mesh.num_vertices(), g.timings.assembly_seconds, g.timings.factor_seconds, g.timings.solve_seconds,
@@ -129,7 +129,7 @@ void BM_FemReferenceFrame(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_FemGreenFunctions)
+BENCHMARK(BM_FemGreensFunctions)
     ->Args({3, 1, 0})
     ->Args({3, 2, 0})
     ->Args({4, 1, 0})
@@ -138,7 +138,7 @@ BENCHMARK(BM_FemGreenFunctions)
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->Name("Fem");
-BENCHMARK(BM_BemGreenFunctions)->Arg(3)->Arg(4)->Iterations(1)->Unit(benchmark::kSecond)->Name("Bem");
+BENCHMARK(BM_BemGreensFunctions)->Arg(3)->Arg(4)->Iterations(1)->Unit(benchmark::kSecond)->Name("Bem");
 BENCHMARK(BM_FemReferenceFrame)->Args({4, 1})->Args({4, 2})->Iterations(3)->Unit(benchmark::kMillisecond)->Name("FemFrame");
 
 BENCHMARK_MAIN();

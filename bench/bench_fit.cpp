@@ -10,10 +10,10 @@
 
 #include <fmt/core.h>
 
-#include "gf/closed_manifold.h"
-#include "gf/fit_subdivision.h"
-#include "gf/log.h"
-#include "gf/mesh_io.h"
+#include "gf/mesh/closed_manifold.h"
+#include "gf/mesh/fit_subdivision.h"
+#include "gf/core/log.h"
+#include "gf/mesh/mesh_io.h"
 
 namespace {
 

@@ -1,4 +1,4 @@
-// Hierarchical constraints at run time (issue 6, paper §8): what each constraint level costs to
+// Hierarchical constraints at run time (paper §8): what each constraint level costs to
 // factorise, and what graceful degradation does to a growing contact patch under a time budget:
 // the plain switch of the paper (uniform) against graded degradation and blending over the
 // switch (beyond the paper), with the plain switch as the baseline of the ratios.
@@ -24,11 +24,12 @@
 
 #include "formats/greens_file.h"
 #include "formats/hier_greens_file.h"
-#include "gf/degradation_study.h"
-#include "gf/green_functions.h"
-#include "gf/greens_operator.h"
-#include "gf/loop_subdivide.h"
-#include "gf/shapes.h"
+#include "gf/studies/degradation_study.h"
+#include "gf/bem/bem_greens_functions.h"
+#include "gf/runtime/greens_operator.h"
+#include "gf/models/hierarchical_model.h"
+#include "gf/mesh/loop_subdivide.h"
+#include "gf/mesh/shapes.h"
 
 namespace {
 
@@ -43,10 +44,10 @@ std::shared_ptr<const gf::GreensOperator> sphere_hierarchy() {
   mesh.topology = gf::check_closed_manifold(base, "icosahedron");
   mesh.mesh = gf::loop_subdivide(base, 3);
   mesh.support = gf::select_support(mesh.mesh, {"lowest:0.15"}, "icosahedron");
-  gf::GreenFunctions gfs = gf::compute_green_functions(mesh.mesh.finest_mesh(), mesh.support->fixed, gf::Material{1.0, 0.3});
+  gf::GreensFunctions gfs = gf::compute_greens_functions(mesh.mesh.finest_mesh(), mesh.support->fixed, gf::Material{1.0, 0.3});
   const gf::formats::GreensFile dense = gf::formats::make_greens_file(mesh, std::move(gfs), "free", false, "{}");
   const gf::formats::HierGreensFile h =
-      gf::formats::make_hier_greens_file(dense, "icosahedron", gf::WaveletScheme::lifted_linear, gf::HierarchicalFilter::linear, 0, 0, true);
+      gf::build_hierarchical_model(dense, "icosahedron", {.filter = gf::HierarchicalFilter::linear, .dense = true});
   return std::make_shared<gf::DenseGreensOperator>(h);
 }
 

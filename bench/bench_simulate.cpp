@@ -1,4 +1,4 @@
-// The simulator's per-frame costs (issue 5's speed targets, paper Table II and Fig. 17).
+// The simulator's per-frame costs (paper Table II and Fig. 17).
 //
 // Models: the files in GF_BENCH_MODELS (comma-separated gf-greens / gf-wavelet-greens /
 // gf-sparse-greens paths, e.g. a dense Rabbit 4 and its sparse file), else a sphere of 642 vertices
@@ -29,13 +29,15 @@
 #include "formats/greens_file.h"
 #include "formats/sparse_greens_file.h"
 #include "formats/wavelet_greens_file.h"
-#include "gf/capacitance_matrix.h"
-#include "gf/green_functions.h"
-#include "gf/greens_operator.h"
-#include "gf/loop_subdivide.h"
-#include "gf/runtime_figures.h"
-#include "gf/shapes.h"
-#include "gf/simulator.h"
+#include "gf/runtime/capacitance_matrix.h"
+#include "gf/bem/bem_greens_functions.h"
+#include "gf/runtime/greens_operator.h"
+#include "gf/mesh/loop_subdivide.h"
+#include "gf/studies/runtime_figures.h"
+#include "gf/models/compressed_models.h"
+#include "gf/mesh/shapes.h"
+#include "gf/precompute/reference_solvers.h"
+#include "gf/runtime/simulator.h"
 
 namespace {
 
@@ -61,11 +63,11 @@ std::vector<BenchModel> load_models() {
   mesh.topology = gf::check_closed_manifold(base, "icosahedron");
   mesh.mesh = gf::loop_subdivide(base, 3);
   mesh.support = gf::select_support(mesh.mesh, {"lowest:0.15"}, "icosahedron");
-  gf::GreenFunctions gfs = gf::compute_green_functions(mesh.mesh.finest_mesh(), mesh.support->fixed, gf::Material{1.0, 0.3});
+  gf::GreensFunctions gfs = gf::compute_greens_functions(mesh.mesh.finest_mesh(), mesh.support->fixed, gf::Material{1.0, 0.3});
   auto dense = std::make_shared<gf::formats::GreensFile>(gf::formats::make_greens_file(mesh, std::move(gfs), "free", false, "{}"));
-  const gf::formats::WaveletGreensFile w = gf::formats::make_wavelet_greens_file(*dense, gf::WaveletScheme::lifted_linear);
+  const gf::formats::WaveletGreensFile w = gf::wavelet_transform_model(*dense, {.scheme = gf::WaveletScheme::lifted_linear});
   out.push_back({"sphere642.dense", std::make_shared<gf::DenseGreensOperator>(dense)});
-  out.push_back({"sphere642.sparse0.05", std::make_shared<gf::WaveletGreensOperator>(gf::formats::make_sparse_greens_file(w, 0.05))});
+  out.push_back({"sphere642.sparse0.05", std::make_shared<gf::WaveletGreensOperator>(gf::threshold_wavelet_model(w, {.epsilon = 0.05}))});
   return out;
 }
 

@@ -9,11 +9,11 @@
 
 #include <filesystem>
 
-#include "gf/closed_manifold.h"
-#include "gf/log.h"
-#include "gf/loop_subdivide.h"
-#include "gf/mesh_io.h"
-#include "gf/shapes.h"
+#include "gf/mesh/closed_manifold.h"
+#include "gf/core/log.h"
+#include "gf/mesh/loop_subdivide.h"
+#include "gf/mesh/mesh_io.h"
+#include "gf/mesh/shapes.h"
 
 namespace {
 using K = CGAL::Simple_cartesian<double>;

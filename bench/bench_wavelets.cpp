@@ -1,4 +1,4 @@
-// Wavelet transform and selective reconstruction throughput (algorithms.md §6, §9).
+// Wavelet transform and selective reconstruction throughput (docs/algorithms.md §6, §9).
 //
 // transform/<scheme>/<dir>/n: one forward or inverse transform of one block vector (a GF column's
 //   3 components, 3n doubles) on the whole icosahedron mesh, L = 3, 4, 5 (642, 2562, 10242
@@ -17,9 +17,9 @@
 #include <string>
 #include <vector>
 
-#include "gf/loop_subdivide.h"
-#include "gf/selective_reconstruction.h"
-#include "gf/shapes.h"
+#include "gf/mesh/loop_subdivide.h"
+#include "gf/wavelets/selective_reconstruction.h"
+#include "gf/mesh/shapes.h"
 
 namespace {
 
@@ -99,7 +99,7 @@ void selective(benchmark::State& state, gf::WaveletScheme s, bool cold, int L) {
     }
   }
   state.counters["n"] = static_cast<double>(W.size());
-  if (cold) state.counters["states/query"] = static_cast<double>(states) / std::max<std::int64_t>(1, queries);
+  if (cold) state.counters["states/query"] = static_cast<double>(states) / static_cast<double>(std::max<std::int64_t>(1, queries));
 }
 
 void full_inverse(benchmark::State& state, gf::WaveletScheme s, int L) {

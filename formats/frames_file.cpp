@@ -5,8 +5,8 @@
 
 #include <fmt/core.h>
 
-#include "gf/atomic_file.h"
-#include "gf/error.h"
+#include "gf/core/atomic_file.h"
+#include "gf/core/error.h"
 
 namespace gf::formats {
 

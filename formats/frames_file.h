@@ -10,7 +10,7 @@
 #include <Eigen/Core>
 
 #include "formats/hdf5_file.h"
-#include "gf/tri_mesh.h"
+#include "gf/core/tri_mesh.h"
 
 namespace gf::formats {
 

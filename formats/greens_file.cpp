@@ -2,7 +2,7 @@
 
 #include <fmt/core.h>
 
-#include "gf/error.h"
+#include "gf/core/error.h"
 
 namespace gf::formats {
 
@@ -23,7 +23,7 @@ void permute_rows_to(const std::vector<std::int32_t>& row_vertices, Eigen::Matri
   }
 }
 
-GreensFile make_greens_file(MeshFile mesh, GreenFunctions gfs, const std::string& columns, bool float32,
+GreensFile make_greens_file(MeshFile mesh, GreensFunctions gfs, const std::string& columns, bool float32,
                             const std::string& discretisation) {
   if (!mesh.support) throw Error("a GF file needs the mesh's support");
   GreensFile out;

@@ -4,7 +4,7 @@
 // In memory, as on disk, GF rows are in DOMAIN ORDER: the free vertices (ascending, i.e. coarse
 // to fine), then the fixed vertices (ascending); row block r is vertex row_vertices[r]. So the
 // free-free block Ξ_ΛpΛp (the one the paper compresses) is the top 3 n_free rows of each column.
-// Values are in E-scaled units (tractions and body forces divided by E; see green_functions.h).
+// Values are in E-scaled units (tractions and body forces divided by E; see greens_functions.h).
 #pragma once
 #include <cstdint>
 #include <string>
@@ -14,9 +14,9 @@
 
 #include "formats/hdf5_file.h"
 #include "formats/mesh_file.h"
-#include "gf/green_functions.h"
-#include "gf/hierarchical_greens.h"
-#include "gf/material.h"
+#include "gf/core/greens_functions.h"
+#include "gf/wavelets/hierarchical_greens.h"
+#include "gf/core/material.h"
 
 namespace gf::formats {
 
@@ -43,7 +43,7 @@ struct GreensFile {
   Eigen::MatrixXd responses;                   // 3n x k responses to given right-hand sides, or empty
   Eigen::VectorXd nodal_area;                  // n, by vertex index (finest level)
   double rcond_1 = 0;
-  GreenTimings timings;                        // not stored (files stay byte-identical): see --timings-json
+  GreensTimings timings;                        // not stored (files stay byte-identical): see --timings-json
   bool float32 = false;                        // stored precision of xi / body_force / responses
 };
 
@@ -53,7 +53,7 @@ std::vector<std::int32_t> domain_row_order(const Support& support);
 void permute_rows_to(const std::vector<std::int32_t>& row_vertices, Eigen::MatrixXd& m);
 
 // Assembles the file's content from a computation (rows reordered to domain order).
-GreensFile make_greens_file(MeshFile mesh, GreenFunctions gfs, const std::string& columns, bool float32,
+GreensFile make_greens_file(MeshFile mesh, GreensFunctions gfs, const std::string& columns, bool float32,
                             const std::string& discretisation);
 
 // The /mesh, /support, /material and /greens groups (formats/gf-greens.md), shared by the kinds

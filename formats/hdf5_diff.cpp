@@ -10,7 +10,7 @@
 #include <fmt/core.h>
 
 #include "formats/hdf5_file.h"
-#include "gf/error.h"
+#include "gf/core/error.h"
 
 namespace gf::h5 {
 namespace {

@@ -12,10 +12,10 @@
 
 #include <fmt/core.h>
 
-#include "gf/atomic_file.h"
-#include "gf/error.h"
-#include "gf/memory.h"
-#include "gf/sha256.h"
+#include "gf/core/atomic_file.h"
+#include "gf/core/error.h"
+#include "gf/core/memory.h"
+#include "gf/core/sha256.h"
 
 namespace gf::h5 {
 namespace {
@@ -37,7 +37,7 @@ std::string hdf5_reason() {
   } walk;
   H5Ewalk2(
       H5E_DEFAULT, H5E_WALK_DOWNWARD,
-      [](unsigned n, const H5E_error2_t* e, void* data) -> herr_t {
+      [](unsigned, const H5E_error2_t* e, void* data) -> herr_t {
         auto* w = static_cast<Walk*>(data);
         if (e->desc && *e->desc) w->text = e->desc;
         return 0;

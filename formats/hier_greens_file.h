@@ -3,7 +3,7 @@
 // stored like a gf-sparse-greens file's columns (wavelet transformed per domain, Ξ~[l] = W Ξ[l],
 // block thresholded at ε, float32 or quantised), or, with dense storage, untransformed in float64
 // (for exactness tests of the hierarchical CMA). With each level: its column vertices K(l) ∩ Λp
-// and the integrals ∫φ[l,k] of its hierarchical basis functions (algorithms.md §10).
+// and the integrals ∫φ[l,k] of its hierarchical basis functions (docs/algorithms.md §10).
 //
 // Column q of level l belongs to the level-l free vertex column_vertices[q], and
 // column_vertices = the first count(l) free vertices (ascending), so a vertex v's column index is
@@ -19,8 +19,8 @@
 #include "formats/greens_file.h"
 #include "formats/hdf5_file.h"
 #include "formats/sparse_greens_file.h"
-#include "gf/hierarchical_greens.h"
-#include "gf/wavelet_greens.h"
+#include "gf/wavelets/hierarchical_greens.h"
+#include "gf/wavelets/wavelet_greens.h"
 
 namespace gf::formats {
 
@@ -57,32 +57,12 @@ struct HierGreensFile {
   const HierLevel& at(int l) const;  // throws gf::Error naming the range for a level not stored
 };
 
-// The dense free columns of a gf-greens file at its level: Ξ[L] = the columns of the free
-// vertices (selected from `all` columns), or a gf-precompute --level file's Ξ[l]. Throws gf::Error
-// (naming `name`) when the file holds no GF columns or misses a free vertex's column.
-Eigen::MatrixXd free_level_columns(const GreensFile& g, const std::string& name);
+// Made from dense GFs by build_hierarchical_model() (gf/models/hierarchical_model.h), which
+// also has the per-level views and figures.
 
-// The whole hierarchy from dense GFs (any level; levels 0..g.level are made): Ξ[l] = Ξ[l+1] H_l,
-// then per level either W Ξ[l] thresholded at ε (reference maxima of the untransformed Ξ[l], the
-// rule of gf-threshold) and optionally quantised, or (dense) Ξ[l] as is. Throws UsageError for
-// ε < 0 or bits not in {0, 8, 16}.
-HierGreensFile make_hier_greens_file(GreensFile g, const std::string& name, WaveletScheme scheme, HierarchicalFilter filter,
-                                     double epsilon, int quantize_bits, bool dense);
-
+// The library transform of the file's rows and its hierarchical basis (mesh, support, scheme, filter).
 DomainWavelets domain_wavelets(const HierGreensFile& h);
 HierarchicalBasis hierarchical_basis(const HierGreensFile& h);
-
-// One level as the single-level kinds (for code written for them): sparse storage -> a
-// SparseGreensFile (greens.column_vertices / level = the level's); dense storage -> a GreensFile
-// with xi = Ξ[l] and body_force = B (untransformed). Throw gf::Error for the other storage.
-SparseGreensFile level_sparse_file(const HierGreensFile& h, int l);
-GreensFile level_greens_file(const HierGreensFile& h, int l);
-
-// Per-level figures: counts, and with `against` (a dense gf-greens file of the same model, at a
-// level >= top_level) the errors eq. 70-71 of each level against Ξ[l] computed from it by the
-// refinement relation with the file's filter. Sparse: W^-1 of the kept blocks; dense: the stored Ξ[l].
-std::vector<GreensFigures> hierarchy_figures(const HierGreensFile& h, const GreensFile* against = nullptr,
-                                             const std::string& against_name = "");
 
 void write_hier_greens_file(const std::string& path, const HierGreensFile& h, h5::Provenance provenance);
 HierGreensFile read_hier_greens_file(const std::string& path);

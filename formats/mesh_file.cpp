@@ -2,7 +2,7 @@
 
 #include <fmt/core.h>
 
-#include "gf/error.h"
+#include "gf/core/error.h"
 
 namespace gf::formats {
 

@@ -6,10 +6,10 @@
 #include <string>
 
 #include "formats/hdf5_file.h"
-#include "gf/closed_manifold.h"
-#include "gf/fit_report.h"
-#include "gf/multires_mesh.h"
-#include "gf/support.h"
+#include "gf/mesh/closed_manifold.h"
+#include "gf/mesh/fit_report.h"
+#include "gf/mesh/multires_mesh.h"
+#include "gf/mesh/support.h"
 
 namespace gf::formats {
 

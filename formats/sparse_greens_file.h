@@ -9,7 +9,7 @@
 #include "formats/greens_file.h"
 #include "formats/hdf5_file.h"
 #include "formats/wavelet_greens_file.h"
-#include "gf/wavelet_greens.h"
+#include "gf/wavelets/wavelet_greens.h"
 
 namespace gf::formats {
 
@@ -26,9 +26,9 @@ struct SparseGreensFile {
   GreensFigures counts;      // kept / dense blocks of the free-free block and the fixed rows
 };
 
-// Thresholds a wavelet GF at ε (the library's threshold_greens) and, with bits 8 or 16, quantises
-// the kept blocks (per column and domain scale); `sparse` then holds the dequantised values.
-SparseGreensFile make_sparse_greens_file(const WaveletGreensFile& w, double epsilon, int quantize_bits = 0);
+// Made from a wavelet GF file by threshold_wavelet_model() (gf/models/compressed_models.h).
+
+// The library transform of the file's model (mesh, support, scheme).
 DomainWavelets domain_wavelets(const SparseGreensFile& s);
 
 void write_sparse_greens_file(const std::string& path, const SparseGreensFile& s, h5::Provenance provenance);

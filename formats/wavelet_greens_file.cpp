@@ -2,27 +2,28 @@
 
 #include <fmt/core.h>
 
-#include "gf/error.h"
+#include "gf/core/error.h"
 
 namespace gf::formats {
 
-WaveletGreensFile make_wavelet_greens_file(GreensFile dense, WaveletScheme scheme, bool float32) {
-  if (!dense.mesh.support) throw Error("a wavelet GF file needs the mesh's support");
-  WaveletGreensFile w;
-  w.scheme = scheme;
-  w.integrals = LiftingIntegrals::refinable;
-  const DomainWavelets W(dense.mesh.mesh, *dense.mesh.support, scheme, w.integrals);
-  w.reference_max = domain_reference_maxima(dense.xi, dense.num_free);
-  if (dense.xi.size() > 0) W.forward(dense.xi);
-  if (dense.body_force.size() > 0) W.forward(dense.body_force);
-  if (dense.responses.size() > 0) W.forward(dense.responses);
-  dense.float32 = float32;
-  w.greens = std::move(dense);
-  return w;
-}
-
 DomainWavelets domain_wavelets(const WaveletGreensFile& w) {
   return DomainWavelets(w.greens.mesh.mesh, *w.greens.mesh.support, w.scheme, w.integrals);
+}
+
+void write_wavelet_group(h5::Writer& w, WaveletScheme scheme, LiftingIntegrals integrals, const std::string& transformed) {
+  w.create_group("/wavelet");
+  w.attr("/wavelet", "scheme", std::string(to_string(scheme)));
+  w.attr("/wavelet", "lifting_integrals", std::string(to_string(integrals)));
+  w.attr("/wavelet", "transformed", transformed);
+}
+
+void read_wavelet_group(const h5::Reader& r, WaveletScheme& scheme, LiftingIntegrals& integrals) {
+  try {
+    scheme = wavelet_scheme_from_string(r.attr_string("/wavelet", "scheme"));
+    integrals = lifting_integrals_from_string(r.attr_string("/wavelet", "lifting_integrals"));
+  } catch (const Error& e) {
+    throw Error(fmt::format("{}: /wavelet: {}", r.name(), e.what()));
+  }
 }
 
 void write_wavelet_greens_file(const std::string& path, const WaveletGreensFile& wf, h5::Provenance provenance) {
@@ -31,10 +32,7 @@ void write_wavelet_greens_file(const std::string& path, const WaveletGreensFile&
   h5::Writer w(path);
   w.write_provenance(provenance);
   write_greens_groups(w, wf.greens, true);
-  w.create_group("/wavelet");
-  w.attr("/wavelet", "scheme", std::string(to_string(wf.scheme)));
-  w.attr("/wavelet", "lifting_integrals", std::string(to_string(wf.integrals)));
-  w.attr("/wavelet", "transformed", std::string("/greens/xi, /greens/body_force, /greens/responses: W = blockdiag(W_free, W_fixed) on the rows"));
+  write_wavelet_group(w, wf.scheme, wf.integrals, "/greens/xi, /greens/body_force, /greens/responses: W = blockdiag(W_free, W_fixed) on the rows");
   w.write_matrix("/wavelet/reference_max", wf.reference_max);
   w.commit();
 }
@@ -50,12 +48,7 @@ WaveletGreensFile read_wavelet_greens(const h5::Reader& r, bool read_columns_) {
   WaveletGreensFile wf;
   wf.greens = read_greens_groups(r, read_columns_, true);
   if (!r.exists("/wavelet")) throw Error(fmt::format("{}: no /wavelet group", path));
-  try {
-    wf.scheme = wavelet_scheme_from_string(r.attr_string("/wavelet", "scheme"));
-    wf.integrals = lifting_integrals_from_string(r.attr_string("/wavelet", "lifting_integrals"));
-  } catch (const Error& e) {
-    throw Error(fmt::format("{}: /wavelet: {}", path, e.what()));
-  }
+  read_wavelet_group(r, wf.scheme, wf.integrals);
   const std::int64_t c = static_cast<std::int64_t>(wf.greens.column_vertices.size());
   const auto ref = r.read_shape<double>("/wavelet/reference_max", {static_cast<std::uint64_t>(c), 2});
   wf.reference_max = Eigen::Map<const h5::RowMajor<double>>(ref.data(), c, 2);

@@ -2,7 +2,7 @@
 // (and body force and responses) are wavelet transformed per domain, Ξ~ = W Ξ, B~ = W B, with the
 // scheme recorded and the reference maxima of the untransformed columns that thresholding needs.
 //
-// Also the gf-greens groups (/material, /greens) as code shared by this kind and gf-sparse-greens.
+// Also the /wavelet group's attributes, shared with gf-sparse-greens and gf-hier-greens.
 #pragma once
 #include <cstdint>
 #include <string>
@@ -11,8 +11,8 @@
 
 #include "formats/greens_file.h"
 #include "formats/hdf5_file.h"
-#include "gf/surface_wavelets.h"
-#include "gf/wavelet_greens.h"
+#include "gf/wavelets/surface_wavelets.h"
+#include "gf/wavelets/wavelet_greens.h"
 
 namespace gf::formats {
 
@@ -26,10 +26,16 @@ struct WaveletGreensFile {
   Eigen::MatrixXd reference_max;  // c x 2: max_i ||ξ_ij||_F of the untransformed block column j, free / fixed rows
 };
 
-// Transforms a dense GF (the library's DomainWavelets); the result stores float64 unless `float32`.
-WaveletGreensFile make_wavelet_greens_file(GreensFile dense, WaveletScheme scheme, bool float32 = false);
+// Made from dense GFs by wavelet_transform_model() (gf/models/compressed_models.h).
+
 // The library transform of a wavelet file's model (mesh, support, scheme).
 DomainWavelets domain_wavelets(const WaveletGreensFile& w);
+
+// The /wavelet group's attributes, shared by the kinds that store wavelet coefficients: the
+// scheme, the lifting integrals and `transformed` (what the file holds transformed, for a reader).
+// Reading throws gf::Error "<file>: /wavelet: ..." for a name it does not know.
+void write_wavelet_group(h5::Writer& w, WaveletScheme scheme, LiftingIntegrals integrals, const std::string& transformed);
+void read_wavelet_group(const h5::Reader& r, WaveletScheme& scheme, LiftingIntegrals& integrals);
 
 void write_wavelet_greens_file(const std::string& path, const WaveletGreensFile& w, h5::Provenance provenance);
 WaveletGreensFile read_wavelet_greens_file(const std::string& path, bool read_columns = true);

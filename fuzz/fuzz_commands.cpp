@@ -1,4 +1,4 @@
-// Fuzz target: the command language (lib/command_language.cpp: parse_command and
+// Fuzz target: the command language (lib/runtime/command_language.cpp: parse_command and
 // CommandInterpreter) driving a Simulator on a small model, as `gf-simulate --stream` does. The
 // model is the first seed of fuzz/corpus/fuzz_h5_greens/ (dense) or of fuzz_h5_sparse/ (wavelet
 // fast summation), chosen by the input's length; every input starts from a fresh simulator.
@@ -17,9 +17,9 @@
 #include <vector>
 
 #include "fuzz_common.h"
-#include "gf/command_language.h"
-#include "gf/greens_operator.h"
-#include "gf/simulator.h"
+#include "gf/runtime/command_language.h"
+#include "gf/runtime/greens_operator.h"
+#include "gf/runtime/simulator.h"
 
 namespace {
 

@@ -12,8 +12,8 @@
 #include <exception>
 #include <string>
 
-#include "gf/error.h"
-#include "gf/log.h"
+#include "gf/core/error.h"
+#include "gf/core/log.h"
 
 extern "C" void openblas_set_num_threads(int);
 

@@ -1,5 +1,5 @@
-// Fuzz target: the mesh readers (lib/mesh_io.cpp: gf's own OBJ parser, CGAL's OFF / PLY / STL
-// readers) and the closed-manifold checks gf-subdivide runs next (lib/closed_manifold.cpp), on
+// Fuzz target: the mesh readers (lib/mesh/mesh_io.cpp: gf's own OBJ parser, CGAL's OFF / PLY / STL
+// readers) and the closed-manifold checks gf-subdivide runs next (lib/mesh/closed_manifold.cpp), on
 // arbitrary bytes. One executable per format, fuzz_mesh_obj, _off, _ply, _stl: the program name
 // gives the file name's extension; the name "-" (stdin: the format sniffed from the bytes) is
 // used for one input in eight.
@@ -7,8 +7,8 @@
 #include <string>
 
 #include "fuzz_common.h"
-#include "gf/closed_manifold.h"
-#include "gf/mesh_io.h"
+#include "gf/mesh/closed_manifold.h"
+#include "gf/mesh/mesh_io.h"
 
 namespace {
 std::string g_ext;

@@ -9,10 +9,10 @@
 
 #include "formats/frames_file.h"
 #include "formats/mesh_file.h"
-#include "gf/closed_manifold.h"
-#include "gf/greens_operator.h"
-#include "gf/simulator.h"
-#include "gf/wavelet_greens.h"
+#include "gf/mesh/closed_manifold.h"
+#include "gf/runtime/greens_operator.h"
+#include "gf/runtime/simulator.h"
+#include "gf/wavelets/wavelet_greens.h"
 
 namespace gf::fuzz {
 

@@ -1,44 +1,108 @@
-# libgf: every algorithm (lib/*.cpp) and the file formats' code (formats/*.cpp), one shared library.
-file(GLOB GF_LIB_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp ${PROJECT_SOURCE_DIR}/formats/*.cpp)
-file(GLOB GF_LIB_HEADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/gf/*.h)
-file(GLOB GF_FORMAT_HEADERS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/formats/*.h)
+# libgf, built as components split by what they link (docs/architecture.md draws the graph):
+#
+#   gf::runtime     core/, the subdivision-mesh data of mesh/, wavelets/, formats/, models/ and
+#                   runtime/:
+#                   everything a program needs to load a model and simulate it. Eigen, HDF5,
+#                   LAPACK/BLAS and libcrypto (the SHA-256 of provenance attributes) only.
+#   gf::mesh        mesh readers (CGAL for PLY/STL), procedural shapes, scan fitting (CGAL).
+#   gf::bem         the collocation BEM (paper §3-4).
+#   gf::fem         the finite element backend: TetGen meshes, CHOLMOD factorisations.
+#   gf::precompute  what gf-precompute orchestrates: BEM or FEM dispatch, the memory plan, the
+#                   discretisation record (nlohmann-json),
+#                   and the reference problem's direct solvers rebuilt from a model.
+#   gf::studies     measurements behind gf-stats and the benchmarks (Table II, degradation).
+#   gf::gf          all of the above, for the tools and for programs that want everything.
+#
+# Each component is one shared library (libgf_runtime.so, ...) so that a haptics program that
+# links gf::runtime loads neither CGAL's dependencies, TetGen nor CHOLMOD.
 
-configure_file(gf/version.h.in ${CMAKE_BINARY_DIR}/generated/gf/version.h @ONLY)
+configure_file(gf/core/version.h.in ${CMAKE_BINARY_DIR}/generated/gf/core/version.h @ONLY)
 
-add_library(gf SHARED ${GF_LIB_SOURCES})
-add_library(gf::gf ALIAS gf)
-set_target_properties(gf PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR} OUTPUT_NAME gf)
-target_include_directories(gf PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
-  $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/generated>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/gf>)
-target_include_directories(gf PRIVATE ${HDF5_INCLUDE_DIRS})
-target_link_libraries(gf
+set(GF_COMPONENTS)
+# gf_component(NAME DIRS dir... [SOURCES file...] [EXCLUDE file...] [PUBLIC dep...] [PRIVATE dep...])
+function(gf_component name)
+  cmake_parse_arguments(arg "" "" "DIRS;SOURCES;EXCLUDE;PUBLIC;PRIVATE" ${ARGN})
+  set(sources ${arg_SOURCES})
+  foreach(dir ${arg_DIRS})
+    file(GLOB found CONFIGURE_DEPENDS ${dir}/*.cpp)
+    list(APPEND sources ${found})
+  endforeach()
+  foreach(file ${arg_EXCLUDE})
+    list(REMOVE_ITEM sources ${file})
+  endforeach()
+  add_library(gf_${name} SHARED ${sources})
+  add_library(gf::${name} ALIAS gf_${name})
+  set_target_properties(gf_${name} PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
+                                              EXPORT_NAME ${name})
+  target_include_directories(gf_${name} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+    $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/generated>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/gf>)
+  target_link_libraries(gf_${name} PUBLIC ${arg_PUBLIC} PRIVATE ${arg_PRIVATE})
+  target_compile_definitions(gf_${name} PRIVATE CGAL_DISABLE_ROUNDING_MATH_CHECK)
+  install(TARGETS gf_${name} EXPORT gfTargets
+    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  set(GF_COMPONENTS ${GF_COMPONENTS} ${name} PARENT_SCOPE)
+endfunction()
+
+set(src ${CMAKE_CURRENT_SOURCE_DIR})
+set(mesh_runtime ${src}/mesh/support.cpp ${src}/mesh/loop_subdivide.cpp
+                 ${src}/mesh/closed_manifold.cpp)
+
+gf_component(runtime
+  DIRS ${src}/core ${src}/wavelets ${src}/models ${src}/runtime ${PROJECT_SOURCE_DIR}/formats
+  SOURCES ${mesh_runtime}
   PUBLIC Eigen3::Eigen fmt::fmt
-  PRIVATE CGAL::CGAL ${HDF5_C_LIBRARIES} OpenSSL::Crypto ${LAPACK_LIBRARIES} ${BLAS_LIBRARIES} Threads::Threads)
-target_compile_definitions(gf PRIVATE ${HDF5_DEFINITIONS} CGAL_DISABLE_ROUNDING_MATH_CHECK)
+  PRIVATE ${HDF5_C_LIBRARIES} OpenSSL::Crypto ${LAPACK_LIBRARIES} ${BLAS_LIBRARIES} Threads::Threads)
+target_include_directories(gf_runtime PRIVATE ${HDF5_INCLUDE_DIRS})
+target_compile_definitions(gf_runtime PRIVATE ${HDF5_DEFINITIONS})
 # Eigen types cross the library interface: fix their alignment (64 bytes, the largest any x86
 # vector extension asks for; Eigen never aligns less than its packets) so that programs built without
 # -march=native (or with other vector extensions) agree with libgf on the layout of every type.
-target_compile_definitions(gf PUBLIC EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES=64)
+target_compile_definitions(gf_runtime PUBLIC EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES=64)
 
+gf_component(mesh DIRS ${src}/mesh EXCLUDE ${mesh_runtime}
+  PUBLIC gf_runtime PRIVATE CGAL::CGAL)
+
+gf_component(bem DIRS ${src}/bem
+  PUBLIC gf_runtime PRIVATE ${LAPACK_LIBRARIES} ${BLAS_LIBRARIES} Threads::Threads)
+
+gf_component(fem DIRS ${src}/fem
+  PUBLIC gf_runtime PRIVATE ${LAPACK_LIBRARIES} ${BLAS_LIBRARIES} Threads::Threads)
 find_library(CHOLMOD_LIBRARY cholmod)
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse)
 if(CHOLMOD_LIBRARY AND CHOLMOD_INCLUDE_DIR)
-  target_include_directories(gf PRIVATE ${CHOLMOD_INCLUDE_DIR})
-  target_link_libraries(gf PRIVATE ${CHOLMOD_LIBRARY})
+  target_include_directories(gf_fem PRIVATE ${CHOLMOD_INCLUDE_DIR})
+  target_link_libraries(gf_fem PRIVATE ${CHOLMOD_LIBRARY})
 endif()
 find_library(TET_LIBRARY tet)
 if(TET_LIBRARY)
-  target_link_libraries(gf PRIVATE ${TET_LIBRARY})
-  target_compile_definitions(gf PRIVATE TETLIBRARY)
+  target_link_libraries(gf_fem PRIVATE ${TET_LIBRARY})
+  target_compile_definitions(gf_fem PRIVATE TETLIBRARY)
 endif()
 
-install(TARGETS gf EXPORT gfTargets
-  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(FILES ${GF_LIB_HEADERS} ${CMAKE_BINARY_DIR}/generated/gf/version.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gf)
-install(FILES ${GF_FORMAT_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gf/formats)
+find_package(nlohmann_json 3 REQUIRED)  # header-only: the reader of the GF files' discretisation record
+gf_component(precompute DIRS ${src}/precompute
+  PUBLIC gf_runtime gf_bem gf_fem PRIVATE ${HDF5_C_LIBRARIES} nlohmann_json::nlohmann_json)
+target_include_directories(gf_precompute PRIVATE ${HDF5_INCLUDE_DIRS})
+
+gf_component(studies DIRS ${src}/studies
+  PUBLIC gf_runtime PRIVATE ${HDF5_C_LIBRARIES})
+target_include_directories(gf_studies PRIVATE ${HDF5_INCLUDE_DIRS})
+
+add_library(gf INTERFACE)
+add_library(gf::gf ALIAS gf)
+target_link_libraries(gf INTERFACE gf_runtime gf_mesh gf_bem gf_fem gf_precompute gf_studies)
+install(TARGETS gf EXPORT gfTargets)
+set(GF_COMPONENTS ${GF_COMPONENTS} PARENT_SCOPE)
+
+# Installed headers keep the source tree's paths: <gf/runtime/simulator.h>, and the formats' under
+# gf/ (<formats/greens_file.h> resolves through include/gf).
+install(DIRECTORY gf/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gf FILES_MATCHING PATTERN "*.h")
+install(FILES ${CMAKE_BINARY_DIR}/generated/gf/core/version.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gf/core)
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/formats/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gf/formats
+        FILES_MATCHING PATTERN "*.h")

@@ -4,11 +4,13 @@ set -euo pipefail
 
 packages=(
   build-essential cmake pkg-config
+  ccache             # rebuilds only what changed (CMakeLists.txt uses it where present)
   libeigen3-dev      # dense and sparse linear algebra at every interface
   libcli11-dev       # command-line parsing in tools/
   libhdf5-dev hdf5-tools  # the binary file formats; h5dump/h5diff for inspection and diffs
   libcgal-dev        # mesh readers (OBJ/OFF/PLY/STL), simplification, AABB trees, Loop reference
   libfmt-dev         # formatted messages and reports
+  nlohmann-json3-dev # JSON reader (header-only) of the gf-greens discretisation record
   libopenblas-dev liblapack-dev liblapacke-dev  # threaded dense LU (dgetrf/dgetrs)
   libsuitesparse-dev # CHOLMOD sparse Cholesky (finite element backend)
   libssl-dev         # SHA-256 of input files (provenance attributes)
@@ -17,6 +19,7 @@ packages=(
   libtet1.5-dev tetgen calculix-ccx  # tetrahedral meshes and the independent reference solver
   python3 gnuplot-nox povray fonts-dejavu-core  # Makefile.models paper/demo: results scripts, plots, pictures
   clang libclang-rt-14-dev  # fuzz/: libFuzzer (cmake --preset fuzz) and the corpus replays in the tests
+  clang-format       # the one formatter; the test Style.EveryCppFileIsClangFormatted checks every file
 )
 
 missing=()

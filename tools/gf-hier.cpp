@@ -1,12 +1,29 @@
 // gf-hier: dense Green's functions -> the hierarchical GFs of every constraint level in one model
-// file (gf-hier-greens): Ξ[l] = Ξ[l+1] H_l (algorithms.md §10), each level wavelet transformed
+// file (gf-hier-greens): Ξ[l] = Ξ[l+1] H_l (docs/algorithms.md §10), each level wavelet transformed
 // and block thresholded like the finest one (§6-7), or stored dense in float64 (--dense).
 #include <string>
 
-#include "formats/greens_file.h"
 #include "formats/hier_greens_file.h"
-#include "formats/wavelet_greens_file.h"
+#include "gf/models/compressed_models.h"
+#include "gf/models/hierarchical_model.h"
 #include "tool_main.h"
+
+namespace {
+// Verbose: each level's columns (and kept blocks); always: one line for the whole hierarchy.
+void report(const std::string& output, const gf::formats::HierGreensFile& out, const std::string& scheme, double epsilon) {
+  for (const gf::formats::HierLevel& lev : out.levels) {
+    if (out.dense)
+      gf::detail("level {}: {} columns", lev.level, lev.column_vertices.size());
+    else
+      gf::detail("level {}: {} columns, free-free block {} of {} blocks kept, compression {:.4g}", lev.level, lev.column_vertices.size(),
+                 lev.counts.free_free.kept_blocks, lev.counts.free_free.dense_blocks, lev.counts.free_free.compression());
+  }
+  std::string columns;
+  for (const auto& lev : out.levels) columns += fmt::format(" {}", lev.column_vertices.size());
+  gf::notice("{}: levels 0..{} ({} filter, {}{}), columns per level:{}", output, out.top_level, gf::to_string(out.filter), scheme,
+             out.dense ? ", dense float64" : fmt::format(", eps {}", epsilon), columns);
+}
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"Hierarchical Green's functions: from the free vertices' GF columns Xi[L], compute Xi[l] = Xi[l+1] H_l\n"
@@ -20,7 +37,7 @@ int main(int argc, char** argv) {
                "  gf-precompute dragon3.mesh.h5 --level 0 -o d0.greens.h5 && gf-hier d0.greens.h5 --epsilon 0.05 -o d0.hier.h5\n"
                "  gf-stats rabbit4.hier.h5 --against rabbit4.greens.h5",
                "gf-hier"};
-  std::string input, output, scheme = "lifted-linear", filter = "linear";
+  std::string input, output, scheme = "lifted-linear", filter;  // no --filter: linear, or a --level input's own
   double epsilon = -1;
   int quantize = 0;
   bool dense = false;
@@ -43,49 +60,24 @@ int main(int argc, char** argv) {
   return gf::tool::run(app, argc, argv, [&] {
     if (dense && (epsilon >= 0 || quantize)) throw gf::UsageError("--dense stores every block in float64: no --epsilon or --quantize");
     if (!dense && epsilon < 0) throw gf::UsageError("--epsilon is required (or --dense for the unthresholded hierarchy)");
+    gf::HierarchicalModelOptions options;
+    options.scheme = gf::wavelet_scheme_from_string(scheme);
+    if (!filter.empty()) options.filter = gf::hierarchical_filter_from_string(filter);
+    options.dense = dense;
+    options.epsilon = epsilon;
+    options.quantize_bits = quantize;
     gf::h5::Reader reader(input);
-    const std::string kind = reader.format();
-    gf::formats::GreensFile g;
-    if (kind == gf::formats::greens_format) {
-      reader.require_format(kind, gf::formats::greens_format_version);
-      g = gf::formats::read_greens_groups(reader, true, true);
-    } else if (kind == gf::formats::wavelet_greens_format) {
-      gf::formats::WaveletGreensFile w = gf::formats::read_wavelet_greens(reader, true);
-      const gf::DomainWavelets W = gf::formats::domain_wavelets(w);
-      if (w.greens.xi.size() > 0) W.inverse(w.greens.xi);
-      if (w.greens.body_force.size() > 0) W.inverse(w.greens.body_force);
-      g = std::move(w.greens);
-    } else {
-      throw gf::Error(fmt::format("{}: is a '{}' file; gf-hier needs dense Green's functions ('{}' from gf-precompute, or '{}')", input,
-                                  kind, gf::formats::greens_format, gf::formats::wavelet_greens_format));
-    }
-    // A gf-precompute --level file fixes the filter of its basis.
-    if (g.level >= 0 && g.level < g.mesh.mesh.levels && !app.count("--filter")) filter = gf::to_string(g.filter);
-    const gf::formats::HierGreensFile out =
-        gf::formats::make_hier_greens_file(std::move(g), input, gf::wavelet_scheme_from_string(scheme),
-                                           gf::hierarchical_filter_from_string(filter), dense ? 0.0 : epsilon, quantize, dense);
+    const gf::formats::HierGreensFile out = gf::build_hierarchical_model(gf::read_dense_greens(reader, "gf-hier"), input, options);
 
     gf::h5::Provenance prov;
     prov.writer = gf::tool::writer_name("gf-hier");
     prov.command_line = gf::tool::command_line(argc, argv);
     gf::h5::JsonObject params;
-    params.add("filter", filter).add("scheme", scheme).add("dense", dense);
+    params.add("filter", gf::to_string(out.filter)).add("scheme", scheme).add("dense", dense);
     if (!dense) params.add("epsilon", epsilon).add("quantize", quantize);
     prov.parameters = params.str();
     prov.inputs.emplace_back(input, reader.sha256());
     gf::formats::write_hier_greens_file(output, out, prov);
-    for (const gf::formats::HierLevel& lev : out.levels) {
-      if (dense)
-        gf::detail("level {}: {} columns", lev.level, lev.column_vertices.size());
-      else
-        gf::detail("level {}: {} columns, free-free block {} of {} blocks kept, compression {:.4g}", lev.level, lev.column_vertices.size(),
-                   lev.counts.free_free.kept_blocks, lev.counts.free_free.dense_blocks, lev.counts.free_free.compression());
-    }
-    gf::notice("{}: levels 0..{} ({} filter, {}{}), columns per level:{}", output, out.top_level, filter, scheme,
-               dense ? ", dense float64" : fmt::format(", eps {}", epsilon), [&] {
-                 std::string s;
-                 for (const auto& lev : out.levels) s += fmt::format(" {}", lev.column_vertices.size());
-                 return s;
-               }());
+    report(output, out, scheme, epsilon);
   });
 }

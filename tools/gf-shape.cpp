@@ -1,6 +1,6 @@
 // gf-shape: write one of the project's procedural closed meshes (for examples and tests).
-#include "gf/mesh_io.h"
-#include "gf/shapes.h"
+#include "gf/mesh/mesh_io.h"
+#include "gf/mesh/shapes.h"
 #include "tool_main.h"
 
 int main(int argc, char** argv) {

@@ -4,13 +4,13 @@
 #include <vector>
 
 #include "formats/mesh_file.h"
-#include "gf/closed_manifold.h"
-#include "gf/fit_subdivision.h"
-#include "gf/loop_subdivide.h"
-#include "gf/mesh_io.h"
-#include "gf/mesh_summary.h"
-#include "gf/sha256.h"
-#include "gf/atomic_file.h"
+#include "gf/mesh/closed_manifold.h"
+#include "gf/mesh/fit_subdivision.h"
+#include "gf/mesh/loop_subdivide.h"
+#include "gf/mesh/mesh_io.h"
+#include "gf/mesh/mesh_summary.h"
+#include "gf/core/sha256.h"
+#include "gf/core/atomic_file.h"
 #include "tool_main.h"
 
 int main(int argc, char** argv) {
@@ -65,17 +65,12 @@ int main(int argc, char** argv) {
       gf::notice("{}: no --fix given: the file has no support, so gf-precompute will refuse it", input);
     }
 
-    gf::h5::Provenance prov;
-    prov.writer = gf::tool::writer_name("gf-subdivide");
-    prov.command_line = gf::tool::command_line(argc, argv);
-    prov.parameters = gf::h5::JsonObject()
-                          .add("levels", levels)
-                          .add("weights", weights)
-                          .add("fix", fix)
-                          .add("fit", fit)
-                          .add("base_vertices", fit ? base_vertices : std::int64_t{0})
-                          .str();
-    prov.inputs.emplace_back(input, gf::sha256_hex(bytes));
+    const gf::h5::JsonObject parameters = gf::h5::JsonObject()
+                                              .add("levels", levels)
+                                              .add("weights", weights)
+                                              .add("fix", fix)
+                                              .add("fit", fit)
+                                              .add("base_vertices", fit ? base_vertices : std::int64_t{0});
 
     // Both outputs or neither: the exported mesh is removed if the mesh file cannot be written.
     std::optional<gf::PendingOutput> exported;
@@ -83,7 +78,7 @@ int main(int argc, char** argv) {
       gf::write_mesh(export_mesh, file.mesh.finest_mesh());
       exported.emplace(export_mesh);
     }
-    gf::formats::write_mesh_file(output, file, prov);
+    gf::formats::write_mesh_file(output, file, gf::tool::provenance(app, argc, argv, parameters, {{input, gf::sha256_hex(bytes)}}));
     if (exported) exported->keep();
     if (gf::verbosity() >= gf::Verbosity::normal) {
       if (file.fit) fmt::print(stderr, "{}", gf::fit_summary(*file.fit));

@@ -1,13 +1,13 @@
 // gf-threshold: a gf-wavelet-greens file -> sparse wavelet GFs (gf-sparse-greens): the block
-// threshold with level-dependent tolerances (algorithms.md §7), optionally quantised (paper §4.6).
+// threshold with level-dependent tolerances (docs/algorithms.md §7), optionally quantised (paper §4.6).
 #include <cmath>
 #include <cstdlib>
 #include <string>
 
 #include "formats/sparse_greens_file.h"
 #include "formats/wavelet_greens_file.h"
+#include "gf/models/compressed_models.h"
 #include "tool_main.h"
-
 
 int main(int argc, char** argv) {
   CLI::App app{"Threshold wavelet Green's functions: drop the 3x3 blocks with ||xi~_ij||_F < 2^(l-L) eps max_k ||xi_kj||_F\n"
@@ -33,7 +33,7 @@ int main(int argc, char** argv) {
   return gf::tool::run(app, argc, argv, [&] {
     gf::h5::Reader reader(input);
     const gf::formats::WaveletGreensFile w = gf::formats::read_wavelet_greens(reader);
-    const gf::formats::SparseGreensFile out = gf::formats::make_sparse_greens_file(w, epsilon, quantize);
+    const gf::formats::SparseGreensFile out = gf::threshold_wavelet_model(w, {.epsilon = epsilon, .quantize_bits = quantize});
 
     gf::h5::Provenance prov;
     prov.writer = gf::tool::writer_name("gf-threshold");

@@ -5,6 +5,7 @@
 
 #include "formats/greens_file.h"
 #include "formats/wavelet_greens_file.h"
+#include "gf/models/compressed_models.h"
 #include "tool_main.h"
 
 int main(int argc, char** argv) {
@@ -29,7 +30,7 @@ int main(int argc, char** argv) {
     reader.require_format(gf::formats::greens_format, gf::formats::greens_format_version);
     gf::formats::GreensFile dense = gf::formats::read_greens_groups(reader, true, true);
     const std::int64_t columns = dense.xi.cols();
-    const gf::formats::WaveletGreensFile out = gf::formats::make_wavelet_greens_file(std::move(dense), s, float32);
+    const gf::formats::WaveletGreensFile out = gf::wavelet_transform_model(std::move(dense), {.scheme = s, .float32 = float32});
 
     gf::h5::Provenance prov;
     prov.writer = gf::tool::writer_name("gf-wavelet");

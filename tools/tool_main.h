@@ -1,4 +1,4 @@
-// What every gf tool shares: --version, -q/-v, the command line for provenance, and the mapping
+// What every gf tool shares: --version, -q/-v, the provenance of its output file, and the mapping
 // of errors to exit codes (0 success, 1 failure, 2 usage). Not an algorithm: tools stay thin.
 #pragma once
 #include <cmath>
@@ -6,13 +6,16 @@
 #include <exception>
 #include <functional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
-#include "gf/error.h"
-#include "gf/log.h"
-#include "gf/version.h"
+#include "formats/hdf5_file.h"
+#include "gf/core/error.h"
+#include "gf/core/log.h"
+#include "gf/core/version.h"
 
 namespace gf::tool {
 
@@ -42,7 +45,20 @@ inline const CLI::Validator finite_non_negative(
     },
     "EPS>=0");
 
-inline std::string writer_name(const char* tool) { return fmt::format("{} {}", tool, gf::version_string); }
+inline std::string writer_name(const std::string& tool) { return fmt::format("{} {}", tool, gf::version_string); }
+
+// What a tool records in the root attributes of its output file (formats/README.md): the writer
+// (the tool, named as the app, and gf's version), the command line as typed, the tool's resolved
+// parameters, and the (name, SHA-256) of each input.
+inline h5::Provenance provenance(const CLI::App& app, int argc, char** argv, const h5::JsonObject& parameters,
+                                 std::vector<std::pair<std::string, std::string>> inputs) {
+  h5::Provenance p;
+  p.writer = writer_name(app.get_name());
+  p.command_line = command_line(argc, argv);
+  p.parameters = parameters.str();
+  p.inputs = std::move(inputs);
+  return p;
+}
 
 // Adds --version, --quiet, --verbose; runs `body` after parsing; maps exceptions to exit codes.
 inline int run(CLI::App& app, int argc, char** argv, const std::function<void()>& body) {

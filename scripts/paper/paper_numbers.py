@@ -1,4 +1,4 @@
-"""The paper's own numbers (James & Pai, ACM TOG 22(1), 2003), as restated in algorithms.md §11.
+"""The paper's own numbers (James & Pai, ACM TOG 22(1), 2003), as restated in docs/algorithms.md §11.
 
 These are the only numbers the paper scripts do not read from files the run wrote; every one is
 printed labelled "paper" beside ours. Timings: Pentium III 450 MHz, 256 MB, Sun JDK 1.2.2

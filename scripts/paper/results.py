@@ -3,7 +3,7 @@
 
 Reads only what a `make -f Makefile.models paper` run wrote under --paper (table1-3.csv,
 figNN-*.csv, machine.json, per-model stats.json, sweep.csv, poke.txt and the pictures) and the
-paper's own numbers (paper_numbers.py, from algorithms.md §11). Standard library only.
+paper's own numbers (paper_numbers.py, from docs/algorithms.md §11). Standard library only.
 """
 import argparse
 import os

@@ -1,0 +1,203 @@
+#include "gf/bem/bem_assembly.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <exception>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include <Eigen/Geometry>
+#include <fmt/core.h>
+
+#include "gf/mesh/closed_manifold.h"
+#include "gf/core/error.h"
+#include "gf/core/log.h"
+
+namespace gf {
+
+namespace {
+
+using RowBlock = Eigen::Matrix<double, 3, Eigen::Dynamic>;  // three scalar rows of one collocation node
+
+std::vector<BemTriangle> bem_triangles(const TriMesh& mesh) {
+  std::vector<BemTriangle> tris;
+  tris.reserve(static_cast<std::size_t>(mesh.num_faces()));
+  for (int f = 0; f < mesh.num_faces(); ++f)
+    tris.push_back(make_bem_triangle(mesh.V.row(mesh.F(f, 0)).transpose(), mesh.V.row(mesh.F(f, 1)).transpose(),
+                                     mesh.V.row(mesh.F(f, 2)).transpose()));
+  return tris;
+}
+
+// Row i of G and H: the contributions of every triangle to the block columns of its corners,
+// then H_ii from the rigid-body condition (docs/algorithms.md §4).
+void integrate_row(int i, const TriMesh& mesh, const std::vector<BemTriangle>& tris, const KelvinKernel& kernel,
+                   const TriangleQuadrature& quad, RowBlock& g, RowBlock& h) {
+  g.setZero();
+  h.setZero();
+  const Eigen::Vector3d x = mesh.V.row(i).transpose();
+  TriangleIntegrals ti;
+  for (int f = 0; f < mesh.num_faces(); ++f) {
+    int corner = -1;  // touching triangles are found by vertex index, never by distance
+    for (int k = 0; k < 3; ++k)
+      if (mesh.F(f, k) == i) corner = k;
+    quad.integrate(kernel, x, tris[static_cast<std::size_t>(f)], corner, ti);
+    for (int k = 0; k < 3; ++k) {
+      const int j = mesh.F(f, k);
+      g.middleCols<3>(3 * j) += ti.u[k];
+      if (j != i) h.middleCols<3>(3 * j) += ti.t[k];
+    }
+  }
+  Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();  // block i of h is still zero here
+  for (int j = 0; j < mesh.num_vertices(); ++j) sum += h.middleCols<3>(3 * j);
+  h.middleCols<3>(3 * i) = -sum;
+}
+
+// Calls sink(i, g_row, h_row) once per vertex i, from `threads` workers (distinct i concurrently).
+template <class Sink>
+void for_each_row(const TriMesh& mesh, const KelvinKernel& kernel, const BemAssemblyOptions& options, Sink&& sink) {
+  const std::vector<BemTriangle> tris = bem_triangles(mesh);
+  const TriangleQuadrature quad(options.quadrature);
+  const int n = mesh.num_vertices();
+  const int threads = std::min(resolve_threads(options.threads), std::max(n, 1));
+  std::atomic<int> next{0}, done{0};
+  std::exception_ptr failure;
+  std::mutex failure_mutex;
+  std::unique_ptr<Progress> progress;
+  if (!options.progress_label.empty()) progress = std::make_unique<Progress>(options.progress_label, n);
+
+  auto work = [&](int worker) {
+    try {
+      RowBlock g(3, 3 * n), h(3, 3 * n);
+      for (int i; (i = next.fetch_add(1)) < n;) {
+        integrate_row(i, mesh, tris, kernel, quad, g, h);
+        sink(i, g, h);
+        const int d = done.fetch_add(1) + 1;
+        if (worker == 0 && progress) progress->update(static_cast<std::size_t>(d));
+      }
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(failure_mutex);
+      if (!failure) failure = std::current_exception();
+      next.store(n);  // the others stop after their current row
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int w = 1; w < threads; ++w) pool.emplace_back(work, w);
+  work(0);
+  for (std::thread& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+  if (progress) progress->finish();
+}
+
+}  // namespace
+
+int resolve_threads(int threads) {
+  if (threads > 0) return threads;
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
+
+void validate_bem_mesh(const TriMesh& mesh, const std::string& name) {
+  const int n = mesh.num_vertices();
+  if (n < 4 || mesh.num_faces() < 4)
+    throw Error(fmt::format("{}: a closed surface needs at least 4 vertices and 4 triangles, got {} and {}", name, n,
+                            mesh.num_faces()));
+  if (!mesh.V.allFinite()) throw Error(fmt::format("{}: vertex coordinates are not all finite", name));
+  const double diag2 = (mesh.V.colwise().maxCoeff() - mesh.V.colwise().minCoeff()).squaredNorm();
+  std::vector<char> used(static_cast<std::size_t>(n), 0);
+  for (int f = 0; f < mesh.num_faces(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      const int v = mesh.F(f, k);
+      if (v < 0 || v >= n)
+        throw Error(fmt::format("{}: triangle {} refers to vertex {}, but there are {} vertices", name, f, v, n));
+      used[static_cast<std::size_t>(v)] = 1;
+    }
+    const int a = mesh.F(f, 0), b = mesh.F(f, 1), c = mesh.F(f, 2);
+    const double area =
+        0.5 * (mesh.V.row(b) - mesh.V.row(a)).cross(mesh.V.row(c) - mesh.V.row(a)).norm();
+    if (a == b || b == c || c == a || !(area > 1e-12 * diag2))
+      throw Error(fmt::format("{}: triangle {} (vertices {}, {}, {}) is degenerate (area {:.3g}, bounding-box "
+                              "diagonal {:.3g}): the boundary element method needs a proper normal on every "
+                              "triangle",
+                              name, f, a, b, c, area, std::sqrt(diag2)));
+  }
+  for (int v = 0; v < n; ++v)
+    if (!used[static_cast<std::size_t>(v)])
+      throw Error(fmt::format("{}: vertex {} belongs to no triangle (its BEM row would be empty)", name, v));
+  check_closed_manifold(mesh, name);
+}
+
+BemMatrices assemble_bem_matrices(const TriMesh& mesh, const Material& material, const BemAssemblyOptions& options) {
+  validate_material(material);
+  validate_bem_mesh(mesh, "BEM mesh");
+  const Eigen::Index m = 3 * static_cast<Eigen::Index>(mesh.num_vertices());
+  BemMatrices out{Eigen::MatrixXd(m, m), Eigen::MatrixXd(m, m)};
+  const KelvinKernel kernel(material);
+  for_each_row(mesh, kernel, options, [&](int i, const RowBlock& g, const RowBlock& h) {
+    out.G.middleRows<3>(3 * i) = g;
+    out.H.middleRows<3>(3 * i) = h;
+  });
+  return out;
+}
+
+RbvpSystem assemble_rbvp(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed, double poisson_ratio,
+                         const RbvpRequest& request, const BemAssemblyOptions& options) {
+  const Material scaled{1.0, poisson_ratio};  // E = 1: tractions in units of E
+  validate_material(scaled, "Poisson's ratio");
+  validate_bem_mesh(mesh, "BEM mesh");
+  const int n = mesh.num_vertices();
+  if (fixed.size() != static_cast<std::size_t>(n))
+    throw Error(fmt::format("BEM support: {} fixed/free flags for {} vertices", fixed.size(), n));
+  const Eigen::Index m = 3 * static_cast<Eigen::Index>(n);
+  const bool streamed = !request.specified.empty();
+  for (const auto& block : request.specified)
+    if (block.rows() != m)
+      throw Error(fmt::format("BEM specified values: {} rows, expected 3 x {} vertices = {}", block.rows(), n, m));
+  for (std::int32_t j : request.r_column_nodes)
+    if (j < 0 || j >= n) throw Error(fmt::format("BEM: requested column of vertex {} of {}", j, n));
+
+  RbvpSystem sys;
+  sys.A.resize(m, m);
+  sys.r_columns.resize(m, 3 * static_cast<Eigen::Index>(request.r_column_nodes.size()));
+  for (const auto& block : request.specified) sys.r_specified.emplace_back(m, block.cols());
+  const KelvinKernel kernel(scaled);
+  for_each_row(mesh, kernel, options, [&](int i, const RowBlock& g, const RowBlock& h) {
+    // Row i of R is only formed when a product with it is wanted.
+    RowBlock r_row(3, streamed ? m : 0);
+    for (int j = 0; j < n; ++j) {
+      const bool is_fixed = fixed[static_cast<std::size_t>(j)] != 0;
+      auto gj = g.middleCols<3>(3 * j);
+      auto hj = h.middleCols<3>(3 * j);
+      if (is_fixed)
+        sys.A.block<3, 3>(3 * i, 3 * j) = -gj;
+      else
+        sys.A.block<3, 3>(3 * i, 3 * j) = hj;
+      if (streamed) {
+        if (is_fixed)
+          r_row.middleCols<3>(3 * j) = -hj;
+        else
+          r_row.middleCols<3>(3 * j) = gj;
+      }
+    }
+    for (std::size_t c = 0; c < request.r_column_nodes.size(); ++c) {
+      const int j = request.r_column_nodes[c];
+      if (fixed[static_cast<std::size_t>(j)])
+        sys.r_columns.block<3, 3>(3 * i, 3 * static_cast<Eigen::Index>(c)) = -h.middleCols<3>(3 * j);
+      else
+        sys.r_columns.block<3, 3>(3 * i, 3 * static_cast<Eigen::Index>(c)) = g.middleCols<3>(3 * j);
+    }
+    for (std::size_t b = 0; b < request.specified.size(); ++b)
+      sys.r_specified[b].middleRows<3>(3 * i).noalias() = r_row * request.specified[b];
+  });
+  return sys;
+}
+
+std::int64_t rbvp_assembly_bytes(std::int64_t num_vertices, std::int64_t num_r_column_nodes,
+                                 std::int64_t num_specified, int threads) {
+  const std::int64_t m = 3 * num_vertices;
+  const std::int64_t d = sizeof(double);
+  const std::int64_t rows = static_cast<std::int64_t>(resolve_threads(threads)) * 3 * 3 * m * d;  // g, h, r rows
+  return m * m * d + m * 3 * num_r_column_nodes * d + m * num_specified * d + rows;
+}
+
+}  // namespace gf

@@ -1,0 +1,142 @@
+#include "gf/bem/bem_greens_functions.h"
+
+#include <chrono>
+
+#include <Eigen/Geometry>
+#include <fmt/core.h>
+
+#include "gf/core/dense_lu.h"
+#include "gf/core/error.h"
+#include "gf/core/log.h"
+
+namespace gf {
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+std::vector<std::int32_t> column_nodes_of(const std::vector<std::uint8_t>& fixed, GreensColumns columns) {
+  std::vector<std::int32_t> nodes;
+  for (std::size_t j = 0; j < fixed.size(); ++j)
+    if (columns == GreensColumns::all_nodes || (columns == GreensColumns::free_nodes && !fixed[j]))
+      nodes.push_back(static_cast<std::int32_t>(j));
+  return nodes;
+}
+
+void check_support(const std::vector<std::uint8_t>& fixed, int num_vertices) {
+  if (fixed.size() != static_cast<std::size_t>(num_vertices))
+    throw Error(fmt::format("support: {} fixed/free flags for {} vertices", fixed.size(), num_vertices));
+  for (std::uint8_t f : fixed)
+    if (f) return;
+  throw Error("support: no vertex is fixed; the reference problem needs at least one fixed vertex, otherwise "
+              "rigid motions are free and the BEM system is singular");
+}
+
+}  // namespace
+
+BodyForceParticular body_force_particular(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed,
+                                          double poisson_ratio, const Eigen::Vector3d& origin) {
+  const int n = mesh.num_vertices();
+  // Area-weighted mean normals: sum of (area x unit normal) = half the cross products.
+  MatrixX3d area_normal = MatrixX3d::Zero(n, 3);
+  Eigen::VectorXd area = Eigen::VectorXd::Zero(n);
+  for (int f = 0; f < mesh.num_faces(); ++f) {
+    const Eigen::RowVector3d p0 = mesh.V.row(mesh.F(f, 0)), p1 = mesh.V.row(mesh.F(f, 1)),
+                             p2 = mesh.V.row(mesh.F(f, 2));
+    const Eigen::RowVector3d c = 0.5 * (p1 - p0).cross(p2 - p0);
+    for (int k = 0; k < 3; ++k) {
+      area_normal.row(mesh.F(f, k)) += c;
+      area[mesh.F(f, k)] += c.norm();
+    }
+  }
+  BodyForceParticular out{Eigen::MatrixXd(3 * n, 3), Eigen::MatrixXd(3 * n, 3)};
+  const double a = 1.0 - 2.0 * poisson_ratio;
+  for (int c = 0; c < 3; ++c) {
+    const Eigen::Vector3d b = Eigen::Vector3d::Unit(c);
+    for (int j = 0; j < n; ++j) {
+      const Eigen::Vector3d x = mesh.V.row(j).transpose() - origin;
+      const Eigen::Vector3d up = -a * (b.dot(x) * x - 0.5 * x.squaredNorm() * b);
+      const Eigen::Vector3d normal = area_normal.row(j).transpose() / area[j];
+      const Eigen::Vector3d pp = -b.dot(x) * normal;
+      const bool is_fixed = fixed[static_cast<std::size_t>(j)] != 0;
+      out.specified.block<3, 1>(3 * j, c) = is_fixed ? up : pp;
+      out.unknowns.block<3, 1>(3 * j, c) = is_fixed ? pp : up;
+    }
+  }
+  return out;
+}
+
+GreensMemory predict_greens_memory(std::int64_t num_vertices, std::int64_t num_fixed, GreensColumns columns,
+                                 std::int64_t num_specified, bool body_force, const GreensOptions& options) {
+  const std::int64_t m = 3 * num_vertices, d = sizeof(double);
+  const std::int64_t column_nodes = columns == GreensColumns::all_nodes    ? num_vertices
+                                    : columns == GreensColumns::free_nodes ? num_vertices - num_fixed
+                                                                          : 0;
+  const std::int64_t body = body_force ? 3 : 0;
+  GreensMemory mem;
+  mem.system_bytes = DenseLU::bytes(m);
+  mem.rhs_bytes = m * (3 * column_nodes + num_specified + body) * d;
+  // Assembly rows (g, h, r per thread) and the particular solution's two 3n x 3 matrices.
+  mem.workspace_bytes = rbvp_assembly_bytes(num_vertices, 0, 0, options.assembly.threads) - m * m * d +
+                        (body_force ? 2 * m * 3 * d : 0);
+  mem.input_bytes = m * num_specified * d;
+  return mem;
+}
+
+GreensFunctions compute_greens_functions(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed,
+                                       const Material& material, const GreensRequest& request,
+                                       const GreensOptions& options) {
+  validate_material(material);
+  const int n = mesh.num_vertices();
+  check_support(fixed, n);
+  const Eigen::Index m = 3 * static_cast<Eigen::Index>(n);
+  if (request.specified.size() > 0 && request.specified.rows() != m)
+    throw Error(fmt::format("specified values: {} rows, expected 3 x {} vertices = {}", request.specified.rows(), n, m));
+  set_blas_threads(options.blas_threads);
+
+  GreensFunctions out;
+  out.material = material;
+  out.column_nodes = column_nodes_of(fixed, request.columns);
+
+  // Body force: solve the homogeneous problem for the data minus the particular field's data,
+  // then add the particular unknowns back (docs/algorithms.md §4): B = v_p + A^-1 R (-vbar_p).
+  BodyForceParticular particular;
+  Eigen::MatrixXd minus_particular_data;
+  RbvpRequest rbvp;
+  rbvp.r_column_nodes = out.column_nodes;
+  if (request.specified.size() > 0) rbvp.specified.emplace_back(request.specified);
+  if (request.body_force) {
+    out.body_force_origin = vertex_centroid(mesh);
+    particular = body_force_particular(mesh, fixed, material.poisson_ratio, out.body_force_origin);
+    minus_particular_data = -particular.specified;
+    rbvp.specified.emplace_back(minus_particular_data);
+  }
+
+  auto t0 = std::chrono::steady_clock::now();
+  RbvpSystem sys = assemble_rbvp(mesh, fixed, material.poisson_ratio, rbvp, options.assembly);
+  out.timings.assembly_seconds = seconds_since(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  DenseLU lu(std::move(sys.A));
+  out.rcond_1 = lu.rcond_1();
+  out.timings.factor_seconds = seconds_since(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  lu.solve_in_place(sys.r_columns);
+  for (Eigen::MatrixXd& block : sys.r_specified) lu.solve_in_place(block);
+  out.timings.solve_seconds = seconds_since(t0);
+
+  out.xi = std::move(sys.r_columns);
+  std::size_t b = 0;
+  if (request.specified.size() > 0) out.responses = std::move(sys.r_specified[b++]);
+  if (request.body_force) out.body_force = std::move(sys.r_specified[b++]) + particular.unknowns;
+  detail("BEM Green's functions: {} vertices, {} columns, rcond_1(A) {:.3g}; assembly {:.2f} s, LU {:.2f} s, "
+         "solve {:.2f} s",
+         n, out.xi.cols(), out.rcond_1, out.timings.assembly_seconds, out.timings.factor_seconds,
+         out.timings.solve_seconds);
+  return out;
+}
+
+}  // namespace gf

@@ -1,0 +1,82 @@
+#include "gf/core/dense_lu.h"
+
+#include <cmath>
+#include <limits>
+
+#include <fmt/core.h>
+
+#include "gf/core/error.h"
+
+// LAPACK (Fortran interface, LP64 as in Debian's OpenBLAS). The trailing size_t arguments are the
+// hidden lengths of CHARACTER arguments that gfortran-compiled LAPACK expects.
+extern "C" {
+void dgetrf_(const int* m, const int* n, double* a, const int* lda, int* ipiv, int* info);
+void dgetrs_(const char* trans, const int* n, const int* nrhs, const double* a, const int* lda, const int* ipiv,
+             double* b, const int* ldb, int* info, std::size_t trans_len);
+void dgecon_(const char* norm, const int* n, const double* a, const int* lda, const double* anorm, double* rcond,
+             double* work, int* iwork, int* info, std::size_t norm_len);
+// OpenBLAS extensions; weak so that another LAPACK still links (then thread control is a no-op).
+void openblas_set_num_threads(int) __attribute__((weak));
+int openblas_get_num_threads() __attribute__((weak));
+}
+
+namespace gf {
+
+namespace {
+int lapack_int(Eigen::Index v, const char* what) {
+  if (v > std::numeric_limits<int>::max())
+    throw Error(fmt::format("dense LU: {} = {} exceeds LAPACK's 32-bit index range", what, v));
+  return static_cast<int>(v);
+}
+}  // namespace
+
+void DenseLU::factor(Eigen::MatrixXd a) {
+  ipiv_.clear();
+  if (a.rows() != a.cols()) throw Error(fmt::format("dense LU: matrix is {} x {}, not square", a.rows(), a.cols()));
+  if (a.rows() == 0) throw Error("dense LU: empty matrix");
+  if (!a.allFinite()) throw Error("dense LU: the matrix has non-finite entries");
+  const int n = lapack_int(a.rows(), "matrix size");
+  norm_1_ = a.cwiseAbs().colwise().sum().maxCoeff();
+  lu_ = std::move(a);
+  std::vector<int> ipiv(static_cast<std::size_t>(n));
+  int info = 0;
+  dgetrf_(&n, &n, lu_.data(), &n, ipiv.data(), &info);
+  if (info < 0) throw Error(fmt::format("dense LU: dgetrf rejected argument {}", -info));
+  if (info > 0)
+    throw Error(fmt::format("dense LU: the {} x {} matrix is singular (zero pivot in column {})", n, n, info));
+  ipiv_ = std::move(ipiv);
+}
+
+void DenseLU::solve_in_place(Eigen::MatrixXd& rhs) const {
+  if (!factored()) throw Error("dense LU: solve before factor");
+  if (rhs.rows() != lu_.rows())
+    throw Error(fmt::format("dense LU: right-hand side has {} rows, the matrix {}", rhs.rows(), lu_.rows()));
+  if (rhs.cols() == 0) return;
+  const int n = static_cast<int>(lu_.rows());
+  const int k = lapack_int(rhs.cols(), "right-hand sides");
+  int info = 0;
+  const char trans = 'N';
+  dgetrs_(&trans, &n, &k, lu_.data(), &n, ipiv_.data(), rhs.data(), &n, &info, 1);
+  if (info != 0) throw Error(fmt::format("dense LU: dgetrs failed (info {})", info));
+}
+
+double DenseLU::rcond_1() const {
+  if (!factored()) throw Error("dense LU: rcond before factor");
+  const int n = static_cast<int>(lu_.rows());
+  std::vector<double> work(4 * static_cast<std::size_t>(n));
+  std::vector<int> iwork(static_cast<std::size_t>(n));
+  double rcond = 0;
+  int info = 0;
+  const char norm = '1';
+  dgecon_(&norm, &n, lu_.data(), &n, &norm_1_, &rcond, work.data(), iwork.data(), &info, 1);
+  if (info != 0) throw Error(fmt::format("dense LU: dgecon failed (info {})", info));
+  return rcond;
+}
+
+void set_blas_threads(int threads) {
+  if (threads > 0 && openblas_set_num_threads) openblas_set_num_threads(threads);
+}
+
+int blas_threads() { return openblas_get_num_threads ? openblas_get_num_threads() : 1; }
+
+}  // namespace gf

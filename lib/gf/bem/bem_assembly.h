@@ -1,0 +1,71 @@
+// Linear collocation boundary element matrices on a closed triangle mesh (docs/algorithms.md §4).
+//
+// Collocation at every vertex x_i, hat functions φ_j for displacement u and traction p:
+//   G_ij = Σ_{t ∋ j} ∫_t U(x_i, y) φ_j(y) dΓy,   Ĥ_ij = Σ_{t ∋ j} ∫_t T(x_i, y) φ_j(y) dΓy  (j != i)
+//   H_ij = Ĥ_ij (j != i),   H_ii = -Σ_{j != i} Ĥ_ij   (rigid-body condition)
+// so that H u = G p. Ĥ_ii and the free term ½I are never formed: the rigid-body condition
+// replaces both. Quadrature: bem_quadrature.h. Rows are assembled in parallel.
+//
+// Matrices are 3n x 3n, node-major: scalar index 3 j + axis.
+// Units: H is dimensionless; G is in length / pressure (it scales like 1/E).
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "gf/bem/bem_quadrature.h"
+#include "gf/core/material.h"
+#include "gf/core/tri_mesh.h"
+
+namespace gf {
+
+struct BemAssemblyOptions {
+  BemQuadrature quadrature;
+  int threads = 0;               // worker threads over collocation rows; 0 = all hardware threads
+  std::string progress_label;    // non-empty: a progress bar on stderr (tools)
+};
+
+// Throws gf::Error naming `name` unless the mesh can carry the BEM: face indices in range, every
+// vertex used, no degenerate triangle (area <= 1e-12 of the squared bounding-box diagonal, or a
+// repeated vertex), closed oriented 2-manifold (closed_manifold.h).
+void validate_bem_mesh(const TriMesh& mesh, const std::string& name);
+
+struct BemMatrices {
+  Eigen::MatrixXd G;  // 3n x 3n, length / pressure
+  Eigen::MatrixXd H;  // 3n x 3n, dimensionless, diagonal blocks from the rigid-body condition
+};
+// G and H in physical units (for tests and diagnostics: the RBVP path never stores both).
+BemMatrices assemble_bem_matrices(const TriMesh& mesh, const Material& material, const BemAssemblyOptions& options = {});
+
+// The reference boundary value problem A v = R vbar (docs/algorithms.md §2, §4), in E-scaled units:
+// every traction is divided by E, so G is assembled with E = 1 and A, R depend on the geometry
+// and ν only. Block column j:
+//   j free  (fixed[j] == 0): A_{:j} =  H_{:j},  R_{:j} =  G_{:j}   (u_j unknown, p_j / E given)
+//   j fixed (fixed[j] != 0): A_{:j} = -G_{:j},  R_{:j} = -H_{:j}   (p_j / E unknown, u_j given)
+// Only what is asked for of R is kept: whole block columns of chosen nodes, and/or the product
+// R * specified streamed row by row (R itself is never stored then).
+struct RbvpRequest {
+  std::vector<std::int32_t> r_column_nodes;  // nodes whose block columns of R are wanted
+  // Blocks of specified values (3n x k_b each, scaled units), referenced, not copied.
+  std::vector<Eigen::Ref<const Eigen::MatrixXd>> specified;
+};
+struct RbvpSystem {
+  Eigen::MatrixXd A;                         // 3n x 3n
+  Eigen::MatrixXd r_columns;                 // 3n x 3 |r_column_nodes|: R's block columns, in request order
+  std::vector<Eigen::MatrixXd> r_specified;  // R * specified[b], one per block
+};
+// `fixed` has one entry per vertex. Throws gf::Error for a wrong size, an invalid mesh or ν, or a
+// specified block of the wrong height; no fixed vertex is allowed here (the caller decides).
+RbvpSystem assemble_rbvp(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed, double poisson_ratio,
+                         const RbvpRequest& request, const BemAssemblyOptions& options = {});
+
+// Bytes of the dense matrices assemble_rbvp allocates (A, r_columns, r_specified, per-thread rows).
+std::int64_t rbvp_assembly_bytes(std::int64_t num_vertices, std::int64_t num_r_column_nodes,
+                                 std::int64_t num_specified, int threads);
+
+// Number of assembly worker threads `threads` resolves to (0 = hardware concurrency, at least 1).
+int resolve_threads(int threads);
+
+}  // namespace gf

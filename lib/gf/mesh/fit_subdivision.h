@@ -1,0 +1,56 @@
+// Fitting a dense scanned closed mesh with a Loop subdivision mesh (gf-subdivide --fit;
+// docs/algorithms.md §1, last bullet). The BEM needs subdivision connectivity; a scan has none, so it
+// is reparameterised:
+//
+//   1. simplify the scan by edge collapses (CGAL, Lindstrom-Turk) to about `base_vertices`
+//      vertices; collapses that would flip or nearly degenerate a triangle are refused, and the
+//      link condition keeps the topology, so the base mesh has the scan's genus (checked);
+//   2. Loop-subdivide the base `levels` times (loop_subdivide): a smooth surface near the scan;
+//   3. move every finest vertex onto the scan along the smooth surface's vertex normal (the
+//      nearest hit in either direction, within about one base edge length), or to the closest
+//      scan point when the normal line misses;
+//   4. where a moved triangle flips or degenerates with respect to the same triangle of the
+//      smooth surface, or crosses another triangle (when the smooth surface does not), halve its
+//      vertices' displacements, and repeat until none does (report.vertices_held_back counts the
+//      vertices so left off the scan).
+//
+// The result keeps MultiresMesh's conventions: V holds the fitted finest positions (coarser levels
+// reuse them), base_control the simplified base mesh. Deterministic: no randomness, and every
+// step visits vertices and faces in index order.
+#pragma once
+#include <cstdint>
+#include <string>
+
+#include "gf/mesh/closed_manifold.h"
+#include "gf/mesh/fit_report.h"
+#include "gf/mesh/multires_mesh.h"
+#include "gf/core/tri_mesh.h"
+
+namespace gf {
+
+struct FitOptions {
+  std::int64_t base_vertices = 100;  // wanted size of the base (level 0) mesh
+  int levels = 3;                    // L: subdivision levels above the base
+  LoopWeights weights = LoopWeights::loop;
+};
+
+struct FitResult {
+  MultiresMesh mesh;      // fitted: finest positions on (or, where held back, near) the scan
+  MeshTopology topology;  // of the fitted mesh (equal to the scan's)
+  FitReport report;
+};
+
+// scan: a closed, oriented, outward 2-manifold (from make_closed_manifold). name: for messages.
+// Throws UsageError for options that cannot work on this scan (base_vertices below the fewest
+// vertices a closed surface of the scan's genus can have, or above the scan's vertex count;
+// levels outside 0..10), Error when the fit cannot keep the genus or avoid flipped triangles.
+// The fitted surface does not intersect itself unless the subdivided base mesh already does (a
+// notice says so then).
+FitResult fit_subdivision_mesh(const TriMesh& scan, const std::string& name, const FitOptions& options);
+
+// The fewest vertices of a closed orientable triangulated surface of genus g (Heawood's bound,
+// attained by Ringel & Youngs, Jungerman & Ringel): ceil((7 + sqrt(1 + 48 g)) / 2), that is 4 for a
+// sphere and 7 for a torus, except genus 2, which needs 10.
+std::int64_t fewest_closed_mesh_vertices(int genus);
+
+}  // namespace gf

@@ -1,0 +1,86 @@
+// Precomputing a model (gf-precompute): the Green's functions of the reference problem of a
+// gf-mesh file's finest mesh and support (docs/algorithms.md §2-4), by the collocation BEM (one dense
+// LU, one solve per GF column; paper §3-4) or the FEM on a TetGen mesh of the interior (one sparse
+// Cholesky, multi-right-hand-side solves; docs/algorithms.md §4 last paragraph), as the content of a
+// gf-greens file: rows in domain order, E-scaled units, the discretisation record
+// (gf/precompute/discretisation.h). With a level l < L, only the hierarchical columns of level l
+// (docs/algorithms.md §10, paper §7.3).
+//
+// The memory is planned before anything is allocated: the solver's own prediction, plus the row
+// reorder buffer and HDF5's conversion buffers; the run is refused above the limit.
+#pragma once
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "formats/greens_file.h"
+#include "formats/mesh_file.h"
+#include "gf/core/greens_functions.h"
+#include "gf/core/material.h"
+#include "gf/fem/fem_greens_functions.h"
+#include "gf/fem/fem_materials.h"
+#include "gf/fem/tet_mesh.h"
+#include "gf/wavelets/hierarchical_greens.h"
+
+namespace gf {
+
+enum class PrecomputeMethod { bem, fem };
+
+struct PrecomputeOptions {
+  Material material{1.0, 0.3};  // the reference E (any pressure unit: the file is E-scaled) and ν
+  PrecomputeMethod method = PrecomputeMethod::bem;
+  GreensColumns columns = GreensColumns::free_nodes;
+  bool body_force = true;        // the body-force (gravity) sensitivity B
+  // Given specified-value fields (3n x k, E-scaled, vertex order): their responses are stored too.
+  Eigen::MatrixXd specified;
+  // 0 <= level < L: only the 3 |K(level) ∩ free| hierarchical columns of that level, in the basis
+  // of `filter` (columns must be free_nodes); -1 or L: the nodal columns (the normal run).
+  int level = -1;
+  HierarchicalFilter filter = HierarchicalFilter::linear;
+  bool float32 = false;          // store the GFs in float32
+  int threads = 0;               // assembly, LAPACK and solve threads (0: all cores)
+  // Refuse a run predicted to need more than this (bytes); none: the machine's available memory.
+  std::optional<std::int64_t> max_memory_bytes;
+  std::string max_memory_name = "the memory limit";  // how messages name max_memory_bytes (a tool: its flag)
+  bool progress = false;         // progress bars on stderr
+  std::string name = "mesh";     // for messages: the mesh file
+  // FEM only: the tetrahedral mesh; the base material (default: isotropic with `material`) and the
+  // regions that override it (later ones win). Moduli in the unit of material.youngs_modulus.
+  TetMeshOptions tets;
+  std::optional<FemMaterial> base_material;
+  std::vector<MaterialRegion> material_regions;
+};
+
+struct PrecomputeResult {
+  formats::GreensFile greens;      // the gf-greens content, with its discretisation record
+  std::int64_t planned_bytes = 0;  // the memory plan made before the run (the FEM also checks its own, with the factor)
+  std::optional<FemStatistics> fem;  // the FEM's mesh, factor and timing figures
+};
+
+// "free", "all", "none" (the gf-greens `columns` attribute; "hierarchical" is for level < L).
+std::string to_string(GreensColumns columns);
+GreensColumns greens_columns_from_string(const std::string& text);  // throws gf::UsageError
+
+// Computes the GFs of `mesh`'s reference problem (`options.specified` is moved from). Throws
+// gf::Error for a mesh without a support, a level outside -1..L, a predicted memory above the
+// limit, and as compute_greens_functions() / compute_fem_greens_functions() (gf::UsageError for
+// hierarchical columns other than the free ones, bad materials or tetrahedral mesh options).
+PrecomputeResult precompute(formats::MeshFile mesh, PrecomputeOptions options);
+
+// The run's figures as one JSON object (gf-precompute --timings-json): vertices, free, gf_columns,
+// assembly/factor/solve seconds, predicted_bytes; FEM runs first "method": "fem", tetrahedra,
+// nodes, factor_nonzeros, factor_peak_bytes and mesh_seconds. Times in seconds.
+std::string precompute_timings_json(const PrecomputeResult& result);
+
+// The specified-value fields of an HDF5 file's dataset /specified, shape (k, 3n) (gf-precompute
+// --rhs), as 3n x k, and the file's SHA-256. Throws gf::Error naming `path` for another shape.
+struct SpecifiedFields {
+  Eigen::MatrixXd fields;
+  std::string sha256;
+};
+SpecifiedFields read_specified_fields(const std::string& path, std::int64_t num_vertices);
+
+}  // namespace gf

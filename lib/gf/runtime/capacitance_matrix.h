@@ -1,0 +1,128 @@
+// The capacitance matrix of a constraint set and its inverse, kept up to date as the set changes
+// (paper §3.2, eq. 19, §5.4 step 2; docs/algorithms.md §5).
+//
+// A constraint acts on one free vertex v: either its whole displacement (3 scalar constraints,
+// directions e_x, e_y, e_z) or only its normal component n·u_v (1 scalar constraint, frictionless
+// contact). With D the 3n x m matrix of those directions (E of eq. 13 when every constraint is
+// full), C = -D^T Ξ D (m x m, E-scaled; eq. 19). The class keeps
+//   - the node blocks X = Ξ_SS (3s x 3s) read once per vertex pair, so that changing a normal
+//     costs no GF access,
+//   - the explicit inverse C^-1, so that a solve is one m x m product and
+//   - adding a constraint borders C^-1 (a k x k Schur complement, O(m^2 k)), removing one
+//     downdates it (O(m^2 k)) instead of refactoring (O(m^3)); after `refactor_after` updates the
+//     next change refactors, to bound the round-off updates accumulate; each update checks a
+//     lower bound of cond_1 (||C||_1 ||S^-1||_1, S the new Schur complement: S^-1 is a block of
+//     the new inverse) in O(m), a refactorisation the exact cond_1;
+//   - a cache of whole factorisations keyed by the constraint set, bounded in bytes (least
+//     recently used out first), for sets that come back (a probe that lifts and lands again).
+// Singular or ill-conditioned sets (a repeated vertex, more constraints than the model can hold,
+// nearly dependent normals) are refused with gf::Error: cond_1(C) is known exactly from C and
+// C^-1 and must stay below `max_condition`.
+#pragma once
+#include <cstdint>
+#include <list>
+#include <memory>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "gf/runtime/greens_operator.h"
+
+namespace gf {
+
+struct Constraint {
+  std::int32_t vertex = -1;
+  bool normal_only = false;
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();  // unit, normal_only only
+  // Constraint level (hierarchical constraints, docs/algorithms.md §10): the traction acts as the
+  // level-l basis function φ[l, vertex]; -1 = the model's finest level.
+  int level = -1;
+  int size() const { return normal_only ? 1 : 3; }
+  bool same_as(const Constraint& o) const {
+    return vertex == o.vertex && level == o.level && normal_only == o.normal_only && (!normal_only || normal == o.normal);
+  }
+};
+
+struct CapacitanceOptions {
+  std::int64_t cache_bytes = 256ll << 20;  // factorisations kept for sets that come back
+  int refactor_after = 64;                 // updates before the next change refactors
+  double max_condition = 1e12;             // cond_1(C) above this: refused as singular
+};
+
+struct CapacitanceCounters {
+  std::int64_t factorisations = 0, additions = 0, removals = 0, cache_hits = 0;
+};
+
+class CapacitanceMatrix {
+ public:
+  explicit CapacitanceMatrix(const GreensOperator& op, CapacitanceOptions options = {});
+
+  // Makes the constraint set `set` current (any order, no vertex twice) by the cheapest route: no
+  // change, the cache, border/downdate updates or a refactorisation. Throws gf::Error (the current
+  // set is then unchanged) for a fixed or out-of-range vertex, one without a GF column, a repeat,
+  // a non-unit normal, or an ill-conditioned C.
+  void set(const std::vector<Constraint>& set);
+  // The same from scratch, bypassing the cache and updates (the reference of the update tests).
+  void refactor(const std::vector<Constraint>& set);
+  // One constraint more / fewer, by bordering / downdating (O(m^2)).
+  void add(const Constraint& c);
+  void remove(std::int32_t vertex);
+
+  const std::vector<Constraint>& constraints() const { return constraints_; }
+  std::int64_t scalar_size() const { return m_; }  // m
+  // Scalar offset of constraint i in C's rows (constraints()[i] owns rows offset .. offset+size-1).
+  std::int64_t offset(std::size_t i) const { return offset_[i]; }
+  // C^-1 rhs (m x k).
+  Eigen::MatrixXd solve(const Eigen::Ref<const Eigen::MatrixXd>& rhs) const { return inverse() * rhs; }
+  Eigen::Block<const Eigen::MatrixXd> inverse() const { return inv_.topLeftCorner(m_, m_); }  // C^-1
+  Eigen::Block<const Eigen::MatrixXd> matrix() const { return C_.topLeftCorner(m_, m_); }     // C
+  double condition_1() const;      // ||C||_1 ||C^-1||_1, exact (O(m^2))
+  const CapacitanceCounters& counters() const { return counters_; }
+  std::int64_t cached_bytes() const { return cached_bytes_; }
+
+  // Flops of the ways to reach a set (a multiply-add counts 2, docs/algorithms.md §0).
+  static double factor_flops(double m) { return 8.0 / 3.0 * m * m * m; }  // LU plus inverse
+  static double update_flops(double m, double k) { return 6.0 * m * m * k; }
+
+ private:
+  struct State {
+    std::vector<Constraint> constraints;
+    Eigen::MatrixXd blocks;    // X = Ξ_SS, 3s x 3s, node order of `constraints`
+    Eigen::MatrixXd matrix;    // C, m x m
+    Eigen::MatrixXd inverse;   // C^-1, m x m
+    std::int64_t bytes() const {
+      return (blocks.size() + matrix.size() + inverse.size()) * 8 + static_cast<std::int64_t>(constraints.size()) * 48;
+    }
+  };
+  void validate(const std::vector<Constraint>& set) const;
+  void recompute_offsets();
+  void reserve(std::int64_t nodes, std::int64_t scalars);  // capacity, keeping the active corners
+  // C entries of constraints a (rows) and b (columns) from their node block X_ab, into out (k_a x k_b).
+  template <class Out>
+  void project(const Constraint& a, const Constraint& b, const Eigen::Ref<const Eigen::Matrix3d>& Xab, Out&& out) const;
+  void update_column_norms();
+  void check_condition(const char* what);
+  void store_in_cache();
+  void restore(const State& st);
+  static std::string key_of(std::vector<Constraint> set);
+
+  const GreensOperator& op_;
+  CapacitanceOptions options_;
+  std::vector<Constraint> constraints_;
+  std::vector<std::int64_t> offset_;
+  // Storage with spare capacity: the active parts are the top-left corners (3s x 3s of X, m x m
+  // of C and C^-1), so bordering writes in place and nothing is reallocated per update.
+  Eigen::MatrixXd X_, C_, inv_;
+  std::int64_t s_ = 0, m_ = 0;
+  Eigen::VectorXd column_norm_;  // Σ_i |C_ij| per active column (||C||_1 = max), kept per update
+  int updates_since_factor_ = 0;
+  CapacitanceCounters counters_;
+  // LRU cache: most recent at the front.
+  std::list<std::pair<std::string, std::shared_ptr<const State>>> lru_;
+  std::unordered_map<std::string, decltype(lru_)::iterator> cache_;
+  std::int64_t cached_bytes_ = 0;
+};
+
+}  // namespace gf

@@ -1,0 +1,83 @@
+// Summaries for gf-stats: any gf file's sizes and counts (vertices, faces, the per-level domain
+// sizes of paper Table I, GF columns, the dense free-free GF size in float32), a sparse file's
+// kept blocks and compression, its errors against the dense GF (eq. 70-72), and sweep tables
+// (Fig. 14-15) as text, JSON and CSV.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "gf/mesh/multires_mesh.h"
+#include "gf/mesh/support.h"
+#include "gf/wavelets/wavelet_greens.h"
+
+namespace gf::h5 {
+class Reader;
+}
+
+namespace gf {
+
+struct ModelStats {
+  std::string file, format, writer;
+  std::int64_t file_bytes = -1;  // -1: unknown (stdin)
+  // Mesh and domains (every gf kind carries the mesh).
+  int levels = 0;
+  std::int64_t vertices = 0, faces = 0;
+  std::vector<std::int64_t> level_count;  // n_l, cumulative
+  bool has_support = false;
+  std::int64_t num_free = 0, num_fixed = 0;
+  std::vector<std::int64_t> free_level_count, fixed_level_count;  // cumulative, l = 0..L
+  // GF kinds.
+  std::int64_t block_columns = 0;  // GF block columns stored (0: not a GF file)
+  std::string precision;           // of the dense columns
+  bool body_force = false;
+  std::string scheme;              // wavelet and sparse kinds
+  // Sparse kind.
+  bool sparse = false;
+  double epsilon = 0;
+  int quantize_bits = 0;
+  std::int64_t nnz = 0;            // all kept blocks (free and fixed rows)
+  GreensFigures figures;           // counts; errors when compared against a dense GF
+  std::string against;             // the dense file compared against, if any
+  std::int64_t against_bytes = -1;
+  // Hierarchy kind (gf-hier-greens): one entry per stored level l = 0..top, its hierarchical GF
+  // columns' figures (the free-free block: free rows x the level's columns; eq. 70-72).
+  struct HierLevel {
+    int level = 0;
+    std::int64_t columns = 0;
+    double phi_integral_sum = 0;  // Σ_k ∫φ[l,k] (length²)
+    GreensFigures figures;
+  };
+  std::vector<HierLevel> hier_levels;  // empty: not a hierarchy
+  std::string hier_filter, hier_storage;
+};
+
+// The summary of an open gf file of any kind (gf-mesh, gf-greens, gf-wavelet-greens,
+// gf-sparse-greens, gf-hier-greens). With `against` (only for a gf-sparse-greens or gf-hier-greens
+// file): the errors (eq. 70-71) against the dense GFs of that file, a gf-greens file or a
+// gf-wavelet-greens file read as dense (read_dense_greens). Throws gf::Error naming the file for
+// another kind, an `against` file of another kind or of another model, or a damaged file.
+ModelStats collect_stats(const h5::Reader& file, const std::string& against = "");
+
+// The threshold sweep of a gf-greens file (Fig. 14-15): every scheme at every ε. Throws gf::Error
+// naming the file for another kind.
+std::vector<SweepRow> sweep_greens_file(const h5::Reader& file, const std::vector<WaveletScheme>& schemes,
+                                        const std::vector<double>& epsilons);
+
+// The size of the file at `path` in bytes; -1 for "-" (stdin) or a file that cannot be measured.
+std::int64_t file_size_or_unknown(const std::string& path);
+
+// Fills the mesh and domain fields.
+void set_mesh_stats(ModelStats& s, const MultiresMesh& mesh, const Support* support);
+// Dense free-free GF in float32: 9 * 4 * n_free^2 bytes (the paper's Table I "size" column).
+double dense_free_free_float32_bytes(const ModelStats& s);
+
+std::string stats_text(const ModelStats& s);
+// One JSON object (one line); keys in formats/gf-sparse-greens.md ("gf-stats --json").
+std::string stats_json(const ModelStats& s);
+
+// Sweep tables: one row per (scheme, ε), free-free figures plus the fixed rows' errors.
+std::string sweep_csv(const std::vector<SweepRow>& rows);
+std::string sweep_json(const std::vector<SweepRow>& rows);
+
+}  // namespace gf

@@ -1,0 +1,173 @@
+#include "gf/precompute/precompute.h"
+
+#include <algorithm>
+#include <utility>
+
+#include <fmt/core.h>
+
+#include "formats/hdf5_file.h"
+#include "gf/bem/bem_greens_functions.h"
+#include "gf/core/error.h"
+#include "gf/core/log.h"
+#include "gf/core/memory.h"
+#include "gf/precompute/discretisation.h"
+
+namespace gf {
+
+namespace {
+
+// The memory plan: the solver's own figure (the FEM's dense data are its outputs; it checks its
+// factor itself once known), plus the row reorder buffer and HDF5's conversion buffers (small).
+struct MemoryPlan {
+  std::int64_t total = 0;
+  std::int64_t limit = -1;  // <= 0: none known
+};
+
+MemoryPlan plan_memory(std::int64_t n, const Support& support, const GreensRequest& request, const GreensOptions& bem,
+                       const PrecomputeOptions& options) {
+  GreensMemory need = predict_greens_memory(n, support.num_fixed(), request.columns, request.specified.cols(), request.body_force, bem);
+  if (options.method == PrecomputeMethod::fem) {
+    need.system_bytes = 0;
+    need.workspace_bytes = 0;
+  }
+  MemoryPlan plan;
+  plan.total = need.total() + 3 * n * 8 + (16 << 20);
+  plan.limit = available_memory_bytes();
+  std::string limit_source = "available on this machine";
+  if (options.max_memory_bytes && (plan.limit < 0 || *options.max_memory_bytes < plan.limit)) {
+    plan.limit = *options.max_memory_bytes;
+    limit_source = "allowed by " + options.max_memory_name;
+  }
+  notice("{}: {} vertices ({} free, {} fixed): needs {} (system matrix {}, right-hand sides {})", options.name, n,
+         support.num_free(), support.num_fixed(), format_bytes(static_cast<double>(plan.total)),
+         format_bytes(static_cast<double>(need.system_bytes)), format_bytes(static_cast<double>(need.rhs_bytes)));
+  if (plan.limit > 0 && plan.total > plan.limit)
+    throw Error(fmt::format("{}: precomputation needs {} of memory, but only {} is {}", options.name,
+                            format_bytes(static_cast<double>(plan.total)), format_bytes(static_cast<double>(plan.limit)), limit_source));
+  return plan;
+}
+
+GreensOptions bem_options(const PrecomputeOptions& options) {
+  GreensOptions bem;
+  bem.assembly.threads = options.threads;
+  bem.blas_threads = options.threads;
+  if (options.progress) bem.assembly.progress_label = "assembly";
+  return bem;
+}
+
+FemGreensOptions fem_options(const PrecomputeOptions& options, const MemoryPlan& plan) {
+  FemGreensOptions fem;
+  fem.tets = options.tets;
+  if (options.base_material) {
+    fem.use_reference_as_base = false;
+    fem.materials.base = *options.base_material;
+  } else {
+    fem.materials.base = isotropic_material(options.material.youngs_modulus, options.material.poisson_ratio);
+  }
+  fem.materials.regions = options.material_regions;
+  fem.name = options.name;
+  fem.blas_threads = options.threads;
+  fem.solve_threads = options.threads;
+  fem.max_memory_bytes = plan.limit > 0 ? plan.limit : 0;
+  if (options.progress) fem.progress_label = "FEM columns";
+  return fem;
+}
+
+}  // namespace
+
+std::string to_string(GreensColumns columns) {
+  return columns == GreensColumns::free_nodes ? "free" : columns == GreensColumns::all_nodes ? "all" : "none";
+}
+
+GreensColumns greens_columns_from_string(const std::string& text) {
+  if (text == "free") return GreensColumns::free_nodes;
+  if (text == "all") return GreensColumns::all_nodes;
+  if (text == "none") return GreensColumns::none;
+  throw UsageError(fmt::format("unknown GF columns '{}' (free, all or none)", text));
+}
+
+PrecomputeResult precompute(formats::MeshFile mesh_file, PrecomputeOptions options) {
+  if (!mesh_file.support)
+    throw Error(fmt::format("{}: the mesh has no support (run gf-subdivide with --fix)", options.name));
+  const int finest = mesh_file.mesh.levels;
+  if (options.level < -1 || options.level > finest)
+    throw Error(fmt::format("level {}: {} has levels 0..{}", options.level, options.name, finest));
+  const bool hierarchical = options.level >= 0 && options.level < finest;
+  if (hierarchical && options.columns != GreensColumns::free_nodes)
+    throw UsageError("the hierarchical columns are those of the free vertices: only with the free columns");
+  const Support& support = *mesh_file.support;
+  const TriMesh mesh = mesh_file.mesh.finest_mesh();
+
+  GreensRequest request;
+  request.columns = options.columns;
+  request.body_force = options.body_force;
+  request.specified = std::move(options.specified);
+  // The hierarchical traction fields replace the nodal columns (docs/algorithms.md §10).
+  std::optional<HierarchicalBasis> basis;
+  if (hierarchical) basis.emplace(mesh_file.mesh, support, options.filter);
+  const std::int64_t hier_columns = hierarchical ? add_hierarchical_fields(request, *basis, options.level) : 0;
+
+  const GreensOptions bem = bem_options(options);
+  PrecomputeResult result;
+  const MemoryPlan plan = plan_memory(mesh.num_vertices(), support, request, bem, options);
+  result.planned_bytes = plan.total;
+  GreensFunctions gfs;
+  std::string discretisation;
+  if (options.method == PrecomputeMethod::fem) {
+    FemGreensFunctions r = compute_fem_greens_functions(mesh, support.fixed, options.material, request, fem_options(options, plan));
+    gfs = std::move(r.gfs);
+    discretisation = to_json(fem_discretisation(r.stats, options.tets, options.material.youngs_modulus));
+    result.fem = std::move(r.stats);
+  } else {
+    gfs = compute_greens_functions(mesh, support.fixed, options.material, request, bem);
+    discretisation = to_json(BemDiscretisation{bem.assembly.quadrature});
+  }
+  if (hierarchical) take_hierarchical_columns(gfs, *basis, options.level, hier_columns);
+  result.greens = formats::make_greens_file(std::move(mesh_file), std::move(gfs), hierarchical ? "hierarchical" : to_string(options.columns),
+                                            options.float32, discretisation);
+  if (hierarchical) {
+    result.greens.level = options.level;
+    result.greens.filter = options.filter;
+  }
+  if (options.method == PrecomputeMethod::fem) result.greens.method = fem_method_name(options.tets.order);
+  return result;
+}
+
+std::string precompute_timings_json(const PrecomputeResult& result) {
+  const formats::GreensFile& g = result.greens;
+  h5::JsonObject t;
+  std::int64_t predicted = result.planned_bytes;
+  if (result.fem) {
+    const FemStatistics& st = *result.fem;
+    t.add("method", "fem")
+        .add("tetrahedra", static_cast<std::int64_t>(st.tets))
+        .add("nodes", static_cast<std::int64_t>(st.nodes))
+        .add("factor_nonzeros", st.factor_nonzeros)
+        .add("factor_peak_bytes", st.factor_peak_bytes)
+        .add("mesh_seconds", st.mesh_seconds);
+    predicted = std::max(predicted, st.predicted_bytes);
+  }
+  return t.add("vertices", g.mesh.mesh.num_vertices())
+             .add("free", g.mesh.support->num_free())
+             .add("gf_columns", static_cast<std::int64_t>(3 * g.column_vertices.size()))
+             .add("assembly_seconds", g.timings.assembly_seconds)
+             .add("factor_seconds", g.timings.factor_seconds)
+             .add("solve_seconds", g.timings.solve_seconds)
+             .add("predicted_bytes", predicted)
+             .str() +
+         "\n";
+}
+
+SpecifiedFields read_specified_fields(const std::string& path, std::int64_t num_vertices) {
+  h5::Reader r(path);
+  const h5::Dims d = r.dims("/specified");
+  if (d.size() != 2 || d[1] != static_cast<std::uint64_t>(3 * num_vertices))
+    throw Error(fmt::format("{}: /specified must have shape (k, {})", path, 3 * num_vertices));
+  const auto v = r.read<double>("/specified");
+  SpecifiedFields out;
+  out.fields = Eigen::Map<const Eigen::MatrixXd>(v.data(), 3 * num_vertices, static_cast<Eigen::Index>(d[0]));
+  out.sha256 = r.sha256();
+  return out;
+}
+
+}  // namespace gf

@@ -1,0 +1,318 @@
+#include "gf/runtime/capacitance_matrix.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include <Eigen/LU>
+#include <fmt/core.h>
+
+#include "gf/core/dense_lu.h"
+#include "gf/core/error.h"
+
+namespace gf {
+
+CapacitanceMatrix::CapacitanceMatrix(const GreensOperator& op, CapacitanceOptions options) : op_(op), options_(options) {
+  offset_.assign(1, 0);
+  ++counters_.factorisations;  // the empty set
+}
+
+void CapacitanceMatrix::validate(const std::vector<Constraint>& set) const {
+  const std::int64_t n = op_.num_vertices();
+  std::vector<char> seen(static_cast<std::size_t>(n), 0);
+  for (const Constraint& c : set) {
+    if (c.vertex < 0 || c.vertex >= n) throw Error(fmt::format("vertex {} is not in the mesh ({} vertices)", c.vertex, n));
+    if (op_.is_fixed(c.vertex)) throw Error(fmt::format("vertex {} is fixed by the support; only free vertices can be constrained", c.vertex));
+    if (!op_.has_column(c.vertex, c.level)) {
+      if (!op_.has_level(c.level)) throw Error(fmt::format("the model has no GFs of constraint level {} (levels stored: {})", c.level, op_.levels_text()));
+      throw Error(fmt::format("vertex {} has no GF column of level {} in this model", c.vertex, op_.resolve_level(c.level)));
+    }
+    if (seen[c.vertex]++) throw Error(fmt::format("vertex {} is constrained twice", c.vertex));
+    if (c.normal_only && !(c.normal.allFinite() && std::abs(c.normal.norm() - 1.0) < 1e-9))
+      throw Error(fmt::format("the constraint normal at vertex {} is not a unit vector", c.vertex));
+  }
+}
+
+void CapacitanceMatrix::recompute_offsets() {
+  offset_.resize(constraints_.size() + 1);
+  offset_[0] = 0;
+  for (std::size_t i = 0; i < constraints_.size(); ++i) offset_[i + 1] = offset_[i] + constraints_[i].size();
+  s_ = static_cast<std::int64_t>(constraints_.size());
+  m_ = offset_.back();
+}
+
+void CapacitanceMatrix::reserve(std::int64_t nodes, std::int64_t scalars) {
+  auto grow = [](Eigen::MatrixXd& A, std::int64_t active, std::int64_t need) {
+    if (A.rows() >= need) return;
+    const std::int64_t cap = std::max<std::int64_t>(need, 2 * A.rows());
+    Eigen::MatrixXd B(cap, cap);
+    B.topLeftCorner(active, active) = A.topLeftCorner(active, active);
+    A.swap(B);
+  };
+  grow(X_, 3 * s_, 3 * nodes);
+  grow(C_, m_, scalars);
+  grow(inv_, m_, scalars);
+  if (column_norm_.size() < scalars) column_norm_.conservativeResize(std::max<std::int64_t>(scalars, 2 * column_norm_.size()));
+}
+
+// C_ab = -D_a^T X_ab D_b (eq. 19 with normal selectors, docs/algorithms.md §5).
+template <class Out>
+void CapacitanceMatrix::project(const Constraint& a, const Constraint& b, const Eigen::Ref<const Eigen::Matrix3d>& Xab, Out&& out) const {
+  if (!a.normal_only && !b.normal_only) out = -Xab;
+  else if (a.normal_only && b.normal_only) out(0, 0) = -a.normal.dot(Xab * b.normal);
+  else if (a.normal_only) out = -(a.normal.transpose() * Xab);
+  else out = -(Xab * b.normal);
+}
+
+void CapacitanceMatrix::update_column_norms() {
+  column_norm_.head(m_) = C_.topLeftCorner(m_, m_).cwiseAbs().colwise().sum().transpose();
+}
+
+double CapacitanceMatrix::condition_1() const {
+  if (m_ == 0) return 1.0;
+  return matrix().cwiseAbs().colwise().sum().maxCoeff() * inverse().cwiseAbs().colwise().sum().maxCoeff();
+}
+
+void CapacitanceMatrix::check_condition(const char* what) {
+  const double cond = condition_1();
+  if (!(cond <= options_.max_condition))
+    throw Error(fmt::format("the capacitance matrix of {} constrained vertices is singular or ill-conditioned after {} (cond_1 = {:.3g}, "
+                            "limit {:.3g}): the constraints are (nearly) dependent, or more than the model can hold",
+                            constraints_.size(), what, cond, options_.max_condition));
+}
+
+void CapacitanceMatrix::restore(const State& st) {
+  s_ = m_ = 0;  // nothing to keep: reserve must not copy
+  reserve(static_cast<std::int64_t>(st.constraints.size()), st.inverse.rows());
+  constraints_ = st.constraints;
+  recompute_offsets();
+  X_.topLeftCorner(3 * s_, 3 * s_) = st.blocks;
+  C_.topLeftCorner(m_, m_) = st.matrix;
+  inv_.topLeftCorner(m_, m_) = st.inverse;
+  update_column_norms();
+}
+
+void CapacitanceMatrix::refactor(const std::vector<Constraint>& set) {
+  validate(set);
+  const std::int64_t s = static_cast<std::int64_t>(set.size());
+  std::vector<std::int32_t> vertices(set.size());
+  for (std::size_t i = 0; i < set.size(); ++i) vertices[i] = set[i].vertex;
+  State st;
+  st.constraints = set;
+  st.blocks.resize(3 * s, 3 * s);
+  for (std::int64_t b = 0; b < s; ++b) op_.column_blocks(vertices[b], vertices, st.blocks.middleCols(3 * b, 3), set[b].level);
+  std::vector<std::int64_t> off(set.size() + 1, 0);
+  for (std::size_t i = 0; i < set.size(); ++i) off[i + 1] = off[i] + set[i].size();
+  const std::int64_t m = off.back();
+  st.matrix.resize(m, m);
+  for (std::int64_t b = 0; b < s; ++b)
+    for (std::int64_t a = 0; a < s; ++a)
+      project(set[a], set[b], st.blocks.block<3, 3>(3 * a, 3 * b), st.matrix.block(off[a], off[b], set[a].size(), set[b].size()));
+  if (!st.matrix.allFinite()) throw Error("the capacitance matrix has non-finite entries (a corrupt model?)");
+  if (m > 0) {
+    DenseLU lu;
+    try {
+      lu.factor(st.matrix);
+    } catch (const Error&) {
+      throw Error(fmt::format("the capacitance matrix of {} constrained vertices is singular (cond_1 = inf): the constraints are dependent, "
+                              "or more than the model can hold", s));
+    }
+    st.inverse = lu.solve(Eigen::MatrixXd::Identity(m, m));
+    const double cond = st.matrix.cwiseAbs().colwise().sum().maxCoeff() * st.inverse.cwiseAbs().colwise().sum().maxCoeff();
+    if (!(cond <= options_.max_condition))
+      throw Error(fmt::format("the capacitance matrix of {} constrained vertices is singular or ill-conditioned (cond_1 = {:.3g}, "
+                              "limit {:.3g}): the constraints are (nearly) dependent, or more than the model can hold",
+                              s, cond, options_.max_condition));
+  }
+  restore(st);
+  ++counters_.factorisations;
+  updates_since_factor_ = 0;
+}
+
+void CapacitanceMatrix::add(const Constraint& c) {
+  {
+    std::vector<Constraint> next = constraints_;
+    next.push_back(c);
+    validate(next);
+  }
+  const std::int64_t s = s_, m = m_, k = c.size();
+  reserve(s + 1, m + k);
+  // The new node's block column (rows S ∪ {c}) and block row, into X's spare border.
+  std::vector<std::int32_t> vertices(constraints_.size() + 1);
+  for (std::size_t i = 0; i < constraints_.size(); ++i) vertices[i] = constraints_[i].vertex;
+  vertices.back() = c.vertex;
+  op_.column_blocks(c.vertex, vertices, X_.block(0, 3 * s, 3 * (s + 1), 3), c.level);
+  Eigen::MatrixXd row_block(3, 3);
+  for (std::int64_t b = 0; b < s; ++b) {
+    op_.column_blocks(vertices[b], {c.vertex}, row_block, constraints_[b].level);
+    X_.block<3, 3>(3 * s, 3 * b) = row_block;
+  }
+  // The border of C: b = C[:, new], c = C[new, :], d = C[new, new].
+  for (std::int64_t a = 0; a < s; ++a) {
+    const Constraint& ca = constraints_[a];
+    project(ca, c, X_.block<3, 3>(3 * a, 3 * s), C_.block(offset_[a], m, ca.size(), k));
+    project(c, ca, X_.block<3, 3>(3 * s, 3 * a), C_.block(m, offset_[a], k, ca.size()));
+  }
+  project(c, c, X_.block<3, 3>(3 * s, 3 * s), C_.block(m, m, k, k));
+  const auto bcol = C_.block(0, m, m, k);
+  const auto crow = C_.block(m, 0, k, m);
+  const Eigen::MatrixXd d = C_.block(m, m, k, k);
+  if (!bcol.allFinite() || !crow.allFinite() || !d.allFinite()) throw Error("the capacitance matrix has non-finite entries (a corrupt model?)");
+  // Bordering: with u = C^-1 b, w = c C^-1 and the Schur complement S = d - c u,
+  //   [C b; c d]^-1 = [C^-1 + u S^-1 w, -u S^-1; -S^-1 w, S^-1].
+  auto P = inv_.topLeftCorner(m, m);
+  const Eigen::MatrixXd u = P * bcol, w = crow * P;
+  const Eigen::MatrixXd schur = d - crow * u;
+  Eigen::FullPivLU<Eigen::MatrixXd> slu(schur);
+  if (!slu.isInvertible())
+    throw Error(fmt::format("adding vertex {} makes the capacitance matrix singular (cond_1 = inf): its constraint depends on the others", c.vertex));
+  const Eigen::MatrixXd sinv = slu.inverse();
+  // Lower bound of the new cond_1 (S^-1 is a block of the new inverse), in O(m).
+  double norm_c = 0;
+  for (std::int64_t j = 0; j < m; ++j) norm_c = std::max(norm_c, column_norm_[j] + crow.col(j).cwiseAbs().sum());
+  for (std::int64_t j = 0; j < k; ++j) norm_c = std::max(norm_c, bcol.col(j).cwiseAbs().sum() + d.col(j).cwiseAbs().sum());
+  const double bound = norm_c * sinv.cwiseAbs().colwise().sum().maxCoeff();
+  if (!(bound <= options_.max_condition))
+    throw Error(fmt::format("adding vertex {} makes the capacitance matrix of {} vertices ill-conditioned (cond_1 >= {:.3g}, limit {:.3g}): "
+                            "its constraint (nearly) depends on the others",
+                            c.vertex, s + 1, bound, options_.max_condition));
+  const Eigen::MatrixXd us = u * sinv;
+  inv_.block(0, m, m, k) = -us;
+  inv_.block(m, 0, k, m) = -sinv * w;
+  inv_.block(m, m, k, k) = sinv;
+  P.noalias() += us * w;
+  for (std::int64_t j = 0; j < m; ++j) column_norm_[j] += crow.col(j).cwiseAbs().sum();
+  for (std::int64_t j = 0; j < k; ++j) column_norm_[m + j] = bcol.col(j).cwiseAbs().sum() + d.col(j).cwiseAbs().sum();
+  constraints_.push_back(c);
+  offset_.push_back(m + k);
+  s_ = s + 1;
+  m_ = m + k;
+  ++counters_.additions;
+  ++updates_since_factor_;
+}
+
+namespace {
+// Removes rows and columns [b, b + k) of the active n x n corner of A in place.
+void remove_band(Eigen::MatrixXd& A, std::int64_t n, std::int64_t b, std::int64_t k) {
+  const std::int64_t tail = n - b - k;
+  if (tail > 0) {
+    // Columns left, then rows up (column-major: each column's tail moves within the column).
+    for (std::int64_t j = b; j < b + tail; ++j) A.col(j).head(n) = A.col(j + k).head(n);
+    for (std::int64_t j = 0; j < n - k; ++j) {
+      double* col = A.col(j).data();
+      std::memmove(col + b, col + b + k, static_cast<std::size_t>(tail) * sizeof(double));
+    }
+  }
+}
+}  // namespace
+
+void CapacitanceMatrix::remove(std::int32_t vertex) {
+  std::size_t i = 0;
+  while (i < constraints_.size() && constraints_[i].vertex != vertex) ++i;
+  if (i == constraints_.size()) throw Error(fmt::format("vertex {} is not constrained", vertex));
+  const std::int64_t m = m_, b0 = offset_[i], k = constraints_[i].size();
+  // Downdating: with P = C^-1 split into kept (J) and removed (I) rows, the inverse of C_JJ is
+  // P_JJ - P_JI P_II^-1 P_IJ: a rank-k update of all of P, then the band I is cut out.
+  const Eigen::MatrixXd pii = inv_.block(b0, b0, k, k);
+  const Eigen::MatrixXd pji = inv_.block(0, b0, m, k);
+  const Eigen::MatrixXd pij = Eigen::FullPivLU<Eigen::MatrixXd>(pii).solve(Eigen::MatrixXd(inv_.block(b0, 0, k, m)));
+  inv_.topLeftCorner(m, m).noalias() -= pji * pij;
+  for (std::int64_t j = 0; j < m; ++j) column_norm_[j] -= C_.block(b0, j, k, 1).cwiseAbs().sum();
+  remove_band(inv_, m, b0, k);
+  remove_band(C_, m, b0, k);
+  remove_band(X_, 3 * s_, 3 * static_cast<std::int64_t>(i), 3);
+  for (std::int64_t j = b0; j < m - k; ++j) column_norm_[j] = column_norm_[j + k];
+  constraints_.erase(constraints_.begin() + static_cast<std::ptrdiff_t>(i));
+  recompute_offsets();
+  ++counters_.removals;
+  ++updates_since_factor_;
+}
+
+std::string CapacitanceMatrix::key_of(std::vector<Constraint> set) {
+  std::sort(set.begin(), set.end(), [](const Constraint& a, const Constraint& b) { return a.vertex < b.vertex; });
+  std::string key;
+  key.reserve(set.size() * 29);
+  for (const Constraint& c : set) {
+    key.append(reinterpret_cast<const char*>(&c.vertex), sizeof c.vertex);
+    key.push_back(c.normal_only ? 'n' : 'u');
+    key.push_back(static_cast<char>(c.level + 1));
+    if (c.normal_only) key.append(reinterpret_cast<const char*>(c.normal.data()), 3 * sizeof(double));
+  }
+  return key;
+}
+
+void CapacitanceMatrix::store_in_cache() {
+  if (constraints_.empty() || options_.cache_bytes <= 0) return;
+  const std::int64_t bytes = (9 * s_ * s_ + 2 * m_ * m_) * 8 + s_ * 48;
+  if (bytes > options_.cache_bytes) return;
+  const std::string key = key_of(constraints_);
+  if (auto it = cache_.find(key); it != cache_.end()) {
+    lru_.splice(lru_.begin(), lru_, it->second);
+    return;
+  }
+  auto state = std::make_shared<State>(
+      State{constraints_, X_.topLeftCorner(3 * s_, 3 * s_), C_.topLeftCorner(m_, m_), inv_.topLeftCorner(m_, m_)});
+  while (cached_bytes_ + bytes > options_.cache_bytes && !lru_.empty()) {
+    cached_bytes_ -= lru_.back().second->bytes();
+    cache_.erase(lru_.back().first);
+    lru_.pop_back();
+  }
+  lru_.emplace_front(key, std::move(state));
+  cache_[key] = lru_.begin();
+  cached_bytes_ += bytes;
+}
+
+void CapacitanceMatrix::set(const std::vector<Constraint>& set) {
+  // What differs from the current set.
+  std::vector<char> keep(constraints_.size(), 0);
+  std::vector<Constraint> additions;
+  {
+    std::unordered_map<std::int32_t, std::size_t> current;
+    current.reserve(constraints_.size());
+    for (std::size_t i = 0; i < constraints_.size(); ++i) current[constraints_[i].vertex] = i;
+    for (const Constraint& c : set) {
+      auto it = current.find(c.vertex);
+      if (it != current.end() && constraints_[it->second].same_as(c) && !keep[it->second]) keep[it->second] = 1;
+      else additions.push_back(c);
+    }
+  }
+  std::vector<std::int32_t> removals;
+  for (std::size_t i = 0; i < constraints_.size(); ++i)
+    if (!keep[i]) removals.push_back(constraints_[i].vertex);
+  if (additions.empty() && removals.empty() && set.size() == constraints_.size()) return;
+  validate(set);
+
+  // A factorisation reached by refactoring is worth keeping for when this set comes back.
+  if (updates_since_factor_ == 0) store_in_cache();
+  if (!cache_.empty()) {
+    if (auto it = cache_.find(key_of(set)); it != cache_.end()) {
+      lru_.splice(lru_.begin(), lru_, it->second);
+      restore(*it->second->second);
+      updates_since_factor_ = 0;
+      ++counters_.cache_hits;
+      return;
+    }
+  }
+
+  double m_new = 0;
+  for (const Constraint& c : set) m_new += c.size();
+  const double m_max = std::max<double>(m_new, static_cast<double>(m_));
+  double update_cost = 0;
+  for (const Constraint& c : additions) update_cost += update_flops(m_max, c.size());
+  update_cost += update_flops(m_max, 3) / 3.0 * static_cast<double>(removals.size());
+  const bool too_many = updates_since_factor_ + static_cast<int>(additions.size() + removals.size()) > options_.refactor_after;
+  if (too_many || update_cost >= factor_flops(m_new)) {
+    refactor(set);
+    return;
+  }
+  const std::vector<Constraint> previous = constraints_;
+  try {
+    for (std::int32_t v : removals) remove(v);
+    for (const Constraint& c : additions) add(c);
+  } catch (...) {
+    refactor(previous);
+    throw;
+  }
+}
+
+}  // namespace gf

@@ -1,0 +1,105 @@
+// gf-stats' library in process: collect_stats() of every kind of file, the errors of a sparse
+// model against its dense GFs (from a gf-greens file or a gf-wavelet-greens file read as dense),
+// the threshold sweep, and the refusals.
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "formats/greens_file.h"
+#include "formats/mesh_file.h"
+#include "formats/sparse_greens_file.h"
+#include "formats/wavelet_greens_file.h"
+#include "gf/core/error.h"
+#include "gf/mesh/closed_manifold.h"
+#include "gf/mesh/loop_subdivide.h"
+#include "gf/mesh/shapes.h"
+#include "gf/mesh/support.h"
+#include "gf/precompute/precompute.h"
+#include "gf/studies/model_stats.h"
+#include "gf/models/compressed_models.h"
+#include "error_message.h"
+#include "test_support.h"
+
+using namespace gf;
+
+namespace {
+
+struct Files {
+  std::string mesh, greens, wavelet, sparse;
+};
+
+// A 162-vertex Loop sphere standing on its lower half: its mesh, dense, wavelet and sparse files.
+const Files& files() {
+  static const Files f = [] {
+    Files out{test::scratch("s.mesh.h5"), test::scratch("s.greens.h5"), test::scratch("s.wavelet.h5"), test::scratch("s.sparse.h5")};
+    formats::MeshFile m;
+    const TriMesh base = make_icosahedron();
+    m.topology = check_closed_manifold(base, "ico");
+    m.mesh = loop_subdivide(base, 2);
+    m.support = select_support(m.mesh, {"z<0"}, "ico");
+    formats::write_mesh_file(out.mesh, m, {});
+    const formats::GreensFile g = precompute(m, PrecomputeOptions{}).greens;
+    formats::write_greens_file(out.greens, g, {});
+    const formats::WaveletGreensFile w = wavelet_transform_model(g, {});
+    formats::write_wavelet_greens_file(out.wavelet, w, {});
+    formats::write_sparse_greens_file(out.sparse, threshold_wavelet_model(w, {.epsilon = 0.05}), {});
+    return out;
+  }();
+  return f;
+}
+
+}  // namespace
+
+TEST(ModelStats, SummarisesEveryKind) {
+  const ModelStats m = collect_stats(h5::Reader(files().mesh));
+  EXPECT_EQ(m.format, "gf-mesh");
+  EXPECT_EQ(m.vertices, 162);
+  EXPECT_EQ(m.levels, 2);
+  EXPECT_TRUE(m.has_support);
+  EXPECT_EQ(m.block_columns, 0);
+  EXPECT_EQ(m.file_bytes, file_size_or_unknown(files().mesh));
+  EXPECT_GT(m.file_bytes, 0);
+  const ModelStats g = collect_stats(h5::Reader(files().greens));
+  EXPECT_EQ(g.block_columns, g.num_free);
+  EXPECT_EQ(g.precision, "float64");
+  EXPECT_TRUE(g.body_force);
+  const ModelStats w = collect_stats(h5::Reader(files().wavelet));
+  EXPECT_EQ(w.scheme, "lifted-linear");
+  EXPECT_EQ(w.block_columns, g.block_columns);
+  const ModelStats s = collect_stats(h5::Reader(files().sparse));
+  EXPECT_TRUE(s.sparse);
+  EXPECT_EQ(s.epsilon, 0.05);
+  EXPECT_GT(s.nnz, 0);
+  EXPECT_FALSE(s.figures.has_errors);
+  EXPECT_EQ(file_size_or_unknown("-"), -1);
+}
+
+TEST(ModelStats, ErrorsAgainstTheDenseGfsOfEitherFile) {
+  const ModelStats d = collect_stats(h5::Reader(files().sparse), files().greens);
+  ASSERT_TRUE(d.figures.has_errors);
+  EXPECT_EQ(d.against, files().greens);
+  EXPECT_GT(d.figures.free_free.rms_error, 0);
+  EXPECT_LT(d.figures.free_free.max_error, 0.1) << "eps 0.05";
+  // The same figures against the wavelet file, transformed back to dense GFs.
+  const ModelStats w = collect_stats(h5::Reader(files().sparse), files().wavelet);
+  EXPECT_NEAR(w.figures.free_free.rms_error, d.figures.free_free.rms_error, 1e-12);
+  EXPECT_NEAR(w.figures.free_free.max_error, d.figures.free_free.max_error, 1e-12);
+  EXPECT_EQ(w.figures.free_free.kept_blocks, d.figures.free_free.kept_blocks);
+}
+
+TEST(ModelStats, Refusals) {
+  EXPECT_NE(test::error_message([] { collect_stats(h5::Reader(files().greens), files().greens); })
+                .find("is a 'gf-greens' file, but --against needs a 'gf-sparse-greens' file or a 'gf-hier-greens' file"),
+            std::string::npos);
+  EXPECT_NE(test::error_message([] { collect_stats(h5::Reader(files().sparse), files().mesh); }).find("is a 'gf-mesh' file"), std::string::npos);
+  EXPECT_NE(test::error_message([] { sweep_greens_file(h5::Reader(files().mesh), {WaveletScheme::linear}, {0.1}); })
+                .find("is a 'gf-mesh' file, but a 'gf-greens' file is needed"),
+            std::string::npos);
+}
+
+TEST(ModelStats, SweepsEverySchemeAtEveryEpsilon) {
+  const std::vector<SweepRow> rows =
+      sweep_greens_file(h5::Reader(files().greens), {WaveletScheme::linear, WaveletScheme::lifted_butterfly}, {0.01, 0.2});
+  ASSERT_EQ(rows.size(), 4u);
+  EXPECT_EQ(sweep_csv(rows).find("scheme,epsilon,"), 0u);
+}

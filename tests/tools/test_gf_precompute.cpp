@@ -1,0 +1,133 @@
+// gf-precompute as users run it: the GF file's content and layout, pipes, determinism, refusals.
+#include <gtest/gtest.h>
+
+#include "formats/greens_file.h"
+#include "formats/mesh_file.h"
+#include "gf/bem/bem_greens_functions.h"
+#include "gf/mesh/loop_subdivide.h"
+#include "gf/mesh/mesh_io.h"
+#include "gf/mesh/shapes.h"
+#include "precompute_fixtures.h"
+
+using namespace gf;
+using namespace gf::test_precompute;  // run, scratch, tool; mesh_file, expect_failure
+
+namespace {
+const std::string& pre = precompute_tool();
+const std::string sub = tool("gf-subdivide");
+}  // namespace
+
+TEST(GfPrecompute, WritesTheGreensFunctionsInDomainOrder) {
+  const std::string out = scratch("g.h5");
+  const auto r = run(pre + " " + mesh_file() + " --youngs 2.5 --poisson 0.35 -o " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto g = formats::read_greens_file(out);
+  const auto m = formats::read_mesh_file(mesh_file());
+  const std::int64_t n = m.mesh.num_vertices();
+  EXPECT_EQ(g.material.youngs_modulus, 2.5);
+  EXPECT_EQ(g.material.poisson_ratio, 0.35);
+  EXPECT_EQ(g.num_free, m.support->num_free());
+  EXPECT_EQ(g.column_vertices, m.support->free_domain());
+  EXPECT_EQ(g.xi.rows(), 3 * n);
+  EXPECT_EQ(g.xi.cols(), 3 * m.support->num_free());
+  EXPECT_EQ(g.body_force.cols(), 3);
+  // The same numbers as the library, rows reordered to domain order.
+  const GreensFunctions direct =
+      compute_greens_functions(m.mesh.finest_mesh(), m.support->fixed, Material{2.5, 0.35}, GreensRequest{});
+  Eigen::MatrixXd expect = direct.xi;
+  formats::permute_rows_to(g.row_vertices, expect);
+  EXPECT_LT((g.xi - expect).norm(), 1e-12 * expect.norm());
+  // Row block 0 is the first free vertex; the fixed rows come after all free rows.
+  EXPECT_EQ(g.row_vertices[0], m.support->free_domain()[0]);
+  EXPECT_EQ(g.row_vertices[g.num_free], m.support->fixed_domain()[0]);
+  // Reciprocity (docs/algorithms.md §3): Ξ_ΛpΛp diag(a)^-1 is symmetric up to discretisation error
+  // (0.84% at 642 vertices on the icosphere, falling like h; this 162-vertex Loop sphere has
+  // twice the mesh size and less uniform triangles: allow 5%).
+  Eigen::MatrixXd ff = g.xi.topRows(3 * g.num_free);
+  for (Eigen::Index c = 0; c < ff.cols(); ++c) ff.col(c) /= g.nodal_area[g.column_vertices[c / 3]];
+  const double asym = (ff - ff.transpose()).norm() / ff.norm();
+  RecordProperty("asymmetry", std::to_string(asym));
+  EXPECT_LT(asym, 0.05);
+}
+
+TEST(GfPrecompute, Float32HalvesTheFileAndKeepsSevenDigits) {
+  const std::string a = scratch("g64.h5"), b = scratch("g32.h5");
+  ASSERT_EQ(run(pre + " " + mesh_file() + " -q -o " + a).exit_code, 0);
+  ASSERT_EQ(run(pre + " " + mesh_file() + " -q --float32 -o " + b).exit_code, 0);
+  const auto g64 = formats::read_greens_file(a), g32 = formats::read_greens_file(b);
+  EXPECT_TRUE(g32.float32);
+  EXPECT_LT((g64.xi - g32.xi).norm(), 1e-7 * g64.xi.norm()) << "float32 rounding: 2^-24 relative per entry";
+  EXPECT_LT(static_cast<double>(test::read_text(b).size()), 0.6 * static_cast<double>(test::read_text(a).size()));
+}
+
+TEST(GfPrecompute, PipeAndDeterminism) {
+  // Same command line (the file records it), run twice: same bytes.
+  const std::string a = scratch("pipe1.h5"), b = scratch("pipe2.h5"), p = scratch("pipe.h5");
+  const std::string obj = scratch("ico_p.obj");
+  write_mesh(obj, make_icosahedron());
+  const std::string cmd = sub + " " + obj + " -l 1 --fix 'z<0' -q -o - | " + pre + " - -q -o " + p;
+  ASSERT_EQ(run(cmd + " && mv " + p + " " + a).exit_code, 0);
+  ASSERT_EQ(run(cmd + " && mv " + p + " " + b).exit_code, 0);
+  EXPECT_TRUE(test::read_text(a) == test::read_text(b)) << "same input, same bytes";
+  const auto g = formats::read_greens_file(a);
+  EXPECT_EQ(g.mesh.mesh.num_vertices(), 42);
+}
+
+TEST(GfPrecompute, AllColumnsAndGivenRightHandSides) {
+  const std::string out = scratch("gall.h5"), rhs = scratch("rhs.h5");
+  const auto m = formats::read_mesh_file(mesh_file());
+  const std::int64_t n = m.mesh.num_vertices();
+  // Two right-hand sides: unit x traction at the first free vertex, and its double.
+  Eigen::MatrixXd spec = Eigen::MatrixXd::Zero(3 * n, 2);
+  const int v = m.support->free_domain()[0];
+  spec(3 * v, 0) = 1;
+  spec(3 * v, 1) = 2;
+  {
+    h5::Writer w(rhs);
+    w.write("/specified", spec.data(), h5::Dims{2, static_cast<std::uint64_t>(3 * n)});
+    w.commit();
+  }
+  ASSERT_EQ(run(pre + " " + mesh_file() + " --columns all --rhs " + rhs + " -q -o " + out).exit_code, 0);
+  const auto g = formats::read_greens_file(out);
+  EXPECT_EQ(g.xi.cols(), 3 * n);
+  ASSERT_EQ(g.responses.cols(), 2);
+  // Response to a unit x traction at v = the GF column (v, x).
+  EXPECT_LT((g.responses.col(0) - g.xi.col(3 * v)).norm(), 1e-10 * g.xi.col(3 * v).norm());
+  EXPECT_LT((g.responses.col(1) - 2 * g.responses.col(0)).norm(), 1e-12 * g.responses.col(1).norm());
+}
+
+TEST(GfPrecompute, BadInputGetsAClearErrorAndNoOutput) {
+  const std::string out = scratch("bad.greens.h5");
+  expect_failure(mesh_file() + " --youngs 0 -o " + out, 2, "Young", out);
+  expect_failure(mesh_file() + " --youngs -3 -o " + out, 2, "Young", out);
+  expect_failure(mesh_file() + " --poisson 0.5 -o " + out, 2, "Poisson", out);
+  expect_failure(mesh_file() + " --poisson -1.2 -o " + out, 2, "Poisson", out);
+  expect_failure(mesh_file() + " --max-memory 1M -o " + out, 1, "only 1.05 MB is allowed by --max-memory", out);
+  expect_failure(mesh_file() + " --max-memory lots -o " + out, 2, "not a size", out);
+  // Wrong kind of file: a gf-greens file where a gf-mesh is expected; an OBJ; a missing file.
+  const std::string greens = scratch("ok.greens.h5");
+  ASSERT_EQ(run(pre + " " + mesh_file() + " -q -o " + greens).exit_code, 0);
+  expect_failure(greens + " -o " + out, 1, "is a 'gf-greens' file, but a 'gf-mesh' file is needed", out);
+  const std::string obj = scratch("plain.obj");
+  write_mesh(obj, make_icosahedron());
+  expect_failure(obj + " -o " + out, 1, "not an HDF5 file", out);
+  expect_failure(scratch("nothing.h5") + " -o " + out, 1, "cannot open", out);
+  // A mesh without support.
+  const std::string nosup = scratch("nosup.mesh.h5");
+  ASSERT_EQ(run(sub + " " + obj + " -l 1 -q -o " + nosup).exit_code, 0);
+  expect_failure(nosup + " -o " + out, 1, "no support", out);
+  // A mesh file whose finest level has a degenerate triangle (written through the library: the
+  // tools would refuse to make it).
+  {
+    formats::MeshFile m;
+    TriMesh base = make_icosahedron();
+    m.topology = check_closed_manifold(base, "ico");
+    m.mesh = loop_subdivide(base, 1);
+    // Put one corner of a finest triangle onto the midpoint of its opposite edge: zero area.
+    const auto f = m.mesh.faces[1].row(7);
+    m.mesh.V.row(f(2)) = 0.5 * (m.mesh.V.row(f(0)) + m.mesh.V.row(f(1)));
+    m.support = select_support(m.mesh, {"z<0"}, "ico");
+    formats::write_mesh_file(scratch("degenerate.mesh.h5"), m, {});
+  }
+  expect_failure(scratch("degenerate.mesh.h5") + " -o " + out, 1, "degenerate", out);
+}
