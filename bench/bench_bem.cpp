@@ -8,8 +8,8 @@
 #include <random>
 
 #include "gf/bem/bem_assembly.h"
-#include "gf/core/dense_lu.h"
 #include "gf/bem/bem_greens_functions.h"
+#include "gf/core/dense_lu.h"
 #include "gf/mesh/shapes.h"
 
 using namespace gf;
@@ -59,11 +59,11 @@ void BM_GreensFunctions(benchmark::State& state) {
 
     const double gflop = DenseLU::factor_flops(double(m)) * 1e-9;
     const double solve_gflop = DenseLU::solve_flops(double(m), double(sys.r_columns.cols())) * 1e-9;
-    std::printf("%d vertices (%lld unknowns, %lld free columns): assembly %.2f s, LU %.2f s (%.1f GFLOP/s; "
-                "random matrix %.2f s, %.1f GFLOP/s), solve %.2f s (%.1f GFLOP/s), total %.2f s\n",
-                mesh.num_vertices(), static_cast<long long>(m), static_cast<long long>(sys.r_columns.cols()),
-                assembly, factor, gflop / factor, factor_random, gflop / factor_random, solve, solve_gflop / solve,
-                assembly + factor + solve);
+    std::printf(
+        "%d vertices (%lld unknowns, %lld free columns): assembly %.2f s, LU %.2f s (%.1f GFLOP/s; "
+        "random matrix %.2f s, %.1f GFLOP/s), solve %.2f s (%.1f GFLOP/s), total %.2f s\n",
+        mesh.num_vertices(), static_cast<long long>(m), static_cast<long long>(sys.r_columns.cols()), assembly, factor,
+        gflop / factor, factor_random, gflop / factor_random, solve, solve_gflop / solve, assembly + factor + solve);
     state.counters["assembly_s"] = assembly;
     state.counters["lu_s"] = factor;
     state.counters["solve_s"] = solve;

@@ -15,9 +15,9 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "gf/bem/bem_greens_functions.h"
 #include "gf/fem/fem_greens_functions.h"
 #include "gf/fem/fem_reference_solver.h"
-#include "gf/bem/bem_greens_functions.h"
 #include "gf/mesh/shapes.h"
 
 using namespace gf;
@@ -69,14 +69,14 @@ void BM_FemGreensFunctions(benchmark::State& state) {
     state.counters["tets"] = s.tets;
     state.counters["nnz_L"] = static_cast<double>(s.factor_nonzeros);
     state.counters["total_s"] = total;
-    std::printf("FEM order %d, %d vertices (%zu columns), volume bound %.3g: %d tets, %d nodes, %lld dofs; "
-                "TetGen %.2f s, assembly %.2f s, CHOLMOD factor %.2f s (nnz(L) %.3g, %.3g GFlop, %s, peak %.2f GB), "
-                "solve %.2f s; total %.2f s; peak RSS %.2f GB\n",
-                s.order, mesh.num_vertices(), g.gfs.xi.cols() + 3, opt.tets.max_volume, s.tets, s.nodes,
-                static_cast<long long>(s.dofs), s.mesh_seconds, g.gfs.timings.assembly_seconds - s.mesh_seconds,
-                g.gfs.timings.factor_seconds, static_cast<double>(s.factor_nonzeros), s.factor_flops * 1e-9,
-                s.ordering.c_str(), static_cast<double>(s.factor_peak_bytes) / 1e9, g.gfs.timings.solve_seconds,
-                total, peak_rss_gb());
+    std::printf(
+        "FEM order %d, %d vertices (%zu columns), volume bound %.3g: %d tets, %d nodes, %lld dofs; "
+        "TetGen %.2f s, assembly %.2f s, CHOLMOD factor %.2f s (nnz(L) %.3g, %.3g GFlop, %s, peak %.2f GB), "
+        "solve %.2f s; total %.2f s; peak RSS %.2f GB\n",
+        s.order, mesh.num_vertices(), g.gfs.xi.cols() + 3, opt.tets.max_volume, s.tets, s.nodes,
+        static_cast<long long>(s.dofs), s.mesh_seconds, g.gfs.timings.assembly_seconds - s.mesh_seconds,
+        g.gfs.timings.factor_seconds, static_cast<double>(s.factor_nonzeros), s.factor_flops * 1e-9, s.ordering.c_str(),
+        static_cast<double>(s.factor_peak_bytes) / 1e9, g.gfs.timings.solve_seconds, total, peak_rss_gb());
   }
 }
 
@@ -139,6 +139,11 @@ BENCHMARK(BM_FemGreensFunctions)
     ->Unit(benchmark::kSecond)
     ->Name("Fem");
 BENCHMARK(BM_BemGreensFunctions)->Arg(3)->Arg(4)->Iterations(1)->Unit(benchmark::kSecond)->Name("Bem");
-BENCHMARK(BM_FemReferenceFrame)->Args({4, 1})->Args({4, 2})->Iterations(3)->Unit(benchmark::kMillisecond)->Name("FemFrame");
+BENCHMARK(BM_FemReferenceFrame)
+    ->Args({4, 1})
+    ->Args({4, 2})
+    ->Iterations(3)
+    ->Unit(benchmark::kMillisecond)
+    ->Name("FemFrame");
 
 BENCHMARK_MAIN();

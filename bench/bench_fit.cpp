@@ -10,9 +10,9 @@
 
 #include <fmt/core.h>
 
+#include "gf/core/log.h"
 #include "gf/mesh/closed_manifold.h"
 #include "gf/mesh/fit_subdivision.h"
-#include "gf/core/log.h"
 #include "gf/mesh/mesh_io.h"
 
 namespace {

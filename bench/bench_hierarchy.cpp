@@ -24,12 +24,12 @@
 
 #include "formats/greens_file.h"
 #include "formats/hier_greens_file.h"
-#include "gf/studies/degradation_study.h"
 #include "gf/bem/bem_greens_functions.h"
-#include "gf/runtime/greens_operator.h"
-#include "gf/models/hierarchical_model.h"
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/shapes.h"
+#include "gf/models/hierarchical_model.h"
+#include "gf/runtime/greens_operator.h"
+#include "gf/studies/degradation_study.h"
 
 namespace {
 
@@ -44,7 +44,8 @@ std::shared_ptr<const gf::GreensOperator> sphere_hierarchy() {
   mesh.topology = gf::check_closed_manifold(base, "icosahedron");
   mesh.mesh = gf::loop_subdivide(base, 3);
   mesh.support = gf::select_support(mesh.mesh, {"lowest:0.15"}, "icosahedron");
-  gf::GreensFunctions gfs = gf::compute_greens_functions(mesh.mesh.finest_mesh(), mesh.support->fixed, gf::Material{1.0, 0.3});
+  gf::GreensFunctions gfs =
+      gf::compute_greens_functions(mesh.mesh.finest_mesh(), mesh.support->fixed, gf::Material{1.0, 0.3});
   const gf::formats::GreensFile dense = gf::formats::make_greens_file(mesh, std::move(gfs), "free", false, "{}");
   const gf::formats::HierGreensFile h =
       gf::build_hierarchical_model(dense, "icosahedron", {.filter = gf::HierarchicalFilter::linear, .dense = true});
@@ -70,31 +71,37 @@ int main() {
   const std::int64_t free = model->support().num_free();
   const std::int32_t centre = gf::farthest_from_support(*model);
 
-  const auto region = static_cast<std::int64_t>(std::min<double>(env_number("GF_BENCH_REGION", 1000), static_cast<double>(free)));
-  fmt::print("# {}: capacitance factorisation per constraint level ({} finest vertices around vertex {})\n", name, region, centre);
-  fmt::print("{:>5} {:>8} {:>7} {:>12} {:>14} {:>14} {:>10}\n", "level", "vertices", "m", "factor us", "finer/this t", "finer/this m^3", "cond_1");
+  const auto region =
+      static_cast<std::int64_t>(std::min<double>(env_number("GF_BENCH_REGION", 1000), static_cast<double>(free)));
+  fmt::print("# {}: capacitance factorisation per constraint level ({} finest vertices around vertex {})\n", name,
+             region, centre);
+  fmt::print("{:>5} {:>8} {:>7} {:>12} {:>14} {:>14} {:>10}\n", "level", "vertices", "m", "factor us", "finer/this t",
+             "finer/this m^3", "cond_1");
   const auto levels = gf::time_factorisation_by_level(*model, centre, region, 3);
   for (std::size_t i = 0; i < levels.size(); ++i) {
     const auto& l = levels[i];
     std::string ratio = "-", cube = "-";
     if (i + 1 < levels.size()) {
       ratio = fmt::format("{:.1f}", levels[i + 1].microseconds / l.microseconds);
-      cube = fmt::format("{:.1f}", std::pow(static_cast<double>(levels[i + 1].scalar_size) / static_cast<double>(l.scalar_size), 3));
+      cube = fmt::format(
+          "{:.1f}", std::pow(static_cast<double>(levels[i + 1].scalar_size) / static_cast<double>(l.scalar_size), 3));
     }
-    fmt::print("{:>5} {:>8} {:>7} {:>12.1f} {:>14} {:>14} {:>10.3g}\n", l.level, l.vertices, l.scalar_size, l.microseconds, ratio, cube, l.condition);
+    fmt::print("{:>5} {:>8} {:>7} {:>12.1f} {:>14} {:>14} {:>10.3g}\n", l.level, l.vertices, l.scalar_size,
+               l.microseconds, ratio, cube, l.condition);
   }
 
   gf::PressedPatchOptions o;
   o.centre = centre;
-  o.patch_vertices = static_cast<std::int64_t>(std::min<double>(env_number("GF_BENCH_PATCH", 500), static_cast<double>(free) / 3));
+  o.patch_vertices =
+      static_cast<std::int64_t>(std::min<double>(env_number("GF_BENCH_PATCH", 500), static_cast<double>(free) / 3));
   o.frames = static_cast<int>(env_number("GF_BENCH_FRAMES", 40));
   o.budget_us = env_number("GF_BENCH_BUDGET_US", 1000);
   o.flops_per_us = env_number("GF_BENCH_FLOPS_PER_US", 0);
   const int blend = static_cast<int>(env_number("GF_BENCH_BLEND", 4));
-  fmt::print("\n# {}: a pressed patch growing to {} finest vertices over {} frames, budget {} us (reference: {})\n", name, o.patch_vertices,
-             o.frames, o.budget_us, reference ? "GF_BENCH_REFERENCE" : "the model, no budget");
-  fmt::print("{:<22} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>8} {:>8}\n", "mode", "switches", "pop u", "pop f", "error u",
-             "error f", "pop u/x", "pop f/x", "mean us", "max us*", "levels", "over");
+  fmt::print("\n# {}: a pressed patch growing to {} finest vertices over {} frames, budget {} us (reference: {})\n",
+             name, o.patch_vertices, o.frames, o.budget_us, reference ? "GF_BENCH_REFERENCE" : "the model, no budget");
+  fmt::print("{:<22} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>8} {:>8}\n", "mode", "switches",
+             "pop u", "pop f", "error u", "error f", "pop u/x", "pop f/x", "mean us", "max us*", "levels", "over");
   struct Mode {
     const char* name;
     gf::Degradation d;
@@ -121,21 +128,28 @@ int main() {
         over += f.microseconds > o.budget_us;
       }
       const std::string label = mode.blend > 0 ? fmt::format("{} {}", mode.name, mode.blend) : mode.name;
-      fmt::print("{:<22} {:>8} {:>9.4f} {:>9.4f} {:>9.4f} {:>9.4f} {:>9.2f} {:>9.2f} {:>10.1f} {:>10.1f} {:>8} {:>8}\n", label, s.level_switches,
-                 s.max_pop_u, s.max_pop_f, s.max_error_u, s.max_error_f, base_pop_u > 0 ? s.max_pop_u / base_pop_u : 0.0,
-                 base_pop_f > 0 ? s.max_pop_f / base_pop_f : 0.0, s.mean_us, s.max_us_after_first, fmt::format("{}..{}", lo, hi), over);
+      fmt::print("{:<22} {:>8} {:>9.4f} {:>9.4f} {:>9.4f} {:>9.4f} {:>9.2f} {:>9.2f} {:>10.1f} {:>10.1f} {:>8} {:>8}\n",
+                 label, s.level_switches, s.max_pop_u, s.max_pop_f, s.max_error_u, s.max_error_f,
+                 base_pop_u > 0 ? s.max_pop_u / base_pop_u : 0.0, base_pop_f > 0 ? s.max_pop_f / base_pop_f : 0.0,
+                 s.mean_us, s.max_us_after_first, fmt::format("{}..{}", lo, hi), over);
       if (std::getenv("GF_BENCH_VERBOSE"))
         for (std::size_t t = 0; t < s.frames.size(); ++t) {
           const auto& f = s.frames[t];
-          fmt::print("    frame {:>3}: asked {:>4} solved {:>4} coarsened {:>4} level {} {:>9.1f} us (predicted {:>9.1f}) error u {:.4f} pop u {:.4f} f {:.4f}\n",
-                     t, f.asked, f.constraints, f.coarsened, f.level, f.microseconds, f.predicted_us, f.error_u, f.pop_u, f.pop_f);
+          fmt::print(
+              "    frame {:>3}: asked {:>4} solved {:>4} coarsened {:>4} level {} {:>9.1f} us (predicted {:>9.1f}) "
+              "error u {:.4f} pop u {:.4f} f {:.4f}\n",
+              t, f.asked, f.constraints, f.coarsened, f.level, f.microseconds, f.predicted_us, f.error_u, f.pop_u,
+              f.pop_f);
         }
     } catch (const std::exception& e) {
       fmt::print("{:<22} failed: {}\n", mode.name, e.what());
     }
   }
-  fmt::print("pop, error: max over frames and vertices, relative to the tool depth (u) and the peak force (f) of the reference run;\n"
-             "pop u/x, pop f/x: against the uniform switch of this run; max us*: the slowest frame after the first (cold) one;\n"
-             "over: frames over the budget\n");
+  fmt::print(
+      "pop, error: max over frames and vertices, relative to the tool depth (u) and the peak force (f) of the "
+      "reference run;\n"
+      "pop u/x, pop f/x: against the uniform switch of this run; max us*: the slowest frame after the first (cold) "
+      "one;\n"
+      "over: frames over the budget\n");
   return 0;
 }

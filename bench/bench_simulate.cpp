@@ -29,15 +29,15 @@
 #include "formats/greens_file.h"
 #include "formats/sparse_greens_file.h"
 #include "formats/wavelet_greens_file.h"
-#include "gf/runtime/capacitance_matrix.h"
 #include "gf/bem/bem_greens_functions.h"
-#include "gf/runtime/greens_operator.h"
 #include "gf/mesh/loop_subdivide.h"
-#include "gf/studies/runtime_figures.h"
-#include "gf/models/compressed_models.h"
 #include "gf/mesh/shapes.h"
+#include "gf/models/compressed_models.h"
 #include "gf/precompute/reference_solvers.h"
+#include "gf/runtime/capacitance_matrix.h"
+#include "gf/runtime/greens_operator.h"
 #include "gf/runtime/simulator.h"
+#include "gf/studies/runtime_figures.h"
 
 namespace {
 
@@ -63,11 +63,15 @@ std::vector<BenchModel> load_models() {
   mesh.topology = gf::check_closed_manifold(base, "icosahedron");
   mesh.mesh = gf::loop_subdivide(base, 3);
   mesh.support = gf::select_support(mesh.mesh, {"lowest:0.15"}, "icosahedron");
-  gf::GreensFunctions gfs = gf::compute_greens_functions(mesh.mesh.finest_mesh(), mesh.support->fixed, gf::Material{1.0, 0.3});
-  auto dense = std::make_shared<gf::formats::GreensFile>(gf::formats::make_greens_file(mesh, std::move(gfs), "free", false, "{}"));
-  const gf::formats::WaveletGreensFile w = gf::wavelet_transform_model(*dense, {.scheme = gf::WaveletScheme::lifted_linear});
+  gf::GreensFunctions gfs =
+      gf::compute_greens_functions(mesh.mesh.finest_mesh(), mesh.support->fixed, gf::Material{1.0, 0.3});
+  auto dense = std::make_shared<gf::formats::GreensFile>(
+      gf::formats::make_greens_file(mesh, std::move(gfs), "free", false, "{}"));
+  const gf::formats::WaveletGreensFile w =
+      gf::wavelet_transform_model(*dense, {.scheme = gf::WaveletScheme::lifted_linear});
   out.push_back({"sphere642.dense", std::make_shared<gf::DenseGreensOperator>(dense)});
-  out.push_back({"sphere642.sparse0.05", std::make_shared<gf::WaveletGreensOperator>(gf::threshold_wavelet_model(w, {.epsilon = 0.05}))});
+  out.push_back({"sphere642.sparse0.05",
+                 std::make_shared<gf::WaveletGreensOperator>(gf::threshold_wavelet_model(w, {.epsilon = 0.05}))});
   return out;
 }
 
@@ -102,11 +106,14 @@ std::int32_t top_vertex(const gf::GreensOperator& op) {
 std::vector<std::int32_t> patch(const gf::GreensOperator& op, std::int32_t top, std::size_t s) {
   std::vector<std::int32_t> free;
   for (std::int64_t v = 0; v < op.num_vertices(); ++v)
-    if (!op.is_fixed(static_cast<std::int32_t>(v)) && op.has_column(static_cast<std::int32_t>(v))) free.push_back(static_cast<std::int32_t>(v));
+    if (!op.is_fixed(static_cast<std::int32_t>(v)) && op.has_column(static_cast<std::int32_t>(v)))
+      free.push_back(static_cast<std::int32_t>(v));
   s = std::min(s, free.size());
   const auto& V = op.mesh().V;
   std::partial_sort(free.begin(), free.begin() + static_cast<std::ptrdiff_t>(s), free.end(),
-                    [&](std::int32_t a, std::int32_t b) { return (V.row(a) - V.row(top)).squaredNorm() < (V.row(b) - V.row(top)).squaredNorm(); });
+                    [&](std::int32_t a, std::int32_t b) {
+                      return (V.row(a) - V.row(top)).squaredNorm() < (V.row(b) - V.row(top)).squaredNorm();
+                    });
   free.resize(s);
   return free;
 }
@@ -114,7 +121,8 @@ std::vector<std::int32_t> patch(const gf::GreensOperator& op, std::int32_t top, 
 void point(benchmark::State& state, const BenchModel& m, bool full) {
   gf::Simulator sim(m.op);
   const std::int32_t top = top_vertex(*m.op);
-  const Eigen::Vector3d X = m.op->mesh().V.row(top).transpose(), n = sim.vertex_normals().row(top).transpose(), t = n.unitOrthogonal();
+  const Eigen::Vector3d X = m.op->mesh().V.row(top).transpose(), n = sim.vertex_normals().row(top).transpose(),
+                        t = n.unitOrthogonal();
   gf::Obstacle probe;
   probe.kind = gf::Obstacle::Kind::point;
   int i = 0;
@@ -148,13 +156,15 @@ void capacitance(benchmark::State& state, const BenchModel& m, bool normal_only)
   opt.refactor_after = 1 << 30;
   gf::CapacitanceMatrix cap(*m.op, opt);
   std::vector<gf::Constraint> set;
-  for (std::int32_t v : patch(*m.op, top_vertex(*m.op), 100)) set.push_back(gf::Constraint{v, normal_only, Eigen::Vector3d(0, 0, 1)});
+  for (std::int32_t v : patch(*m.op, top_vertex(*m.op), 100))
+    set.push_back(gf::Constraint{v, normal_only, Eigen::Vector3d(0, 0, 1)});
   cap.refactor(set);
   std::size_t i = 0;
   bool removed = false;
   for (auto _ : state) {
     const gf::Constraint& c = set[i % set.size()];
-    if (!removed) cap.remove(c.vertex);
+    if (!removed)
+      cap.remove(c.vertex);
     else {
       cap.add(c);
       ++i;
@@ -183,20 +193,31 @@ int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
   for (const BenchModel& m : models()) {
     const std::string p = "simulate/" + m.name + "/";
-    benchmark::RegisterBenchmark((p + "point_force").c_str(), [&m](benchmark::State& s) { point(s, m, false); })->Unit(benchmark::kMicrosecond);
-    benchmark::RegisterBenchmark((p + "point_full").c_str(), [&m](benchmark::State& s) { point(s, m, true); })->Unit(benchmark::kMicrosecond);
-    benchmark::RegisterBenchmark((p + "patch100_full").c_str(), [&m](benchmark::State& s) { patch_full(s, m); })->Unit(benchmark::kMicrosecond);
-    benchmark::RegisterBenchmark((p + "capacitance100").c_str(), [&m](benchmark::State& s) { capacitance(s, m, false); })
-        ->Unit(benchmark::kMicrosecond);
-    benchmark::RegisterBenchmark((p + "capacitance100n").c_str(), [&m](benchmark::State& s) { capacitance(s, m, true); })
-        ->Unit(benchmark::kMicrosecond);
-    benchmark::RegisterBenchmark((p + "column_sum64").c_str(), [&m](benchmark::State& s) { column_sum(s, m); })->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark((p + "point_force").c_str(), [&m](benchmark::State& s) {
+      point(s, m, false);
+    })->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark((p + "point_full").c_str(), [&m](benchmark::State& s) {
+      point(s, m, true);
+    })->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark((p + "patch100_full").c_str(), [&m](benchmark::State& s) {
+      patch_full(s, m);
+    })->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark((p + "capacitance100").c_str(), [&m](benchmark::State& s) {
+      capacitance(s, m, false);
+    })->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark((p + "capacitance100n").c_str(), [&m](benchmark::State& s) {
+      capacitance(s, m, true);
+    })->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark((p + "column_sum64").c_str(), [&m](benchmark::State& s) {
+      column_sum(s, m);
+    })->Unit(benchmark::kMicrosecond);
   }
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
 
   // Ratios against baselines measured in this run.
-  const bool want_reference = std::getenv("GF_BENCH_REFERENCE") && std::string(std::getenv("GF_BENCH_REFERENCE")) == "1";
+  const bool want_reference =
+      std::getenv("GF_BENCH_REFERENCE") && std::string(std::getenv("GF_BENCH_REFERENCE")) == "1";
   std::vector<gf::RuntimeFigures> figs;
   for (const BenchModel& m : models()) {
     std::shared_ptr<const gf::ReferenceSolver> ref;
@@ -207,24 +228,26 @@ int main(int argc, char** argv) {
     }
     figs.push_back(gf::measure_runtime(m.op, opt, ref));
   }
-  std::printf("\n%-28s %7s %9s %9s %9s %9s %10s %10s %10s %11s\n", "model", "n", "point_us", "ptfull_us", "s100_us", "cap100_us",
-              "cap100n_us", "column_us", "blocks/col", "ref/CMA");
+  std::printf("\n%-28s %7s %9s %9s %9s %9s %10s %10s %10s %11s\n", "model", "n", "point_us", "ptfull_us", "s100_us",
+              "cap100_us", "cap100n_us", "column_us", "blocks/col", "ref/CMA");
   const gf::RuntimeFigures* dense = nullptr;
   for (const auto& f : figs)
     if (f.kind == "dense") dense = &f;
   for (std::size_t i = 0; i < figs.size(); ++i) {
     const auto& f = figs[i];
-    std::printf("%-28s %7lld %9.3g %9.3g %9.3g %9.3g %10.3g %10.3g %10.4g %11s\n", models()[i].name.c_str(), static_cast<long long>(f.vertices),
-                f.point_force_us, f.point_full_us, f.patch_full_us, f.capacitance_update_us, f.capacitance_update_normal_us, f.column_sum_us,
-                f.blocks_per_column, f.reference_frame_us > 0 ? fmt::format("{:.3g}", f.reference_frame_us / f.point_full_us).c_str() : "-");
+    std::printf("%-28s %7lld %9.3g %9.3g %9.3g %9.3g %10.3g %10.3g %10.4g %11s\n", models()[i].name.c_str(),
+                static_cast<long long>(f.vertices), f.point_force_us, f.point_full_us, f.patch_full_us,
+                f.capacitance_update_us, f.capacitance_update_normal_us, f.column_sum_us, f.blocks_per_column,
+                f.reference_frame_us > 0 ? fmt::format("{:.3g}", f.reference_frame_us / f.point_full_us).c_str() : "-");
   }
   if (dense)
     for (const auto& f : figs)
       if (f.kind != "dense" && f.vertices == dense->vertices) {
         const double compression = static_cast<double>(f.vertices) / f.blocks_per_column;
         const double speedup = dense->column_sum_us / f.column_sum_us;
-        std::printf("fast summation %s: %.3g x faster per column than dense, compression %.3g x: ratio %.2f (target >= 0.7)\n",
-                    f.kind.c_str(), speedup, compression, speedup / compression);
+        std::printf(
+            "fast summation %s: %.3g x faster per column than dense, compression %.3g x: ratio %.2f (target >= 0.7)\n",
+            f.kind.c_str(), speedup, compression, speedup / compression);
       }
   return 0;
 }

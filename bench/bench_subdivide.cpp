@@ -9,8 +9,8 @@
 
 #include <filesystem>
 
-#include "gf/mesh/closed_manifold.h"
 #include "gf/core/log.h"
+#include "gf/mesh/closed_manifold.h"
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/mesh_io.h"
 #include "gf/mesh/shapes.h"
@@ -22,7 +22,8 @@ using SM = CGAL::Surface_mesh<K::Point_3>;
 SM to_surface_mesh(const gf::TriMesh& m) {
   SM sm;
   std::vector<SM::Vertex_index> vi;
-  for (Eigen::Index i = 0; i < m.V.rows(); ++i) vi.push_back(sm.add_vertex(K::Point_3(m.V(i, 0), m.V(i, 1), m.V(i, 2))));
+  for (Eigen::Index i = 0; i < m.V.rows(); ++i)
+    vi.push_back(sm.add_vertex(K::Point_3(m.V(i, 0), m.V(i, 1), m.V(i, 2))));
   for (Eigen::Index f = 0; f < m.F.rows(); ++f) sm.add_face(vi[m.F(f, 0)], vi[m.F(f, 1)], vi[m.F(f, 2)]);
   return sm;
 }
@@ -49,7 +50,8 @@ void gf_loop(benchmark::State& state, const gf::TriMesh& base, int levels) {
     benchmark::DoNotOptimize(mm.V.data());
   }
   state.counters["faces"] = static_cast<double>(faces);
-  state.counters["faces/s"] = benchmark::Counter(static_cast<double>(faces), benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["faces/s"] =
+      benchmark::Counter(static_cast<double>(faces), benchmark::Counter::kIsIterationInvariantRate);
 }
 
 void cgal_loop(benchmark::State& state, const gf::TriMesh& base, int levels) {
@@ -68,7 +70,8 @@ void cgal_loop(benchmark::State& state, const gf::TriMesh& base, int levels) {
     benchmark::DoNotOptimize(sm);
   }
   state.counters["faces"] = static_cast<double>(faces);
-  state.counters["faces/s"] = benchmark::Counter(static_cast<double>(faces), benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["faces/s"] =
+      benchmark::Counter(static_cast<double>(faces), benchmark::Counter::kIsIterationInvariantRate);
 }
 
 const gf::TriMesh ico = gf::make_icosahedron();

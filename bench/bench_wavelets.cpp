@@ -18,13 +18,13 @@
 #include <vector>
 
 #include "gf/mesh/loop_subdivide.h"
-#include "gf/wavelets/selective_reconstruction.h"
 #include "gf/mesh/shapes.h"
+#include "gf/wavelets/selective_reconstruction.h"
 
 namespace {
 
-const gf::WaveletScheme schemes[] = {gf::WaveletScheme::linear, gf::WaveletScheme::lifted_linear, gf::WaveletScheme::butterfly,
-                                     gf::WaveletScheme::lifted_butterfly};
+const gf::WaveletScheme schemes[] = {gf::WaveletScheme::linear, gf::WaveletScheme::lifted_linear,
+                                     gf::WaveletScheme::butterfly, gf::WaveletScheme::lifted_butterfly};
 
 const gf::MultiresMesh& icosahedron(int L) {
   static std::vector<gf::MultiresMesh> cache(8);
@@ -99,7 +99,9 @@ void selective(benchmark::State& state, gf::WaveletScheme s, bool cold, int L) {
     }
   }
   state.counters["n"] = static_cast<double>(W.size());
-  if (cold) state.counters["states/query"] = static_cast<double>(states) / static_cast<double>(std::max<std::int64_t>(1, queries));
+  if (cold)
+    state.counters["states/query"] =
+        static_cast<double>(states) / static_cast<double>(std::max<std::int64_t>(1, queries));
 }
 
 void full_inverse(benchmark::State& state, gf::WaveletScheme s, int L) {
@@ -115,8 +117,8 @@ void full_inverse(benchmark::State& state, gf::WaveletScheme s, int L) {
   }
   state.counters["n"] = static_cast<double>(W.size());
   // Time per block: all n blocks of the column come out of one inverse.
-  state.counters["per_block"] = benchmark::Counter(static_cast<double>(W.size()), benchmark::Counter::kIsIterationInvariantRate |
-                                                                                      benchmark::Counter::kInvert);
+  state.counters["per_block"] = benchmark::Counter(
+      static_cast<double>(W.size()), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 
 void block_copy(benchmark::State& state, int L) {
@@ -141,23 +143,29 @@ int main(int argc, char** argv) {
     const std::string n = std::to_string(icosahedron(L).num_vertices());
     for (gf::WaveletScheme s : schemes)
       for (bool fwd : {true, false})
-        benchmark::RegisterBenchmark(("transform/" + std::string(gf::to_string(s)) + (fwd ? "/forward/" : "/inverse/") + n).c_str(),
-                                     [=](benchmark::State& st) { transform(st, s, fwd, L); })
+        benchmark::RegisterBenchmark(
+            ("transform/" + std::string(gf::to_string(s)) + (fwd ? "/forward/" : "/inverse/") + n).c_str(),
+            [=](benchmark::State& st) { transform(st, s, fwd, L); })
             ->Unit(benchmark::kMicrosecond);
-    benchmark::RegisterBenchmark(("copy/" + n).c_str(), [=](benchmark::State& st) { copy(st, L); })->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark(("copy/" + n).c_str(), [=](benchmark::State& st) {
+      copy(st, L);
+    })->Unit(benchmark::kMicrosecond);
   }
   for (int L : {2, 3, 4}) {
     const std::string l = std::to_string(L);
     for (gf::WaveletScheme s : schemes) {
       for (bool cold : {true, false})
-        benchmark::RegisterBenchmark(("selective/" + std::string(gf::to_string(s)) + (cold ? "/cold/" : "/sweep/") + l).c_str(),
-                                     [=](benchmark::State& st) { selective(st, s, cold, L); })
+        benchmark::RegisterBenchmark(
+            ("selective/" + std::string(gf::to_string(s)) + (cold ? "/cold/" : "/sweep/") + l).c_str(),
+            [=](benchmark::State& st) { selective(st, s, cold, L); })
             ->Unit(benchmark::kMicrosecond);
       benchmark::RegisterBenchmark(("full_inverse/" + std::string(gf::to_string(s)) + "/" + l).c_str(),
                                    [=](benchmark::State& st) { full_inverse(st, s, L); })
           ->Unit(benchmark::kMicrosecond);
     }
-    benchmark::RegisterBenchmark(("block_copy/" + l).c_str(), [=](benchmark::State& st) { block_copy(st, L); })->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark(("block_copy/" + l).c_str(), [=](benchmark::State& st) {
+      block_copy(st, L);
+    })->Unit(benchmark::kMicrosecond);
   }
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;

@@ -29,17 +29,20 @@ std::string format_xdmf(const FramesFile& f, const std::string& h5) {
   for (std::size_t i = 0; i < f.frames.size(); ++i) {
     const std::string g = frame_group(i);
     x += fmt::format("<Grid Name=\"frame {}\" GridType=\"Uniform\">\n<Time Value=\"{}\"/>\n", i, i);
-    x += fmt::format("<Topology TopologyType=\"Triangle\" NumberOfElements=\"{}\">\n"
-                     "<DataItem Dimensions=\"{} 3\" NumberType=\"Int\" Precision=\"4\" Format=\"HDF\">{}:/surface/faces</DataItem>\n"
-                     "</Topology>\n",
-                     nf, nf, h5);
-    x += fmt::format("<Geometry GeometryType=\"XYZ\">\n<DataItem Dimensions=\"{} 3\" NumberType=\"Float\" Precision=\"{}\" "
-                     "Format=\"HDF\">{}:{}/position</DataItem>\n</Geometry>\n",
-                     n, precision, h5, g);
+    x += fmt::format(
+        "<Topology TopologyType=\"Triangle\" NumberOfElements=\"{}\">\n"
+        "<DataItem Dimensions=\"{} 3\" NumberType=\"Int\" Precision=\"4\" Format=\"HDF\">{}:/surface/faces</DataItem>\n"
+        "</Topology>\n",
+        nf, nf, h5);
+    x += fmt::format(
+        "<Geometry GeometryType=\"XYZ\">\n<DataItem Dimensions=\"{} 3\" NumberType=\"Float\" Precision=\"{}\" "
+        "Format=\"HDF\">{}:{}/position</DataItem>\n</Geometry>\n",
+        n, precision, h5, g);
     auto attribute = [&](const char* name) {
-      x += fmt::format("<Attribute Name=\"{}\" AttributeType=\"Vector\" Center=\"Node\">\n<DataItem Dimensions=\"{} 3\" "
-                       "NumberType=\"Float\" Precision=\"{}\" Format=\"HDF\">{}:{}/{}</DataItem>\n</Attribute>\n",
-                       name, n, precision, h5, g, name);
+      x += fmt::format(
+          "<Attribute Name=\"{}\" AttributeType=\"Vector\" Center=\"Node\">\n<DataItem Dimensions=\"{} 3\" "
+          "NumberType=\"Float\" Precision=\"{}\" Format=\"HDF\">{}:{}/{}</DataItem>\n</Attribute>\n",
+          name, n, precision, h5, g, name);
     };
     attribute("displacement");
     if (f.frames[i].traction.size() > 0) attribute("traction");
@@ -72,7 +75,8 @@ void write_frames_file(const std::string& path, const FramesFile& f, h5::Provena
   std::vector<std::uint8_t> degraded(F);
   for (std::size_t i = 0; i < F; ++i) {
     const Frame& fr = f.frames[i];
-    if (fr.displacement.rows() != n || fr.displacement.cols() != 3) throw Error(fmt::format("{}: frame {} has the wrong size", path, i));
+    if (fr.displacement.rows() != n || fr.displacement.cols() != 3)
+      throw Error(fmt::format("{}: frame {} has the wrong size", path, i));
     for (int a = 0; a < 3; ++a) force[3 * i + a] = fr.force[a];
     constraints[i] = fr.constraints;
     line[i] = fr.line;
@@ -133,7 +137,8 @@ FramesFile read_frames_file(const std::string& path) {
   const std::vector<std::int32_t> level = r.read_shape<std::int32_t>("/frames/level", h5::Dims{F});
   const std::vector<std::uint8_t> degraded = r.read_shape<std::uint8_t>("/frames/degraded", h5::Dims{F});
   f.timings = r.exists("/frames/microseconds");
-  const std::vector<double> us = f.timings ? r.read_shape<double>("/frames/microseconds", h5::Dims{F}) : std::vector<double>(F, 0.0);
+  const std::vector<double> us =
+      f.timings ? r.read_shape<double>("/frames/microseconds", h5::Dims{F}) : std::vector<double>(F, 0.0);
   if (ptr.front() != 0 || ptr.back() != static_cast<std::int64_t>(contact.size()))
     throw Error(fmt::format("{}: /frames/contact_ptr does not match /frames/contact_vertices", path));
   for (std::uint64_t i = 0; i < F; ++i)

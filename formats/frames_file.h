@@ -32,13 +32,13 @@ struct Frame {
 };
 
 struct FramesFile {
-  TriMesh surface;             // undeformed finest surface
-  std::string model;           // the model file's name
-  std::string model_kind;      // e.g. "dense", "wavelet lifted-linear eps 0.05", "reference bem"
+  TriMesh surface;         // undeformed finest surface
+  std::string model;       // the model file's name
+  std::string model_kind;  // e.g. "dense", "wavelet lifted-linear eps 0.05", "reference bem"
   double youngs_modulus = 1;
   std::vector<Frame> frames;
-  bool timings = true;         // write microseconds (not reproducible byte for byte)
-  bool float32 = false;        // store per-frame fields as float32
+  bool timings = true;   // write microseconds (not reproducible byte for byte)
+  bool float32 = false;  // store per-frame fields as float32
 };
 
 // Writes the file atomically; with a path other than "-", also PATH-without-.h5 + ".xdmf" (the

@@ -18,7 +18,8 @@ void permute_rows_to(const std::vector<std::int32_t>& row_vertices, Eigen::Matri
   Eigen::VectorXd column(m.rows());
   for (Eigen::Index c = 0; c < m.cols(); ++c) {
     for (std::size_t r = 0; r < row_vertices.size(); ++r)
-      column.segment<3>(3 * static_cast<Eigen::Index>(r)) = m.col(c).segment<3>(3 * static_cast<Eigen::Index>(row_vertices[r]));
+      column.segment<3>(3 * static_cast<Eigen::Index>(r)) =
+          m.col(c).segment<3>(3 * static_cast<Eigen::Index>(row_vertices[r]));
     m.col(c) = column;
   }
 }
@@ -57,7 +58,8 @@ void write_columns(h5::Writer& w, const std::string& path, const Eigen::MatrixXd
 }
 
 Eigen::MatrixXd read_columns(const h5::Reader& r, const std::string& path, std::int64_t rows, std::int64_t cols) {
-  const std::vector<double> v = r.read_shape<double>(path, {static_cast<std::uint64_t>(cols), static_cast<std::uint64_t>(rows)});
+  const std::vector<double> v =
+      r.read_shape<double>(path, {static_cast<std::uint64_t>(cols), static_cast<std::uint64_t>(rows)});
   Eigen::MatrixXd m = Eigen::Map<const Eigen::MatrixXd>(v.data(), rows, cols);
   if (!m.allFinite()) throw Error(fmt::format("{}: {} holds a value that is not finite", r.name(), path));
   return m;
@@ -100,7 +102,8 @@ GreensFile read_greens_groups(const h5::Reader& r, bool read_xi, bool xi_require
   g.mesh = read_mesh_groups(r);
   if (!g.mesh.support) throw Error(fmt::format("{}: no /support group", path));
   const std::int64_t n = g.mesh.mesh.num_vertices();
-  if (!r.exists("/material") || !r.exists("/greens")) throw Error(fmt::format("{}: no /material or /greens group", path));
+  if (!r.exists("/material") || !r.exists("/greens"))
+    throw Error(fmt::format("{}: no /material or /greens group", path));
   g.material.youngs_modulus = r.attr_double("/material", "youngs_modulus");
   g.material.poisson_ratio = r.attr_double("/material", "poisson_ratio");
   validate_material(g.material, path);
@@ -124,7 +127,8 @@ GreensFile read_greens_groups(const h5::Reader& r, bool read_xi, bool xi_require
   if (r.has_attr("/greens", "level")) {
     const std::int64_t level = r.attr_int("/greens", "level");
     if (level < 0 || level >= L)
-      throw Error(fmt::format("{}: /greens level is {}, outside 0..{} (levels below the finest, {})", path, level, L - 1, L));
+      throw Error(
+          fmt::format("{}: /greens level is {}, outside 0..{} (levels below the finest, {})", path, level, L - 1, L));
     g.level = static_cast<int>(level);
     try {
       g.filter = hierarchical_filter_from_string(r.attr_string("/greens", "filter"));
@@ -136,11 +140,13 @@ GreensFile read_greens_groups(const h5::Reader& r, bool read_xi, bool xi_require
     for (std::int32_t v : g.mesh.support->free_domain())
       if (v < g.mesh.mesh.level_count[static_cast<std::size_t>(level)]) expected.push_back(v);
     if (g.column_vertices != expected)
-      throw Error(fmt::format("{}: /greens/column_vertices are not the {} free vertices of level {}", path, expected.size(), level));
+      throw Error(fmt::format("{}: /greens/column_vertices are not the {} free vertices of level {}", path,
+                              expected.size(), level));
   }
   if (r.exists("/greens/xi") || xi_required) {
     const h5::Dims xdims = r.dims("/greens/xi");
-    if (xdims.size() != 2 || xdims[0] != static_cast<std::uint64_t>(3 * c) || xdims[1] != static_cast<std::uint64_t>(3 * n))
+    if (xdims.size() != 2 || xdims[0] != static_cast<std::uint64_t>(3 * c) ||
+        xdims[1] != static_cast<std::uint64_t>(3 * n))
       throw Error(fmt::format("{}: /greens/xi must have shape ({}, {})", path, 3 * c, 3 * n));
     if (read_xi) g.xi = read_columns(r, "/greens/xi", 3 * n, 3 * c);
   }

@@ -15,8 +15,8 @@
 #include "formats/hdf5_file.h"
 #include "formats/mesh_file.h"
 #include "gf/core/greens_functions.h"
-#include "gf/wavelets/hierarchical_greens.h"
 #include "gf/core/material.h"
+#include "gf/wavelets/hierarchical_greens.h"
 
 namespace gf::formats {
 
@@ -24,27 +24,27 @@ inline constexpr const char* greens_format = "gf-greens";
 inline constexpr std::int64_t greens_format_version = 1;
 
 struct GreensFile {
-  MeshFile mesh;                               // /mesh, /support (support required)
+  MeshFile mesh;  // /mesh, /support (support required)
   Material material;
   std::string method = "bem-linear-collocation";
-  std::string columns = "free";                // free | all | none | hierarchical (level < L)
+  std::string columns = "free";  // free | all | none | hierarchical (level < L)
   // Constraint level of the columns (formats/gf-greens.md "Hierarchical columns"): -1 or L = the
   // finest (nodal) columns; 0 <= level < L: column q is the hierarchical GF ξ[level, k] of the
   // level-l free vertex k = column_vertices[q] (gf-precompute --level). Read as L when absent.
   int level = -1;
   HierarchicalFilter filter = HierarchicalFilter::linear;  // of the hierarchical basis (level < L only)
-  std::string discretisation;                  // JSON: quadrature and solver parameters
-  std::vector<std::int32_t> row_vertices;      // n: domain order
-  std::int64_t num_free = 0;                   // rows [0, num_free) are the free domain
-  std::vector<std::int32_t> column_vertices;   // c: vertex of each block column
-  Eigen::MatrixXd xi;                          // 3n x 3c, rows in domain order
-  Eigen::MatrixXd body_force;                  // 3n x 3 (B), rows in domain order, or empty
+  std::string discretisation;                              // JSON: quadrature and solver parameters
+  std::vector<std::int32_t> row_vertices;                  // n: domain order
+  std::int64_t num_free = 0;                               // rows [0, num_free) are the free domain
+  std::vector<std::int32_t> column_vertices;               // c: vertex of each block column
+  Eigen::MatrixXd xi;                                      // 3n x 3c, rows in domain order
+  Eigen::MatrixXd body_force;                              // 3n x 3 (B), rows in domain order, or empty
   Eigen::Vector3d body_force_origin = Eigen::Vector3d::Zero();
-  Eigen::MatrixXd responses;                   // 3n x k responses to given right-hand sides, or empty
-  Eigen::VectorXd nodal_area;                  // n, by vertex index (finest level)
+  Eigen::MatrixXd responses;   // 3n x k responses to given right-hand sides, or empty
+  Eigen::VectorXd nodal_area;  // n, by vertex index (finest level)
   double rcond_1 = 0;
-  GreensTimings timings;                        // not stored (files stay byte-identical): see --timings-json
-  bool float32 = false;                        // stored precision of xi / body_force / responses
+  GreensTimings timings;  // not stored (files stay byte-identical): see --timings-json
+  bool float32 = false;   // stored precision of xi / body_force / responses
 };
 
 // Free vertices ascending, then fixed vertices ascending.

@@ -23,7 +23,8 @@ struct Listing {
 // comparison stops with an error instead of listing what it could read as differences.
 [[noreturn]] void damaged(const std::string& file, const std::string& what) {
   H5Eclear2(H5E_DEFAULT);
-  throw Error(fmt::format("{}: cannot read {}: the file is damaged (checksum mismatch or broken structure)", file, what));
+  throw Error(
+      fmt::format("{}: cannot read {}: the file is damaged (checksum mismatch or broken structure)", file, what));
 }
 
 Listing list_objects(const std::string& path) {
@@ -124,9 +125,18 @@ DiffResult diff_files(const std::string& a, const std::string& b, const DiffOpti
   for (const auto& p : all) {
     if (excluded(p, opt)) continue;
     const auto ia = la.objects.find(p), ib = lb.objects.find(p);
-    if (ia == la.objects.end()) { add(fmt::format("{}: only in {}", p, b)); continue; }
-    if (ib == lb.objects.end()) { add(fmt::format("{}: only in {}", p, a)); continue; }
-    if (ia->second != ib->second) { add(fmt::format("{}: a group in one file, a dataset in the other", p)); continue; }
+    if (ia == la.objects.end()) {
+      add(fmt::format("{}: only in {}", p, b));
+      continue;
+    }
+    if (ib == lb.objects.end()) {
+      add(fmt::format("{}: only in {}", p, a));
+      continue;
+    }
+    if (ia->second != ib->second) {
+      add(fmt::format("{}: a group in one file, a dataset in the other", p));
+      continue;
+    }
     // Attributes.
     const auto aa = read_attrs(a, p), ab = read_attrs(b, p);
     std::set<std::string> names;
@@ -135,7 +145,10 @@ DiffResult diff_files(const std::string& a, const std::string& b, const DiffOpti
     for (const auto& n : names) {
       if (p == "/" && !opt.compare_provenance && run_attrs.count(n)) continue;
       const auto xa = aa.find(n), xb = ab.find(n);
-      if (xa == aa.end() || xb == ab.end()) { add(fmt::format("{}: attribute '{}' only in one file", p, n)); continue; }
+      if (xa == aa.end() || xb == ab.end()) {
+        add(fmt::format("{}: attribute '{}' only in one file", p, n));
+        continue;
+      }
       const AttrValue &va = xa->second, &vb = xb->second;
       if (va.is_string != vb.is_string || (va.is_string && va.text != vb.text)) {
         add(fmt::format("{}: attribute '{}' differs: '{}' vs '{}'", p, n, va.text, vb.text));
@@ -148,18 +161,29 @@ DiffResult diff_files(const std::string& a, const std::string& b, const DiffOpti
     }
     if (ia->second != H5O_TYPE_DATASET) continue;
     const H5T_class_t ca = dataset_class(a, p), cb = dataset_class(b, p);
-    if (ca != cb) { add(fmt::format("{}: value classes differ", p)); continue; }
+    if (ca != cb) {
+      add(fmt::format("{}: value classes differ", p));
+      continue;
+    }
     Dims da, db;
     if (ca == H5T_INTEGER) {
       const auto va = ra.read<std::int64_t>(p, &da), vb = rb.read<std::int64_t>(p, &db);
-      if (da != db) { add(fmt::format("{}: shapes differ", p)); continue; }
+      if (da != db) {
+        add(fmt::format("{}: shapes differ", p));
+        continue;
+      }
       std::size_t count = 0, first = 0;
       for (std::size_t i = 0; i < va.size(); ++i)
         if (va[i] != vb[i] && count++ == 0) first = i;
-      if (count) add(fmt::format("{}: {} of {} integers differ (first at element {}: {} vs {})", p, count, va.size(), first, va[first], vb[first]));
+      if (count)
+        add(fmt::format("{}: {} of {} integers differ (first at element {}: {} vs {})", p, count, va.size(), first,
+                        va[first], vb[first]));
     } else if (ca == H5T_FLOAT) {
       const auto va = ra.read<double>(p, &da), vb = rb.read<double>(p, &db);
-      if (da != db) { add(fmt::format("{}: shapes differ", p)); continue; }
+      if (da != db) {
+        add(fmt::format("{}: shapes differ", p));
+        continue;
+      }
       double scale = 0;
       for (double x : va) scale = std::max(scale, std::abs(x));
       double worst = 0;
@@ -171,7 +195,8 @@ DiffResult diff_files(const std::string& a, const std::string& b, const DiffOpti
       }
       res.worst_relative = std::max(res.worst_relative, worst);
       if (count)
-        add(fmt::format("{}: {} of {} values differ beyond the tolerance (largest relative difference {:.3g}; first at "
+        add(
+            fmt::format("{}: {} of {} values differ beyond the tolerance (largest relative difference {:.3g}; first at "
                         "element {}: {:.17g} vs {:.17g})",
                         p, count, va.size(), worst, first, va[first], vb[first]));
     } else {

@@ -18,7 +18,7 @@ struct DiffOptions {
 
 struct DiffResult {
   std::vector<std::string> differences;  // one line each; empty when the files agree
-  double worst_relative = 0;              // largest |a - b| / max|a| seen in float data
+  double worst_relative = 0;             // largest |a - b| / max|a| seen in float data
   bool same() const { return differences.empty(); }
 };
 

@@ -5,8 +5,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <filesystem>
 #include <cstring>
+#include <filesystem>
 #include <mutex>
 #include <optional>
 
@@ -132,10 +132,14 @@ std::string dims_text(const Dims& d) {
 
 const char* class_name(H5T_class_t c) {
   switch (c) {
-    case H5T_FLOAT: return "floating-point";
-    case H5T_INTEGER: return "integer";
-    case H5T_STRING: return "string";
-    default: return "other";
+    case H5T_FLOAT:
+      return "floating-point";
+    case H5T_INTEGER:
+      return "integer";
+    case H5T_STRING:
+      return "string";
+    default:
+      return "other";
   }
 }
 
@@ -231,7 +235,8 @@ void Writer::write(const std::string& path, const T* data, const Dims& dims, con
       chunk[0] = 1;
       std::uint64_t inner2 = 1;
       for (std::size_t i = 2; i < hd.size(); ++i) inner2 *= hd[i];
-      chunk[1] = std::max<std::uint64_t>(1, std::min<std::uint64_t>(hd[1], target / std::max<std::uint64_t>(1, inner2)));
+      chunk[1] =
+          std::max<std::uint64_t>(1, std::min<std::uint64_t>(hd[1], target / std::max<std::uint64_t>(1, inner2)));
     } else {
       chunk[0] = std::max<std::uint64_t>(1, std::min<std::uint64_t>(hd[0], target / std::max<std::uint64_t>(1, inner)));
     }
@@ -394,7 +399,8 @@ bool Reader::has_attr(const std::string& object, const std::string& name) const 
   if (!exists(object)) return false;
   Id obj = open_object(impl_->file, object, path_);
   const htri_t e = H5Aexists(obj, name.c_str());
-  if (e < 0) throw Error(fmt::format("{}: cannot look up attribute '{}' of {}: {}", path_, name, object, read_failure()));
+  if (e < 0)
+    throw Error(fmt::format("{}: cannot look up attribute '{}' of {}: {}", path_, name, object, read_failure()));
   return e > 0;
 }
 
@@ -402,7 +408,8 @@ namespace {
 Id open_attr(hid_t file, const std::string& fname, const std::string& object, const std::string& name) {
   Id obj = open_object(file, object, fname);
   const htri_t e = H5Aexists(obj, name.c_str());
-  if (e < 0) throw Error(fmt::format("{}: cannot look up attribute '{}' of {}: {}", fname, name, object, read_failure()));
+  if (e < 0)
+    throw Error(fmt::format("{}: cannot look up attribute '{}' of {}: {}", fname, name, object, read_failure()));
   if (e == 0) throw Error(fmt::format("{}: attribute '{}' of {} is missing", fname, name, object));
   Id a(H5Aopen(obj, name.c_str(), H5P_DEFAULT), H5Aclose);
   if (a < 0) throw Error(fmt::format("{}: cannot open attribute '{}' of {}: {}", fname, name, object, read_failure()));
@@ -442,7 +449,8 @@ std::string Reader::attr_string(const std::string& object, const std::string& na
     Id mt(H5Tcopy(H5T_C_S1), H5Tclose);
     H5Tset_size(mt, H5T_VARIABLE);
     char* p = nullptr;
-    if (H5Aread(a, mt, &p) < 0) throw Error(fmt::format("{}: cannot read attribute '{}': {}", path_, name, read_failure()));
+    if (H5Aread(a, mt, &p) < 0)
+      throw Error(fmt::format("{}: cannot read attribute '{}': {}", path_, name, read_failure()));
     std::string s = p ? p : "";
     H5free_memory(p);
     return s;
@@ -450,7 +458,8 @@ std::string Reader::attr_string(const std::string& object, const std::string& na
   const std::size_t size = H5Tget_size(t);
   if (size > (1u << 26)) throw Error(fmt::format("{}: attribute '{}' of {} is too large", path_, name, object));
   std::string s(size, '\0');
-  if (H5Aread(a, t, s.data()) < 0) throw Error(fmt::format("{}: cannot read attribute '{}': {}", path_, name, read_failure()));
+  if (H5Aread(a, t, s.data()) < 0)
+    throw Error(fmt::format("{}: cannot read attribute '{}': {}", path_, name, read_failure()));
   s.resize(std::strlen(s.c_str()));
   return s;
 }
@@ -483,8 +492,8 @@ void Reader::require_format(const std::string& format, std::int64_t newest) cons
   if (f != format) throw Error(fmt::format("{}: is a '{}' file, but a '{}' file is needed here", path_, f, format));
   const std::int64_t v = format_version();
   if (v < 1 || v > newest)
-    throw Error(fmt::format("{}: {} format version {} is not supported (this gf reads versions 1 to {})", path_,
-                            format, v, newest));
+    throw Error(fmt::format("{}: {} format version {} is not supported (this gf reads versions 1 to {})", path_, format,
+                            v, newest));
 }
 
 Provenance Reader::provenance() const {
@@ -521,8 +530,8 @@ OpenDataset open_dataset(hid_t file, const std::string& fname, const std::string
   if (o.ds < 0) throw Error(fmt::format("{}: cannot open dataset {}: {}", fname, path, read_failure()));
   o.type = Id(H5Dget_type(o.ds), H5Tclose);
   if (H5Tget_class(o.type) != Type<T>::cls)
-    throw Error(fmt::format("{}: dataset {} holds {} values, {} expected", fname, path, class_name(H5Tget_class(o.type)),
-                            class_name(Type<T>::cls)));
+    throw Error(fmt::format("{}: dataset {} holds {} values, {} expected", fname, path,
+                            class_name(H5Tget_class(o.type)), class_name(Type<T>::cls)));
   o.space = Id(H5Dget_space(o.ds), H5Sclose);
   const int rank = H5Sget_simple_extent_ndims(o.space);
   if (rank < 0 || rank > 8) throw Error(fmt::format("{}: dataset {} has a bad rank", fname, path));
@@ -555,7 +564,8 @@ void check_storage(const OpenDataset& o, const std::string& fname, const std::st
     std::vector<hsize_t> chunk(static_cast<std::size_t>(std::max(rank, 0)));
     std::uint64_t expected = 1;
     if (rank == static_cast<int>(o.dims.size()) && H5Pget_chunk(dcpl, rank, chunk.data()) == rank) {
-      for (std::size_t i = 0; i < chunk.size(); ++i) expected *= chunk[i] > 0 ? (o.dims[i] + chunk[i] - 1) / chunk[i] : 0;
+      for (std::size_t i = 0; i < chunk.size(); ++i)
+        expected *= chunk[i] > 0 ? (o.dims[i] + chunk[i] - 1) / chunk[i] : 0;
       hsize_t written = 0;
       stored = expected > 0 && H5Dget_num_chunks(o.ds, o.space, &written) >= 0 && written == expected;
     }
@@ -567,13 +577,13 @@ void check_storage(const OpenDataset& o, const std::string& fname, const std::st
   }
   H5Eclear2(H5E_DEFAULT);
   if (!stored)
-    throw Error(fmt::format("{}: dataset {} {} is not fully stored in the file (damaged, or not written by gf)", fname, path,
-                            dims_text(o.dims)));
+    throw Error(fmt::format("{}: dataset {} {} is not fully stored in the file (damaged, or not written by gf)", fname,
+                            path, dims_text(o.dims)));
   const double bytes = static_cast<double>(total) * sizeof(T);
   const std::int64_t available = available_memory_bytes();
   if (available > 0 && bytes > static_cast<double>(available))
-    throw Error(fmt::format("{}: dataset {} {} needs {}, more than the {} of memory available", fname, path, dims_text(o.dims),
-                            format_bytes(bytes), format_bytes(static_cast<double>(available))));
+    throw Error(fmt::format("{}: dataset {} {} needs {}, more than the {} of memory available", fname, path,
+                            dims_text(o.dims), format_bytes(bytes), format_bytes(static_cast<double>(available))));
 }
 }  // namespace
 
@@ -617,7 +627,8 @@ std::vector<T> Reader::read_shape(const std::string& path, const Dims& expected)
     bool ok = actual.size() == expected.size();
     for (std::size_t i = 0; ok && i < actual.size(); ++i) ok = expected[i] == any_extent || expected[i] == actual[i];
     if (!ok)
-      throw Error(fmt::format("{}: dataset {} has shape {}, expected {}", path_, path, dims_text(actual), dims_text(expected)));
+      throw Error(
+          fmt::format("{}: dataset {} has shape {}, expected {}", path_, path, dims_text(actual), dims_text(expected)));
   }
   return read<T>(path, &d);
 }
@@ -654,17 +665,16 @@ std::vector<T> Reader::read_slab(const std::string& path, const Dims& offset, co
   read_into(o, path_, path, mspace, o.space, v.data());
   if constexpr (std::is_floating_point_v<T>) {
     for (std::size_t i = 0; i < v.size(); ++i)
-      if (!std::isfinite(v[i]))
-        throw Error(fmt::format("{}: dataset {} holds a non-finite value", path_, path));
+      if (!std::isfinite(v[i])) throw Error(fmt::format("{}: dataset {} holds a non-finite value", path_, path));
   }
   return v;
 }
 
-#define GF_H5_INSTANTIATE(T)                                                                              \
-  template void Writer::write<T>(const std::string&, const T*, const Dims&, const DatasetOptions&);       \
-  template std::vector<T> Reader::read<T>(const std::string&, Dims*) const;                              \
-  template std::vector<T> Reader::read_shape<T>(const std::string&, const Dims&) const;                  \
-  template RowMajor<T> Reader::read_matrix<T>(const std::string&, std::int64_t, std::int64_t) const;     \
+#define GF_H5_INSTANTIATE(T)                                                                         \
+  template void Writer::write<T>(const std::string&, const T*, const Dims&, const DatasetOptions&);  \
+  template std::vector<T> Reader::read<T>(const std::string&, Dims*) const;                          \
+  template std::vector<T> Reader::read_shape<T>(const std::string&, const Dims&) const;              \
+  template RowMajor<T> Reader::read_matrix<T>(const std::string&, std::int64_t, std::int64_t) const; \
   template std::vector<T> Reader::read_slab<T>(const std::string&, const Dims&, const Dims&) const;
 GF_H5_INSTANTIATE(double)
 GF_H5_INSTANTIATE(float)
@@ -679,14 +689,26 @@ std::string json_quote(const std::string& s) {
   std::string out = "\"";
   for (char c : s) {
     switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\t': out += "\\t"; break;
-      case '\r': out += "\\r"; break;
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      case '\r':
+        out += "\\r";
+        break;
       default:
-        if (static_cast<unsigned char>(c) < 0x20) out += fmt::format("\\u{:04x}", c);
-        else out += c;
+        if (static_cast<unsigned char>(c) < 0x20)
+          out += fmt::format("\\u{:04x}", c);
+        else
+          out += c;
     }
   }
   return out + "\"";
@@ -696,11 +718,15 @@ JsonObject& JsonObject::add_raw(const std::string& key, const std::string& json)
   body_ += (body_.empty() ? "" : ", ") + json_quote(key) + ": " + json;
   return *this;
 }
-JsonObject& JsonObject::add(const std::string& key, const std::string& value) { return add_raw(key, json_quote(value)); }
+JsonObject& JsonObject::add(const std::string& key, const std::string& value) {
+  return add_raw(key, json_quote(value));
+}
 JsonObject& JsonObject::add(const std::string& key, double value) {
   return add_raw(key, std::isfinite(value) ? fmt::format("{}", value) : std::string("null"));
 }
-JsonObject& JsonObject::add(const std::string& key, std::int64_t value) { return add_raw(key, fmt::format("{}", value)); }
+JsonObject& JsonObject::add(const std::string& key, std::int64_t value) {
+  return add_raw(key, fmt::format("{}", value));
+}
 JsonObject& JsonObject::add(const std::string& key, bool value) { return add_raw(key, value ? "true" : "false"); }
 JsonObject& JsonObject::add(const std::string& key, const std::vector<std::string>& values) {
   std::string a = "[";

@@ -20,11 +20,11 @@ using Dims = std::vector<std::uint64_t>;
 
 // Root attributes of every gf file.
 struct Provenance {
-  std::string format;        // e.g. "gf-mesh"
-  std::int64_t version = 0;  // format_version
-  std::string writer;        // tool and version, e.g. "gf-subdivide 0.1.0"
-  std::string command_line;  // as typed
-  std::string parameters;    // JSON object with the tool's resolved parameters
+  std::string format;                                       // e.g. "gf-mesh"
+  std::int64_t version = 0;                                 // format_version
+  std::string writer;                                       // tool and version, e.g. "gf-subdivide 0.1.0"
+  std::string command_line;                                 // as typed
+  std::string parameters;                                   // JSON object with the tool's resolved parameters
   std::vector<std::pair<std::string, std::string>> inputs;  // (file name, sha256 hex) of each input
 };
 
@@ -62,9 +62,13 @@ class Writer {
   }
 
   void attr(const std::string& object, const std::string& name, const std::string& value);
-  void attr(const std::string& object, const std::string& name, const char* value) { attr(object, name, std::string(value)); }
+  void attr(const std::string& object, const std::string& name, const char* value) {
+    attr(object, name, std::string(value));
+  }
   void attr(const std::string& object, const std::string& name, std::int64_t value);
-  void attr(const std::string& object, const std::string& name, int value) { attr(object, name, static_cast<std::int64_t>(value)); }
+  void attr(const std::string& object, const std::string& name, int value) {
+    attr(object, name, static_cast<std::int64_t>(value));
+  }
   void attr(const std::string& object, const std::string& name, double value);
   void attr(const std::string& object, const std::string& name, const std::vector<std::int64_t>& value);
   void attr(const std::string& object, const std::string& name, const std::vector<double>& value);

@@ -11,7 +11,8 @@ namespace gf::formats {
 
 const HierLevel& HierGreensFile::at(int l) const {
   if (l < 0 || l >= static_cast<int>(levels.size()))
-    throw Error(fmt::format("hierarchical GFs: level {} is outside 0..{} (the levels stored)", l, static_cast<int>(levels.size()) - 1));
+    throw Error(fmt::format("hierarchical GFs: level {} is outside 0..{} (the levels stored)", l,
+                            static_cast<int>(levels.size()) - 1));
   return levels[static_cast<std::size_t>(l)];
 }
 
@@ -26,7 +27,9 @@ HierarchicalBasis hierarchical_basis(const HierGreensFile& h) {
 namespace {
 std::string level_group(int l) { return fmt::format("/hierarchy/level_{}", l); }
 
-const char* storage_name(const HierGreensFile& h) { return h.dense ? "dense-float64" : sparse_storage_name(h.quantize_bits); }
+const char* storage_name(const HierGreensFile& h) {
+  return h.dense ? "dense-float64" : sparse_storage_name(h.quantize_bits);
+}
 }  // namespace
 
 void write_hier_greens_file(const std::string& path, const HierGreensFile& h, h5::Provenance provenance) {
@@ -52,11 +55,14 @@ void write_hier_greens_file(const std::string& path, const HierGreensFile& h, h5
     w.attr(g, "level", static_cast<std::int64_t>(lev.level));
     w.attr(g, "num_columns", static_cast<std::int64_t>(lev.column_vertices.size()));
     w.write(g + "/column_vertices", lev.column_vertices);
-    w.write(g + "/phi_integral", lev.phi_integral.data(), h5::Dims{static_cast<std::uint64_t>(lev.phi_integral.size())});
+    w.write(g + "/phi_integral", lev.phi_integral.data(),
+            h5::Dims{static_cast<std::uint64_t>(lev.phi_integral.size())});
     if (h.dense) {
-      w.write(g + "/xi", lev.xi.data(), h5::Dims{static_cast<std::uint64_t>(lev.xi.cols()), static_cast<std::uint64_t>(lev.xi.rows())});
+      w.write(g + "/xi", lev.xi.data(),
+              h5::Dims{static_cast<std::uint64_t>(lev.xi.cols()), static_cast<std::uint64_t>(lev.xi.rows())});
     } else {
-      write_sparse_block_group(w, g, lev.sparse, h.quantize_bits, lev.quantised, lev.counts, L, StorageAttributes::in_parent);
+      write_sparse_block_group(w, g, lev.sparse, h.quantize_bits, lev.quantised, lev.counts, L,
+                               StorageAttributes::in_parent);
     }
   }
   w.commit();
@@ -71,10 +77,12 @@ HierGreensFile read_hier_greens(const h5::Reader& r) {
   const std::string& path = r.name();
   const std::string kind = r.format();
   if (kind != hier_greens_format)
-    throw Error(fmt::format("{}: is a '{}' file, not a '{}' file: it holds no hierarchy of Green's functions (make one with gf-hier)",
-                            path, kind, hier_greens_format));
+    throw Error(fmt::format(
+        "{}: is a '{}' file, not a '{}' file: it holds no hierarchy of Green's functions (make one with gf-hier)", path,
+        kind, hier_greens_format));
   r.require_format(hier_greens_format, hier_greens_format_version);
-  if (!r.exists("/hierarchy")) throw Error(fmt::format("{}: no /hierarchy group: the file holds no hierarchy (make one with gf-hier)", path));
+  if (!r.exists("/hierarchy"))
+    throw Error(fmt::format("{}: no /hierarchy group: the file holds no hierarchy (make one with gf-hier)", path));
   HierGreensFile h;
   h.greens = read_greens_groups(r, false, false);
   if (!r.exists("/wavelet")) throw Error(fmt::format("{}: no /wavelet group", path));
@@ -88,13 +96,15 @@ HierGreensFile read_hier_greens(const h5::Reader& r) {
   const int L = h.greens.mesh.mesh.levels;
   const std::int64_t top = r.attr_int("/hierarchy", "top_level"), num = r.attr_int("/hierarchy", "num_levels");
   if (top < 0 || top > L || num != top + 1 || top != h.greens.level)
-    throw Error(fmt::format("{}: /hierarchy top_level {} and num_levels {} do not fit a mesh of {} levels (/greens level {})", path, top,
-                            num, L, h.greens.level));
+    throw Error(
+        fmt::format("{}: /hierarchy top_level {} and num_levels {} do not fit a mesh of {} levels (/greens level {})",
+                    path, top, num, L, h.greens.level));
   h.top_level = static_cast<int>(top);
   const std::string storage = r.attr_string("/hierarchy", "storage");
   h.dense = storage == "dense-float64";
   h.epsilon = r.attr_double("/hierarchy", "epsilon");
-  if (!(h.epsilon >= 0) || !std::isfinite(h.epsilon)) throw Error(fmt::format("{}: /hierarchy epsilon is {}", path, h.epsilon));
+  if (!(h.epsilon >= 0) || !std::isfinite(h.epsilon))
+    throw Error(fmt::format("{}: /hierarchy epsilon is {}", path, h.epsilon));
   h.quantize_bits = static_cast<int>(r.attr_int("/hierarchy", "quantize_bits"));
   const bool known_bits = h.quantize_bits == 0 || h.quantize_bits == 8 || h.quantize_bits == 16;
   const char* expected = h.dense ? "dense-float64" : known_bits ? sparse_storage_name(h.quantize_bits) : "";
@@ -112,15 +122,19 @@ HierGreensFile read_hier_greens(const h5::Reader& r) {
     if (!r.exists(g)) throw Error(fmt::format("{}: no {} group (the hierarchy must hold levels 0..{})", path, g, top));
     lev.column_vertices = r.read<std::int32_t>(g + "/column_vertices");
     if (lev.column_vertices != H.level_vertices(l))
-      throw Error(fmt::format("{}: {}/column_vertices are not the {} free vertices of level {}", path, g, H.count(l), l));
+      throw Error(
+          fmt::format("{}: {}/column_vertices are not the {} free vertices of level {}", path, g, H.count(l), l));
     const std::int64_t c = static_cast<std::int64_t>(lev.column_vertices.size());
     const auto a = r.read_shape<double>(g + "/phi_integral", {static_cast<std::uint64_t>(c)});
     lev.phi_integral = Eigen::Map<const Eigen::VectorXd>(a.data(), c);
     const Eigen::VectorXd expect = H.integrals(l, h.greens.nodal_area);
-    if (!lev.phi_integral.allFinite() || (lev.phi_integral - expect).cwiseAbs().maxCoeff() > 1e-9 * expect.cwiseAbs().maxCoeff())
-      throw Error(fmt::format("{}: {}/phi_integral are not the integrals of the {} hierarchical basis", path, g, to_string(h.filter)));
+    if (!lev.phi_integral.allFinite() ||
+        (lev.phi_integral - expect).cwiseAbs().maxCoeff() > 1e-9 * expect.cwiseAbs().maxCoeff())
+      throw Error(fmt::format("{}: {}/phi_integral are not the integrals of the {} hierarchical basis", path, g,
+                              to_string(h.filter)));
     if (h.dense) {
-      const std::vector<double> v = r.read_shape<double>(g + "/xi", {static_cast<std::uint64_t>(3 * c), static_cast<std::uint64_t>(3 * n)});
+      const std::vector<double> v =
+          r.read_shape<double>(g + "/xi", {static_cast<std::uint64_t>(3 * c), static_cast<std::uint64_t>(3 * n)});
       lev.xi = Eigen::Map<const Eigen::MatrixXd>(v.data(), 3 * n, 3 * c);
       if (!lev.xi.allFinite()) throw Error(fmt::format("{}: {}/xi holds a value that is not finite", path, g));
     } else {

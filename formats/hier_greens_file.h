@@ -45,13 +45,13 @@ struct HierGreensFile {
   // /mesh, /support, /material, /greens as in gf-sparse-greens: no xi, no responses;
   // body_force = B~ = W B (float64) in BOTH storages; column_vertices and level = the top level's.
   GreensFile greens;
-  WaveletScheme scheme = WaveletScheme::lifted_linear;       // W (rows)
+  WaveletScheme scheme = WaveletScheme::lifted_linear;  // W (rows)
   LiftingIntegrals integrals = LiftingIntegrals::refinable;
-  HierarchicalFilter filter = HierarchicalFilter::linear;    // H_l (columns)
-  bool dense = false;        // storage: dense float64 Ξ[l] instead of thresholded W Ξ[l]
-  double epsilon = 0;        // sparse storage
-  int quantize_bits = 0;     // sparse storage: 0 (float32 blocks), 8 or 16
-  int top_level = 0;         // the finest level stored (L for a finest input)
+  HierarchicalFilter filter = HierarchicalFilter::linear;  // H_l (columns)
+  bool dense = false;             // storage: dense float64 Ξ[l] instead of thresholded W Ξ[l]
+  double epsilon = 0;             // sparse storage
+  int quantize_bits = 0;          // sparse storage: 0 (float32 blocks), 8 or 16
+  int top_level = 0;              // the finest level stored (L for a finest input)
   std::vector<HierLevel> levels;  // levels[l] for l = 0..top_level
 
   const HierLevel& at(int l) const;  // throws gf::Error naming the range for a level not stored

@@ -110,9 +110,11 @@ MeshFile read_mesh_groups(const h5::Reader& r) {
     const int lv = mm.level_of(v);
     const std::int64_t coarse = mm.level_count[lv - 1];
     for (std::int32_t x : {s.a, s.b})
-      if (x < 0 || x >= coarse) throw Error(fmt::format("{}: /mesh/odd_parents of vertex {} are out of range", name, v));
+      if (x < 0 || x >= coarse)
+        throw Error(fmt::format("{}: /mesh/odd_parents of vertex {} are out of range", name, v));
     for (std::int32_t x : {s.c, s.d, s.e, s.f, s.g, s.h})
-      if (x < -1 || x >= coarse) throw Error(fmt::format("{}: /mesh/butterfly_stencil of vertex {} is out of range", name, v));
+      if (x < -1 || x >= coarse)
+        throw Error(fmt::format("{}: /mesh/butterfly_stencil of vertex {} is out of range", name, v));
   }
   for (int l = 0; l <= L; ++l) {
     const std::string g = fmt::format("/mesh/level_{}/faces", l);

@@ -29,7 +29,8 @@ std::vector<std::int16_t> merge_quantised(const QuantisedGreens& Q) {
   v.reserve(Q.free.values.size() + Q.fixed.values.size());
   for (std::int64_t j = 0; j < Q.free.block_cols(); ++j) {
     v.insert(v.end(), Q.free.values.begin() + 9 * Q.free.col_ptr[j], Q.free.values.begin() + 9 * Q.free.col_ptr[j + 1]);
-    v.insert(v.end(), Q.fixed.values.begin() + 9 * Q.fixed.col_ptr[j], Q.fixed.values.begin() + 9 * Q.fixed.col_ptr[j + 1]);
+    v.insert(v.end(), Q.fixed.values.begin() + 9 * Q.fixed.col_ptr[j],
+             Q.fixed.values.begin() + 9 * Q.fixed.col_ptr[j + 1]);
   }
   return v;
 }
@@ -65,12 +66,14 @@ SparseBlockColumns read_block_structure(const h5::Reader& r, const std::string& 
   all.col_ptr = r.read_shape<std::int64_t>(group + "/col_ptr", {static_cast<std::uint64_t>(c + 1)});
   if (all.col_ptr.front() != 0) throw Error(fmt::format("{}: {}/col_ptr must start at 0", path, group));
   for (std::int64_t j = 0; j < c; ++j)
-    if (all.col_ptr[j + 1] < all.col_ptr[j]) throw Error(fmt::format("{}: {}/col_ptr decreases at column {}", path, group, j));
+    if (all.col_ptr[j + 1] < all.col_ptr[j])
+      throw Error(fmt::format("{}: {}/col_ptr decreases at column {}", path, group, j));
   const std::uint64_t nnz = static_cast<std::uint64_t>(all.col_ptr.back());
   all.row = r.read_shape<std::int32_t>(group + "/row", {nnz});
   for (std::int64_t j = 0; j < c; ++j)
     for (std::int64_t k = all.col_ptr[j]; k < all.col_ptr[j + 1]; ++k) {
-      if (all.row[k] < 0 || all.row[k] >= n) throw Error(fmt::format("{}: {}/row holds row block {} of {}", path, group, all.row[k], n));
+      if (all.row[k] < 0 || all.row[k] >= n)
+        throw Error(fmt::format("{}: {}/row holds row block {} of {}", path, group, all.row[k], n));
       if (k > all.col_ptr[j] && all.row[k] <= all.row[k - 1])
         throw Error(fmt::format("{}: {}/row is not ascending in column {}", path, group, j));
     }
@@ -78,7 +81,8 @@ SparseBlockColumns read_block_structure(const h5::Reader& r, const std::string& 
 }
 
 // The offset-binary integers of `group`, as signed q in [-qmax, qmax] (9 per block).
-std::vector<std::int16_t> read_quantised_values(const h5::Reader& r, const std::string& group, std::uint64_t nnz, int quantize_bits) {
+std::vector<std::int16_t> read_quantised_values(const h5::Reader& r, const std::string& group, std::uint64_t nnz,
+                                                int quantize_bits) {
   std::vector<std::int16_t> q(static_cast<std::size_t>(9 * nnz));
   const int off = 1 << (quantize_bits - 1), qmax = off - 1;
   if (quantize_bits == 8) {
@@ -89,7 +93,8 @@ std::vector<std::int16_t> read_quantised_values(const h5::Reader& r, const std::
     for (std::size_t k = 0; k < v.size(); ++k) q[k] = static_cast<std::int16_t>(static_cast<int>(v[k]) - off);
   }
   for (auto x : q)
-    if (x < -qmax || x > qmax) throw Error(fmt::format("{}: {}/quantised_blocks holds {} beyond +-{}", r.name(), group, x, qmax));
+    if (x < -qmax || x > qmax)
+      throw Error(fmt::format("{}: {}/quantised_blocks holds {} beyond +-{}", r.name(), group, x, qmax));
   return q;
 }
 
@@ -151,8 +156,8 @@ void write_sparse_block_group(h5::Writer& w, const std::string& group, const Spa
     write_quantised(w, group, quantised, quantize_bits, bdims, all.block_cols());
 }
 
-void read_sparse_block_group(const h5::Reader& r, const std::string& group, const SparseBlockShape& shape, int quantize_bits,
-                             SparseGreens& sparse, QuantisedGreens& quantised) {
+void read_sparse_block_group(const h5::Reader& r, const std::string& group, const SparseBlockShape& shape,
+                             int quantize_bits, SparseGreens& sparse, QuantisedGreens& quantised) {
   const std::string& path = r.name();
   auto stat = [&](const char* name) {
     auto v = r.attr_ints(group, name);

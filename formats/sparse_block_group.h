@@ -43,7 +43,7 @@ void write_sparse_block_group(h5::Writer& w, const std::string& group, const Spa
 // sparse.epsilon and sparse.scheme are left as they are. Throws gf::Error naming the file and
 // group for stats of the wrong length, column pointers that do not start at 0 or decrease, rows
 // out of range or not ascending, values not finite, integers beyond ±qmax and negative scales.
-void read_sparse_block_group(const h5::Reader& r, const std::string& group, const SparseBlockShape& shape, int quantize_bits,
-                             SparseGreens& sparse, QuantisedGreens& quantised);
+void read_sparse_block_group(const h5::Reader& r, const std::string& group, const SparseBlockShape& shape,
+                             int quantize_bits, SparseGreens& sparse, QuantisedGreens& quantised);
 
 }  // namespace gf::formats

@@ -20,10 +20,10 @@ struct SparseGreensFile {
   GreensFile greens;  // no xi and no responses; body_force holds B~ = W B (float64)
   WaveletScheme scheme = WaveletScheme::lifted_linear;
   LiftingIntegrals integrals = LiftingIntegrals::refinable;
-  SparseGreens sparse;       // kept blocks per domain (dequantised when quantised), ε and per-level stats
-  int quantize_bits = 0;     // 0: float32 blocks; 8 or 16: `quantised` is what is stored
+  SparseGreens sparse;    // kept blocks per domain (dequantised when quantised), ε and per-level stats
+  int quantize_bits = 0;  // 0: float32 blocks; 8 or 16: `quantised` is what is stored
   QuantisedGreens quantised;
-  GreensFigures counts;      // kept / dense blocks of the free-free block and the fixed rows
+  GreensFigures counts;  // kept / dense blocks of the free-free block and the fixed rows
 };
 
 // Made from a wavelet GF file by threshold_wavelet_model() (gf/models/compressed_models.h).

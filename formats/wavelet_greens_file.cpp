@@ -10,7 +10,8 @@ DomainWavelets domain_wavelets(const WaveletGreensFile& w) {
   return DomainWavelets(w.greens.mesh.mesh, *w.greens.mesh.support, w.scheme, w.integrals);
 }
 
-void write_wavelet_group(h5::Writer& w, WaveletScheme scheme, LiftingIntegrals integrals, const std::string& transformed) {
+void write_wavelet_group(h5::Writer& w, WaveletScheme scheme, LiftingIntegrals integrals,
+                         const std::string& transformed) {
   w.create_group("/wavelet");
   w.attr("/wavelet", "scheme", std::string(to_string(scheme)));
   w.attr("/wavelet", "lifting_integrals", std::string(to_string(integrals)));
@@ -32,7 +33,8 @@ void write_wavelet_greens_file(const std::string& path, const WaveletGreensFile&
   h5::Writer w(path);
   w.write_provenance(provenance);
   write_greens_groups(w, wf.greens, true);
-  write_wavelet_group(w, wf.scheme, wf.integrals, "/greens/xi, /greens/body_force, /greens/responses: W = blockdiag(W_free, W_fixed) on the rows");
+  write_wavelet_group(w, wf.scheme, wf.integrals,
+                      "/greens/xi, /greens/body_force, /greens/responses: W = blockdiag(W_free, W_fixed) on the rows");
   w.write_matrix("/wavelet/reference_max", wf.reference_max);
   w.commit();
 }

@@ -34,12 +34,12 @@ DomainWavelets domain_wavelets(const WaveletGreensFile& w);
 // The /wavelet group's attributes, shared by the kinds that store wavelet coefficients: the
 // scheme, the lifting integrals and `transformed` (what the file holds transformed, for a reader).
 // Reading throws gf::Error "<file>: /wavelet: ..." for a name it does not know.
-void write_wavelet_group(h5::Writer& w, WaveletScheme scheme, LiftingIntegrals integrals, const std::string& transformed);
+void write_wavelet_group(h5::Writer& w, WaveletScheme scheme, LiftingIntegrals integrals,
+                         const std::string& transformed);
 void read_wavelet_group(const h5::Reader& r, WaveletScheme& scheme, LiftingIntegrals& integrals);
 
 void write_wavelet_greens_file(const std::string& path, const WaveletGreensFile& w, h5::Provenance provenance);
 WaveletGreensFile read_wavelet_greens_file(const std::string& path, bool read_columns = true);
 WaveletGreensFile read_wavelet_greens(const h5::Reader& r, bool read_columns = true);  // from an open file
-
 
 }  // namespace gf::formats

@@ -48,7 +48,8 @@ void check_reply(const std::string& line, std::int64_t number, const std::string
     if (first_end + 1 != reply.size()) bad_reply(line, reply, "an error reply spans several lines");
     return;
   }
-  if (head != "ok" && head.rfind("ok ", 0) != 0) bad_reply(line, reply, "reply starts with neither 'ok' nor 'error LINE: '");
+  if (head != "ok" && head.rfind("ok ", 0) != 0)
+    bad_reply(line, reply, "reply starts with neither 'ok' nor 'error LINE: '");
   std::size_t lines = 0;
   for (char c : reply) lines += c == '\n';
   std::size_t expected = 1;

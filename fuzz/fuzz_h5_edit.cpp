@@ -29,9 +29,9 @@ struct Value {
   H5T_class_t cls = H5T_INTEGER;  // H5T_INTEGER, H5T_FLOAT or H5T_STRING
   std::size_t size = 1;           // bytes per element
   bool is_signed = true;
-  bool scalar = false;            // H5S_SCALAR (attributes)
+  bool scalar = false;  // H5S_SCALAR (attributes)
   std::vector<hsize_t> dims;
-  bool unwritten = false;         // dataset created but never written (fill values, no storage)
+  bool unwritten = false;  // dataset created but never written (fill values, no storage)
   std::vector<unsigned char> bytes;
   std::uint64_t points() const {
     if (scalar) return 1;
@@ -49,7 +49,7 @@ struct Attr {
 struct Object {
   std::string path;  // "/" for the root
   bool group = true;
-  Value v;           // datasets
+  Value v;  // datasets
   std::vector<Attr> attrs;
 };
 
@@ -59,10 +59,14 @@ hid_t memory_type(const Value& v) {
   if (v.cls == H5T_FLOAT) return v.size == 4 ? H5T_NATIVE_FLOAT : H5T_NATIVE_DOUBLE;
   if (v.cls == H5T_INTEGER) {
     switch (v.size) {
-      case 1: return v.is_signed ? H5T_NATIVE_INT8 : H5T_NATIVE_UINT8;
-      case 2: return v.is_signed ? H5T_NATIVE_INT16 : H5T_NATIVE_UINT16;
-      case 4: return v.is_signed ? H5T_NATIVE_INT32 : H5T_NATIVE_UINT32;
-      default: return v.is_signed ? H5T_NATIVE_INT64 : H5T_NATIVE_UINT64;
+      case 1:
+        return v.is_signed ? H5T_NATIVE_INT8 : H5T_NATIVE_UINT8;
+      case 2:
+        return v.is_signed ? H5T_NATIVE_INT16 : H5T_NATIVE_UINT16;
+      case 4:
+        return v.is_signed ? H5T_NATIVE_INT32 : H5T_NATIVE_UINT32;
+      default:
+        return v.is_signed ? H5T_NATIVE_INT64 : H5T_NATIVE_UINT64;
     }
   }
   return -1;
@@ -72,10 +76,14 @@ hid_t file_type(const Value& v) {  // caller closes string types only (see is_st
   if (v.cls == H5T_FLOAT) return v.size == 4 ? H5T_IEEE_F32LE : H5T_IEEE_F64LE;
   if (v.cls == H5T_INTEGER) {
     switch (v.size) {
-      case 1: return v.is_signed ? H5T_STD_I8LE : H5T_STD_U8LE;
-      case 2: return v.is_signed ? H5T_STD_I16LE : H5T_STD_U16LE;
-      case 4: return v.is_signed ? H5T_STD_I32LE : H5T_STD_U32LE;
-      default: return v.is_signed ? H5T_STD_I64LE : H5T_STD_U64LE;
+      case 1:
+        return v.is_signed ? H5T_STD_I8LE : H5T_STD_U8LE;
+      case 2:
+        return v.is_signed ? H5T_STD_I16LE : H5T_STD_U16LE;
+      case 4:
+        return v.is_signed ? H5T_STD_I32LE : H5T_STD_U32LE;
+      default:
+        return v.is_signed ? H5T_STD_I64LE : H5T_STD_U64LE;
     }
   }
   const hid_t t = H5Tcopy(H5T_C_S1);
@@ -248,7 +256,9 @@ struct Target {
   int attr;  // -1: the object itself
 };
 
-Value& value_of(Tree& t, const Target& x) { return x.attr < 0 ? t[x.object].v : t[x.object].attrs[static_cast<std::size_t>(x.attr)].v; }
+Value& value_of(Tree& t, const Target& x) {
+  return x.attr < 0 ? t[x.object].v : t[x.object].attrs[static_cast<std::size_t>(x.attr)].v;
+}
 
 std::vector<Target> targets(const Tree& t) {
   std::vector<Target> out;
@@ -294,20 +304,29 @@ void put_number(Value& v, std::uint64_t index, double real, std::int64_t integer
 
 hsize_t pick_extent(FuzzedDataProvider& in, hsize_t original, bool dataset) {
   switch (in.ConsumeIntegralInRange<int>(0, 7)) {
-    case 0: return original;
-    case 1: return original + 1;
-    case 2: return original > 0 ? original - 1 : 0;
-    case 3: return 0;
-    case 4: return in.ConsumeIntegralInRange<hsize_t>(1, 3);
-    case 5: return in.ConsumeIntegralInRange<hsize_t>(0, 200);
-    case 6: return dataset ? (hsize_t{1} << in.ConsumeIntegralInRange<int>(20, 40)) : original * 2;
-    default: return original * 3;
+    case 0:
+      return original;
+    case 1:
+      return original + 1;
+    case 2:
+      return original > 0 ? original - 1 : 0;
+    case 3:
+      return 0;
+    case 4:
+      return in.ConsumeIntegralInRange<hsize_t>(1, 3);
+    case 5:
+      return in.ConsumeIntegralInRange<hsize_t>(0, 200);
+    case 6:
+      return dataset ? (hsize_t{1} << in.ConsumeIntegralInRange<int>(20, 40)) : original * 2;
+    default:
+      return original * 3;
   }
 }
 
-const char* const kOptionalNames[] = {"level",  "filter", "responses", "traction", "microseconds", "body_force",
-                                      "body_force_origin", "xi", "fit", "quantised_blocks", "scale", "blocks",
-                                      "support", "count", "nodal_area", "faces", "quantize_bits"};
+const char* const kOptionalNames[] = {
+    "level",      "filter", "responses",        "traction", "microseconds", "body_force", "body_force_origin",
+    "xi",         "fit",    "quantised_blocks", "scale",    "blocks",       "support",    "count",
+    "nodal_area", "faces",  "quantize_bits"};
 
 void edit(Tree& tree, FuzzedDataProvider& in) {
   const int ops = in.ConsumeIntegralInRange<int>(1, 8);
@@ -327,16 +346,18 @@ void edit(Tree& tree, FuzzedDataProvider& in) {
           const std::string& p = tree[x.object].path;
           const std::string parent = p.substr(0, std::max<std::size_t>(1, p.rfind('/')));
           if (parent == "/") break;
-          tree.erase(std::remove_if(tree.begin(), tree.end(),
-                                    [&](const Object& o) { return o.path == parent || o.path.rfind(parent + "/", 0) == 0; }),
-                     tree.end());
+          tree.erase(
+              std::remove_if(tree.begin(), tree.end(),
+                             [&](const Object& o) { return o.path == parent || o.path.rfind(parent + "/", 0) == 0; }),
+              tree.end());
         }
         break;
       }
       case 1: {  // reshape
         const int rank = in.ConsumeIntegralInRange<int>(dataset ? 0 : 0, 3);
         std::vector<hsize_t> dims;
-        for (int i = 0; i < rank; ++i) dims.push_back(pick_extent(in, i < static_cast<int>(v.dims.size()) ? v.dims[i] : 1, dataset));
+        for (int i = 0; i < rank; ++i)
+          dims.push_back(pick_extent(in, i < static_cast<int>(v.dims.size()) ? v.dims[i] : 1, dataset));
         if (!dataset && rank == 0) {
           v.scalar = true;
           v.dims.clear();
@@ -349,15 +370,45 @@ void edit(Tree& tree, FuzzedDataProvider& in) {
         break;
       }
       case 2: {  // a special value
-        static const double reals[] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity(),
-                                       -std::numeric_limits<double>::infinity(), 0.0, -0.0, 1e308, -1e308, 1e-310, 1.0,
-                                       -1.0, 0.5, 3.0, 1e30, -1e-30};
-        const std::int64_t ints[] = {0, -1, 1, 2, 3, 12, 13, 41, 42, 43, 127, 255, 65535, INT32_MAX, INT32_MIN,
-                                     static_cast<std::int64_t>(v.points()), INT64_MAX, INT64_MIN, std::int64_t{1} << 40};
+        static const double reals[] = {std::numeric_limits<double>::quiet_NaN(),
+                                       std::numeric_limits<double>::infinity(),
+                                       -std::numeric_limits<double>::infinity(),
+                                       0.0,
+                                       -0.0,
+                                       1e308,
+                                       -1e308,
+                                       1e-310,
+                                       1.0,
+                                       -1.0,
+                                       0.5,
+                                       3.0,
+                                       1e30,
+                                       -1e-30};
+        const std::int64_t ints[] = {0,
+                                     -1,
+                                     1,
+                                     2,
+                                     3,
+                                     12,
+                                     13,
+                                     41,
+                                     42,
+                                     43,
+                                     127,
+                                     255,
+                                     65535,
+                                     INT32_MAX,
+                                     INT32_MIN,
+                                     static_cast<std::int64_t>(v.points()),
+                                     INT64_MAX,
+                                     INT64_MIN,
+                                     std::int64_t{1} << 40};
         const std::uint64_t index = in.ConsumeIntegral<std::uint64_t>();
         const bool random = in.ConsumeBool();
-        const double real = random ? in.ConsumeFloatingPoint<double>() : reals[in.ConsumeIntegralInRange<std::size_t>(0, 13)];
-        const std::int64_t integer = random ? in.ConsumeIntegral<std::int64_t>() : ints[in.ConsumeIntegralInRange<std::size_t>(0, 18)];
+        const double real =
+            random ? in.ConsumeFloatingPoint<double>() : reals[in.ConsumeIntegralInRange<std::size_t>(0, 13)];
+        const std::int64_t integer =
+            random ? in.ConsumeIntegral<std::int64_t>() : ints[in.ConsumeIntegralInRange<std::size_t>(0, 18)];
         put_number(v, index, real, integer);
         break;
       }
@@ -367,7 +418,7 @@ void edit(Tree& tree, FuzzedDataProvider& in) {
           std::size_t size;
           bool is_signed;
         };
-        static const K kinds[] = {{H5T_FLOAT, 8, true}, {H5T_FLOAT, 4, true},    {H5T_INTEGER, 4, true},
+        static const K kinds[] = {{H5T_FLOAT, 8, true},   {H5T_FLOAT, 4, true},    {H5T_INTEGER, 4, true},
                                   {H5T_INTEGER, 8, true}, {H5T_INTEGER, 1, false}, {H5T_INTEGER, 2, false},
                                   {H5T_INTEGER, 1, true}, {H5T_INTEGER, 8, false}, {H5T_STRING, 8, true}};
         const K k = kinds[in.ConsumeIntegralInRange<std::size_t>(0, 8)];
@@ -385,14 +436,16 @@ void edit(Tree& tree, FuzzedDataProvider& in) {
         s.resize(v.size, '\0');
         v.unwritten = false;
         v.bytes.clear();
-        for (std::uint64_t i = 0; i < v.points() && v.bytes.size() < (1u << 20); ++i) v.bytes.insert(v.bytes.end(), s.begin(), s.end());
+        for (std::uint64_t i = 0; i < v.points() && v.bytes.size() < (1u << 20); ++i)
+          v.bytes.insert(v.bytes.end(), s.begin(), s.end());
         if (v.bytes.size() != v.points() * v.size) resize_payload(v, v.points(), v.size);
         break;
       }
       case 5: {  // random bytes into the payload
         if (v.bytes.empty()) break;
         const int n = in.ConsumeIntegralInRange<int>(1, 8);
-        for (int i = 0; i < n; ++i) v.bytes[in.ConsumeIntegral<std::size_t>() % v.bytes.size()] = in.ConsumeIntegral<unsigned char>();
+        for (int i = 0; i < n; ++i)
+          v.bytes[in.ConsumeIntegral<std::size_t>() % v.bytes.size()] = in.ConsumeIntegral<unsigned char>();
         break;
       }
       case 6: {  // copy another target's value here (class, shape and payload)
@@ -403,7 +456,8 @@ void edit(Tree& tree, FuzzedDataProvider& in) {
         break;
       }
       case 7: {  // add an object or attribute a reader looks for (optional branches)
-        const std::string name = kOptionalNames[in.ConsumeIntegralInRange<std::size_t>(0, std::size(kOptionalNames) - 1)];
+        const std::string name =
+            kOptionalNames[in.ConsumeIntegralInRange<std::size_t>(0, std::size(kOptionalNames) - 1)];
         const std::size_t owner = in.ConsumeIntegralInRange<std::size_t>(0, tree.size() - 1);
         Value copy = v;
         if (in.ConsumeBool()) {
@@ -425,7 +479,8 @@ void edit(Tree& tree, FuzzedDataProvider& in) {
         if (!dataset) break;
         v.scalar = false;
         if (v.dims.empty()) v.dims = {1};
-        v.dims[in.ConsumeIntegralInRange<std::size_t>(0, v.dims.size() - 1)] = hsize_t{1} << in.ConsumeIntegralInRange<int>(16, 40);
+        v.dims[in.ConsumeIntegralInRange<std::size_t>(0, v.dims.size() - 1)] =
+            hsize_t{1} << in.ConsumeIntegralInRange<int>(16, 40);
         v.unwritten = true;
         v.bytes.clear();
         break;

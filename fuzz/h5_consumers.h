@@ -91,12 +91,20 @@ inline H5Kind kind_from_name(const std::string& name) {
 
 inline void consume(H5Kind kind, const std::string& path) {
   switch (kind) {
-    case H5Kind::mesh: consume_mesh(path); break;
+    case H5Kind::mesh:
+      consume_mesh(path);
+      break;
     case H5Kind::greens:
     case H5Kind::wavelet:
-    case H5Kind::sparse: consume_model(path); break;
-    case H5Kind::frames: consume_frames(path); break;
-    case H5Kind::hier: consume_hierarchy(path); break;
+    case H5Kind::sparse:
+      consume_model(path);
+      break;
+    case H5Kind::frames:
+      consume_frames(path);
+      break;
+    case H5Kind::hier:
+      consume_hierarchy(path);
+      break;
   }
 }
 

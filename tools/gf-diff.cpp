@@ -3,12 +3,13 @@
 #include "tool_main.h"
 
 int main(int argc, char** argv) {
-  CLI::App app{"Compare two gf files: groups, datasets, shapes, values within tolerance, attributes.\n"
-               "Exit 0 when they agree, 1 when they differ (differences on stdout), 2 for usage.\n\n"
-               "Examples:\n"
-               "  gf-diff tests/golden/subdivide_icosahedron_L2.h5 new.h5\n"
-               "  gf-diff --rtol 1e-6 --exclude /timings a.h5 b.h5",
-               "gf-diff"};
+  CLI::App app{
+      "Compare two gf files: groups, datasets, shapes, values within tolerance, attributes.\n"
+      "Exit 0 when they agree, 1 when they differ (differences on stdout), 2 for usage.\n\n"
+      "Examples:\n"
+      "  gf-diff tests/golden/subdivide_icosahedron_L2.h5 new.h5\n"
+      "  gf-diff --rtol 1e-6 --exclude /timings a.h5 b.h5",
+      "gf-diff"};
   std::string a, b;
   gf::h5::DiffOptions opt;
   app.add_option("a", a, "First file")->required();

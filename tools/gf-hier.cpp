@@ -10,56 +10,69 @@
 
 namespace {
 // Verbose: each level's columns (and kept blocks); always: one line for the whole hierarchy.
-void report(const std::string& output, const gf::formats::HierGreensFile& out, const std::string& scheme, double epsilon) {
+void report(const std::string& output, const gf::formats::HierGreensFile& out, const std::string& scheme,
+            double epsilon) {
   for (const gf::formats::HierLevel& lev : out.levels) {
     if (out.dense)
       gf::detail("level {}: {} columns", lev.level, lev.column_vertices.size());
     else
-      gf::detail("level {}: {} columns, free-free block {} of {} blocks kept, compression {:.4g}", lev.level, lev.column_vertices.size(),
-                 lev.counts.free_free.kept_blocks, lev.counts.free_free.dense_blocks, lev.counts.free_free.compression());
+      gf::detail("level {}: {} columns, free-free block {} of {} blocks kept, compression {:.4g}", lev.level,
+                 lev.column_vertices.size(), lev.counts.free_free.kept_blocks, lev.counts.free_free.dense_blocks,
+                 lev.counts.free_free.compression());
   }
   std::string columns;
   for (const auto& lev : out.levels) columns += fmt::format(" {}", lev.column_vertices.size());
-  gf::notice("{}: levels 0..{} ({} filter, {}{}), columns per level:{}", output, out.top_level, gf::to_string(out.filter), scheme,
-             out.dense ? ", dense float64" : fmt::format(", eps {}", epsilon), columns);
+  gf::notice("{}: levels 0..{} ({} filter, {}{}), columns per level:{}", output, out.top_level,
+             gf::to_string(out.filter), scheme, out.dense ? ", dense float64" : fmt::format(", eps {}", epsilon),
+             columns);
 }
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Hierarchical Green's functions: from the free vertices' GF columns Xi[L], compute Xi[l] = Xi[l+1] H_l\n"
-               "for every level l = L-1..0 (H_l: interpolating Linear or Butterfly subdivision on the free domain), wavelet\n"
-               "transform each level's columns (rows are transformed: Xi~[l] = W Xi[l]), block threshold them at eps like\n"
-               "gf-threshold, and store the whole hierarchy, the finest level included, in one model file.\n\n"
-               "Examples:\n"
-               "  gf-hier rabbit4.greens.h5 --epsilon 0.05 -o rabbit4.hier.h5\n"
-               "  gf-hier rabbit4.greens.h5 --epsilon 0.2 --filter butterfly --scheme lifted-butterfly --quantize 8 -o r.hier.h5\n"
-               "  gf-hier sphere3.greens.h5 --dense -o sphere3.dense.hier.h5      # unthresholded float64, for exactness tests\n"
-               "  gf-precompute dragon3.mesh.h5 --level 0 -o d0.greens.h5 && gf-hier d0.greens.h5 --epsilon 0.05 -o d0.hier.h5\n"
-               "  gf-stats rabbit4.hier.h5 --against rabbit4.greens.h5",
-               "gf-hier"};
+  CLI::App app{
+      "Hierarchical Green's functions: from the free vertices' GF columns Xi[L], compute Xi[l] = Xi[l+1] H_l\n"
+      "for every level l = L-1..0 (H_l: interpolating Linear or Butterfly subdivision on the free domain), wavelet\n"
+      "transform each level's columns (rows are transformed: Xi~[l] = W Xi[l]), block threshold them at eps like\n"
+      "gf-threshold, and store the whole hierarchy, the finest level included, in one model file.\n\n"
+      "Examples:\n"
+      "  gf-hier rabbit4.greens.h5 --epsilon 0.05 -o rabbit4.hier.h5\n"
+      "  gf-hier rabbit4.greens.h5 --epsilon 0.2 --filter butterfly --scheme lifted-butterfly --quantize 8 -o "
+      "r.hier.h5\n"
+      "  gf-hier sphere3.greens.h5 --dense -o sphere3.dense.hier.h5      # unthresholded float64, for exactness tests\n"
+      "  gf-precompute dragon3.mesh.h5 --level 0 -o d0.greens.h5 && gf-hier d0.greens.h5 --epsilon 0.05 -o d0.hier.h5\n"
+      "  gf-stats rabbit4.hier.h5 --against rabbit4.greens.h5",
+      "gf-hier"};
   std::string input, output, scheme = "lifted-linear", filter;  // no --filter: linear, or a --level input's own
   double epsilon = -1;
   int quantize = 0;
   bool dense = false;
-  app.add_option("input", input, "gf-greens file with the free vertices' columns, or a gf-wavelet-greens file of one ('-' reads stdin); "
-                                 "a gf-precompute --level l file gives levels 0..l")
+  app.add_option(
+         "input", input,
+         "gf-greens file with the free vertices' columns, or a gf-wavelet-greens file of one ('-' reads stdin); "
+         "a gf-precompute --level l file gives levels 0..l")
       ->required();
   app.add_option("-o,--output", output, "Output gf-hier-greens file ('-' writes stdout)")->required();
-  app.add_option("-e,--epsilon", epsilon, "Threshold eps >= 0 of every level (finest rows use eps, each coarser row level half); "
-                                          "required unless --dense")
+  app.add_option("-e,--epsilon", epsilon,
+                 "Threshold eps >= 0 of every level (finest rows use eps, each coarser row level half); "
+                 "required unless --dense")
       ->check(gf::tool::finite_non_negative);
-  app.add_option("--filter", filter, "Hierarchical subdivision H_l: linear (default) or butterfly (default for a gf-precompute "
-                                     "--level input: its own filter)")
+  app.add_option("--filter", filter,
+                 "Hierarchical subdivision H_l: linear (default) or butterfly (default for a gf-precompute "
+                 "--level input: its own filter)")
       ->check(CLI::IsMember({"linear", "butterfly"}));
-  app.add_option("--scheme", scheme, "Wavelet scheme of the rows: lifted-linear (default), linear, lifted-butterfly, butterfly")
+  app.add_option("--scheme", scheme,
+                 "Wavelet scheme of the rows: lifted-linear (default), linear, lifted-butterfly, butterfly")
       ->check(CLI::IsMember({"lifted-linear", "linear", "lifted-butterfly", "butterfly"}));
   app.add_option("--quantize", quantize, "Store the kept blocks as 8- or 16-bit integers with a per-column scale")
       ->check(CLI::IsMember({8, 16}));
-  app.add_flag("--dense", dense, "Store every level's Xi[l] untransformed and unthresholded in float64 (no --epsilon, no --quantize)");
+  app.add_flag("--dense", dense,
+               "Store every level's Xi[l] untransformed and unthresholded in float64 (no --epsilon, no --quantize)");
 
   return gf::tool::run(app, argc, argv, [&] {
-    if (dense && (epsilon >= 0 || quantize)) throw gf::UsageError("--dense stores every block in float64: no --epsilon or --quantize");
-    if (!dense && epsilon < 0) throw gf::UsageError("--epsilon is required (or --dense for the unthresholded hierarchy)");
+    if (dense && (epsilon >= 0 || quantize))
+      throw gf::UsageError("--dense stores every block in float64: no --epsilon or --quantize");
+    if (!dense && epsilon < 0)
+      throw gf::UsageError("--epsilon is required (or --dense for the unthresholded hierarchy)");
     gf::HierarchicalModelOptions options;
     options.scheme = gf::wavelet_scheme_from_string(scheme);
     if (!filter.empty()) options.filter = gf::hierarchical_filter_from_string(filter);
@@ -67,7 +80,8 @@ int main(int argc, char** argv) {
     options.epsilon = epsilon;
     options.quantize_bits = quantize;
     gf::h5::Reader reader(input);
-    const gf::formats::HierGreensFile out = gf::build_hierarchical_model(gf::read_dense_greens(reader, "gf-hier"), input, options);
+    const gf::formats::HierGreensFile out =
+        gf::build_hierarchical_model(gf::read_dense_greens(reader, "gf-hier"), input, options);
 
     gf::h5::Provenance prov;
     prov.writer = gf::tool::writer_name("gf-hier");

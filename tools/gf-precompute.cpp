@@ -17,7 +17,8 @@ struct Flags {
   std::string input, output, columns = "free", max_memory, rhs_file, timings_json;
   double youngs = 1.0, poisson = 0.3;
   bool float32 = false, no_body_force = false;
-  int threads = 0, level = -1;  // --level l < L: only the hierarchical columns of level l (docs/algorithms.md §10, paper §7.3)
+  int threads = 0,
+      level = -1;  // --level l < L: only the hierarchical columns of level l (docs/algorithms.md §10, paper §7.3)
   std::string hier_filter = "linear", method = "bem", orthotropic;
   std::vector<std::string> material_rules;
   gf::TetMeshOptions tets;
@@ -34,10 +35,12 @@ void add_flags(CLI::App& app, Flags& f) {
   app.add_option("--rhs", f.rhs_file,
                  "HDF5 file with a dataset /specified (k, 3n) of specified-value fields (E-scaled, vertex order): "
                  "their responses are stored in /greens/responses");
-  app.add_option("--level", f.level,
-                 "Only the 3 |K(l) & free| hierarchical columns of level l, 0 <= l < L (responses to the traction fields "
-                 "phi[l,k] e_axis; L is the normal run), for models too large for all columns; then gf-hier");
-  app.add_option("--filter", f.hier_filter, "With --level: the hierarchical basis, linear (default) or butterfly subdivision")
+  app.add_option(
+      "--level", f.level,
+      "Only the 3 |K(l) & free| hierarchical columns of level l, 0 <= l < L (responses to the traction fields "
+      "phi[l,k] e_axis; L is the normal run), for models too large for all columns; then gf-hier");
+  app.add_option("--filter", f.hier_filter,
+                 "With --level: the hierarchical basis, linear (default) or butterfly subdivision")
       ->check(CLI::IsMember({"linear", "butterfly"}));
   app.add_flag("--no-body-force", f.no_body_force, "Skip the body-force (gravity) sensitivity B");
   app.add_flag("--float32", f.float32, "Store the GFs in float32 (half the size)");
@@ -45,13 +48,16 @@ void add_flags(CLI::App& app, Flags& f) {
   app.add_option("--timings-json", f.timings_json,
                  "Write the assembly, factorisation and solve times (s) and the predicted memory to this JSON file "
                  "(kept out of the GF file so that it stays byte-identical for the same input)");
-  app.add_option("--max-memory", f.max_memory, "Refuse to run when the predicted memory exceeds this (e.g. 8G); "
-                                                "default: the machine's available memory");
+  app.add_option("--max-memory", f.max_memory,
+                 "Refuse to run when the predicted memory exceeds this (e.g. 8G); "
+                 "default: the machine's available memory");
   app.add_option("--method", f.method, "bem (default): collocation BEM; fem: finite elements on tetrahedra")
       ->check(CLI::IsMember({"bem", "fem"}));
   f.fem_only = {
-      app.add_option("--tet-quality", f.tets.radius_edge_ratio, "fem: TetGen radius-edge ratio bound (-q, >= 1; default 1.5)"),
-      app.add_option("--tet-max-volume", f.tets.max_volume, "fem: TetGen maximum tetrahedron volume (-a, mesh units^3; default 0: none)"),
+      app.add_option("--tet-quality", f.tets.radius_edge_ratio,
+                     "fem: TetGen radius-edge ratio bound (-q, >= 1; default 1.5)"),
+      app.add_option("--tet-max-volume", f.tets.max_volume,
+                     "fem: TetGen maximum tetrahedron volume (-a, mesh units^3; default 0: none)"),
       app.add_option("--tet-order", f.tets.order, "fem: 1 (linear, default) or 2 (quadratic) tetrahedra"),
       app.add_option("--material-rule", f.material_rules,
                      "fem: REGION=E,NU or REGION=ortho:EX,EY,EZ,NUXY,NUXZ,NUYZ,GXY,GXZ,GYZ, tested at each "
@@ -76,7 +82,8 @@ gf::PrecomputeOptions options_from_flags(const CLI::App& app, const Flags& f) {
     gf::validate_tet_options(f.tets, "--tet-quality/--tet-max-volume/--tet-order");
     o.tets = f.tets;
     if (!f.orthotropic.empty()) o.base_material = gf::parse_orthotropic(f.orthotropic, "--orthotropic");
-    for (const std::string& rule : f.material_rules) o.material_regions.push_back(gf::parse_material_rule(rule, "--material-rule"));
+    for (const std::string& rule : f.material_rules)
+      o.material_regions.push_back(gf::parse_material_rule(rule, "--material-rule"));
   }
   o.columns = gf::greens_columns_from_string(f.columns);
   o.body_force = !f.no_body_force;
@@ -95,7 +102,8 @@ gf::PrecomputeOptions options_from_flags(const CLI::App& app, const Flags& f) {
 void check_level(const CLI::App& app, const Flags& f, int finest) {
   if (!app.count("--level")) return;
   if (f.level < 0 || f.level > finest)
-    throw gf::Error(fmt::format("--level {}: {} has levels 0..{} ({} = the finest: the normal run)", f.level, f.input, finest, finest));
+    throw gf::Error(fmt::format("--level {}: {} has levels 0..{} ({} = the finest: the normal run)", f.level, f.input,
+                                finest, finest));
   if (f.level < finest && f.columns != "free")
     throw gf::UsageError("--level gives the hierarchical columns of the free vertices; --columns does not apply");
 }
@@ -119,9 +127,11 @@ gf::h5::JsonObject parameters_json(const Flags& f, const gf::PrecomputeOptions& 
 void report_tetrahedra(const gf::PrecomputeResult& r, const Flags& f) {
   if (r.fem) {
     const gf::FemStatistics& st = *r.fem;
-    gf::notice("{}: {} tetrahedra, {} nodes ({} dofs), radius-edge ratio <= {:.3g}, min dihedral {:.2f} deg; "
-               "nnz(L) {} ({:.2f} GB peak)", f.input, st.tets, st.nodes, st.dofs, st.quality.max_radius_edge_ratio,
-               st.quality.min_dihedral_degrees, st.factor_nonzeros, static_cast<double>(st.factor_peak_bytes) / 1e9);
+    gf::notice(
+        "{}: {} tetrahedra, {} nodes ({} dofs), radius-edge ratio <= {:.3g}, min dihedral {:.2f} deg; "
+        "nnz(L) {} ({:.2f} GB peak)",
+        f.input, st.tets, st.nodes, st.dofs, st.quality.max_radius_edge_ratio, st.quality.min_dihedral_degrees,
+        st.factor_nonzeros, static_cast<double>(st.factor_peak_bytes) / 1e9);
   }
 }
 
@@ -129,28 +139,30 @@ void report_columns(const gf::PrecomputeResult& r, const Flags& f) {
   const gf::formats::GreensFile& g = r.greens;
   if (r.fem)
     gf::notice("{}: {} GF columns; mesh and assembly {:.2f} s, Cholesky {:.2f} s, solve {:.2f} s", f.output,
-               g.column_vertices.size() * 3, g.timings.assembly_seconds, g.timings.factor_seconds, g.timings.solve_seconds);
+               g.column_vertices.size() * 3, g.timings.assembly_seconds, g.timings.factor_seconds,
+               g.timings.solve_seconds);
   else
     gf::notice("{}: {} GF columns; assembly {:.2f} s, LU {:.2f} s, solve {:.2f} s; cond_1(A) ~ {:.3g}", f.output,
-               g.column_vertices.size() * 3, g.timings.assembly_seconds, g.timings.factor_seconds, g.timings.solve_seconds,
-               g.rcond_1 > 0 ? 1.0 / g.rcond_1 : 0.0);
+               g.column_vertices.size() * 3, g.timings.assembly_seconds, g.timings.factor_seconds,
+               g.timings.solve_seconds, g.rcond_1 > 0 ? 1.0 / g.rcond_1 : 0.0);
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Precompute the Green's functions of a model's reference problem by a linear collocation boundary\n"
-               "element method on its finest mesh: one dense LU, then one solve per GF column. --method fem: by\n"
-               "finite elements on a TetGen mesh of the interior (surface kept): one sparse Cholesky (CHOLMOD),\n"
-               "then multi-right-hand-side solves; same file, same meaning (inhomogeneous/orthotropic materials).\n\n"
-               "Examples:\n"
-               "  gf-precompute sphere3.mesh.h5 -o sphere3.greens.h5\n"
-               "  gf-precompute rabbit4.mesh.h5 --youngs 1e5 --poisson 0.45 --float32 -o rabbit4.greens.h5\n"
-               "  gf-subdivide base.obj -l 2 --fix 'z<0' -o - | gf-precompute - -o model.greens.h5\n"
-               "  gf-precompute dragon3.mesh.h5 --max-memory 20G --threads 2 -o dragon3.greens.h5\n"
-               "  gf-precompute sphere3.mesh.h5 --method fem --tet-order 2 -o sphere3.fem.greens.h5\n"
-               "  gf-precompute sphere3.mesh.h5 --method fem --material-rule 'sphere:0,0,0,0.5=100,0.3' -o core.greens.h5",
-               "gf-precompute"};
+  CLI::App app{
+      "Precompute the Green's functions of a model's reference problem by a linear collocation boundary\n"
+      "element method on its finest mesh: one dense LU, then one solve per GF column. --method fem: by\n"
+      "finite elements on a TetGen mesh of the interior (surface kept): one sparse Cholesky (CHOLMOD),\n"
+      "then multi-right-hand-side solves; same file, same meaning (inhomogeneous/orthotropic materials).\n\n"
+      "Examples:\n"
+      "  gf-precompute sphere3.mesh.h5 -o sphere3.greens.h5\n"
+      "  gf-precompute rabbit4.mesh.h5 --youngs 1e5 --poisson 0.45 --float32 -o rabbit4.greens.h5\n"
+      "  gf-subdivide base.obj -l 2 --fix 'z<0' -o - | gf-precompute - -o model.greens.h5\n"
+      "  gf-precompute dragon3.mesh.h5 --max-memory 20G --threads 2 -o dragon3.greens.h5\n"
+      "  gf-precompute sphere3.mesh.h5 --method fem --tet-order 2 -o sphere3.fem.greens.h5\n"
+      "  gf-precompute sphere3.mesh.h5 --method fem --material-rule 'sphere:0,0,0,0.5=100,0.3' -o core.greens.h5",
+      "gf-precompute"};
   Flags f;
   add_flags(app, f);
 

@@ -8,28 +8,31 @@
 #include "tool_main.h"
 
 int main(int argc, char** argv) {
-  CLI::App app{"Summarise a gf file: sizes, counts, the per-level domain sizes (paper Table I); for a sparse GF file\n"
-               "its kept blocks and compression and, with --against, its RMS and MAX errors (eq. 70-71) on the\n"
-               "free-free block; with --sweep, error against compression for several eps and schemes (CSV).\n"
-               "Data goes to stdout.\n\n"
-               "Examples:\n"
-               "  gf-stats sphere3.mesh.h5\n"
-               "  gf-stats rabbit4.sparse.h5 --against rabbit4.greens.h5\n"
-               "  gf-stats rabbit4.sparse.h5 --against rabbit4.greens.h5 --json | jq .compression\n"
-               "  gf-stats rabbit4.hier.h5 --against rabbit4.greens.h5          # per-level compression and errors\n"
-               "  gf-stats rabbit4.greens.h5 --sweep --epsilons 0.01,0.05,0.2 --schemes lifted-linear,linear > fig14.csv",
-               "gf-stats"};
+  CLI::App app{
+      "Summarise a gf file: sizes, counts, the per-level domain sizes (paper Table I); for a sparse GF file\n"
+      "its kept blocks and compression and, with --against, its RMS and MAX errors (eq. 70-71) on the\n"
+      "free-free block; with --sweep, error against compression for several eps and schemes (CSV).\n"
+      "Data goes to stdout.\n\n"
+      "Examples:\n"
+      "  gf-stats sphere3.mesh.h5\n"
+      "  gf-stats rabbit4.sparse.h5 --against rabbit4.greens.h5\n"
+      "  gf-stats rabbit4.sparse.h5 --against rabbit4.greens.h5 --json | jq .compression\n"
+      "  gf-stats rabbit4.hier.h5 --against rabbit4.greens.h5          # per-level compression and errors\n"
+      "  gf-stats rabbit4.greens.h5 --sweep --epsilons 0.01,0.05,0.2 --schemes lifted-linear,linear > fig14.csv",
+      "gf-stats"};
   std::string input, against;
   bool json = false, sweep = false;
   std::vector<double> epsilons{0, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5};
   std::vector<std::string> schemes{"lifted-linear", "linear", "lifted-butterfly", "butterfly"};
   app.add_option("input", input, "Any gf file ('-' reads stdin)")->required();
-  app.add_option("--against", against, "With a gf-sparse-greens or gf-hier-greens input: the dense gf-greens file (or a "
-                                       "gf-wavelet-greens file, read as dense) to measure the errors against (a hierarchy: "
-                                       "every level's Xi[l] by the refinement relation)");
+  app.add_option("--against", against,
+                 "With a gf-sparse-greens or gf-hier-greens input: the dense gf-greens file (or a "
+                 "gf-wavelet-greens file, read as dense) to measure the errors against (a hierarchy: "
+                 "every level's Xi[l] by the refinement relation)");
   app.add_flag("--json", json, "Machine-readable JSON instead of the text summary (with --sweep: a JSON array)");
-  app.add_flag("--sweep", sweep, "With a gf-greens input: threshold at every --epsilons value with every --schemes scheme "
-                                 "and write a CSV of errors and compression");
+  app.add_flag("--sweep", sweep,
+               "With a gf-greens input: threshold at every --epsilons value with every --schemes scheme "
+               "and write a CSV of errors and compression");
   app.add_option("--epsilons", epsilons, "With --sweep: comma-separated eps values (>= 0)")
       ->delimiter(',')
       ->check(gf::tool::finite_non_negative);

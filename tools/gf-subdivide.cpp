@@ -4,23 +4,24 @@
 #include <vector>
 
 #include "formats/mesh_file.h"
+#include "gf/core/atomic_file.h"
+#include "gf/core/sha256.h"
 #include "gf/mesh/closed_manifold.h"
 #include "gf/mesh/fit_subdivision.h"
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/mesh_io.h"
 #include "gf/mesh/mesh_summary.h"
-#include "gf/core/sha256.h"
-#include "gf/core/atomic_file.h"
 #include "tool_main.h"
 
 int main(int argc, char** argv) {
-  CLI::App app{"Loop-subdivide a closed triangle mesh into a multiresolution mesh and choose its support.\n\n"
-               "Examples:\n"
-               "  gf-subdivide examples/sphere.obj --levels 3 --fix 'z<-0.7' -o sphere3.h5\n"
-               "  gf-subdivide base.off --levels 2 --fix lowest:0.1 -o - | gf-precompute - -o model.h5\n"
-               "  gf-subdivide torus.obj --levels 2 --export-mesh torus2.obj -o torus2.h5\n"
-               "  gf-subdivide bunny_scan.obj --fit --base-vertices 12 --levels 4 --fix lowest:0.1,y -o rabbit4.h5",
-               "gf-subdivide"};
+  CLI::App app{
+      "Loop-subdivide a closed triangle mesh into a multiresolution mesh and choose its support.\n\n"
+      "Examples:\n"
+      "  gf-subdivide examples/sphere.obj --levels 3 --fix 'z<-0.7' -o sphere3.h5\n"
+      "  gf-subdivide base.off --levels 2 --fix lowest:0.1 -o - | gf-precompute - -o model.h5\n"
+      "  gf-subdivide torus.obj --levels 2 --export-mesh torus2.obj -o torus2.h5\n"
+      "  gf-subdivide bunny_scan.obj --fit --base-vertices 12 --levels 4 --fix lowest:0.1,y -o rabbit4.h5",
+      "gf-subdivide"};
   std::string input, output, export_mesh, weights = "loop";
   int levels = 2;
   bool fit = false;
@@ -37,9 +38,11 @@ int main(int argc, char** argv) {
   app.add_flag("--fit", fit,
                "Reparameterise a dense scan: simplify it to a base mesh, subdivide, move the new vertices onto "
                "the scan, report the fit");
-  app.add_option("--base-vertices", base_vertices, "With --fit: vertices of the base mesh (V_L = 4^L (V_0 - chi) + chi)")
+  app.add_option("--base-vertices", base_vertices,
+                 "With --fit: vertices of the base mesh (V_L = 4^L (V_0 - chi) + chi)")
       ->check(CLI::Range(std::int64_t{4}, std::int64_t{10000000}));
-  app.add_option("--export-mesh", export_mesh, "Also write the finest mesh (OBJ, OFF, PLY or STL) in gf's vertex order");
+  app.add_option("--export-mesh", export_mesh,
+                 "Also write the finest mesh (OBJ, OFF, PLY or STL) in gf's vertex order");
 
   return gf::tool::run(app, argc, argv, [&] {
     const std::string bytes = gf::read_file_bytes(input);
@@ -78,7 +81,8 @@ int main(int argc, char** argv) {
       gf::write_mesh(export_mesh, file.mesh.finest_mesh());
       exported.emplace(export_mesh);
     }
-    gf::formats::write_mesh_file(output, file, gf::tool::provenance(app, argc, argv, parameters, {{input, gf::sha256_hex(bytes)}}));
+    gf::formats::write_mesh_file(output, file,
+                                 gf::tool::provenance(app, argc, argv, parameters, {{input, gf::sha256_hex(bytes)}}));
     if (exported) exported->keep();
     if (gf::verbosity() >= gf::Verbosity::normal) {
       if (file.fit) fmt::print(stderr, "{}", gf::fit_summary(*file.fit));

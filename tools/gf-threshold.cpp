@@ -10,15 +10,16 @@
 #include "tool_main.h"
 
 int main(int argc, char** argv) {
-  CLI::App app{"Threshold wavelet Green's functions: drop the 3x3 blocks with ||xi~_ij||_F < 2^(l-L) eps max_k ||xi_kj||_F\n"
-               "(per column and domain; level-0 blocks always kept) and store the rest by column in float32,\n"
-               "or quantised to 8 or 16 bits with a per-column scale, for transmission.\n\n"
-               "Examples:\n"
-               "  gf-threshold sphere3.wavelet.h5 --epsilon 0.05 -o sphere3.sparse.h5\n"
-               "  gf-threshold rabbit4.wavelet.h5 --epsilon 0.2 --quantize 8 -o rabbit4.q8.sparse.h5\n"
-               "  gf-wavelet model.greens.h5 -o - | gf-threshold - --epsilon 0.01 -o model.sparse.h5\n"
-               "  gf-stats model.sparse.h5 --against model.greens.h5",
-               "gf-threshold"};
+  CLI::App app{
+      "Threshold wavelet Green's functions: drop the 3x3 blocks with ||xi~_ij||_F < 2^(l-L) eps max_k ||xi_kj||_F\n"
+      "(per column and domain; level-0 blocks always kept) and store the rest by column in float32,\n"
+      "or quantised to 8 or 16 bits with a per-column scale, for transmission.\n\n"
+      "Examples:\n"
+      "  gf-threshold sphere3.wavelet.h5 --epsilon 0.05 -o sphere3.sparse.h5\n"
+      "  gf-threshold rabbit4.wavelet.h5 --epsilon 0.2 --quantize 8 -o rabbit4.q8.sparse.h5\n"
+      "  gf-wavelet model.greens.h5 -o - | gf-threshold - --epsilon 0.01 -o model.sparse.h5\n"
+      "  gf-stats model.sparse.h5 --against model.greens.h5",
+      "gf-threshold"};
   std::string input, output;
   double epsilon = 0;
   int quantize = 0;
@@ -27,13 +28,15 @@ int main(int argc, char** argv) {
   app.add_option("-e,--epsilon", epsilon, "Threshold eps >= 0 (finest level; each coarser level uses half)")
       ->required()
       ->check(gf::tool::finite_non_negative);
-  app.add_option("--quantize", quantize, "Store the kept blocks as 8- or 16-bit integers with a per-column scale (shuffle + deflate)")
+  app.add_option("--quantize", quantize,
+                 "Store the kept blocks as 8- or 16-bit integers with a per-column scale (shuffle + deflate)")
       ->check(CLI::IsMember({8, 16}));
 
   return gf::tool::run(app, argc, argv, [&] {
     gf::h5::Reader reader(input);
     const gf::formats::WaveletGreensFile w = gf::formats::read_wavelet_greens(reader);
-    const gf::formats::SparseGreensFile out = gf::threshold_wavelet_model(w, {.epsilon = epsilon, .quantize_bits = quantize});
+    const gf::formats::SparseGreensFile out =
+        gf::threshold_wavelet_model(w, {.epsilon = epsilon, .quantize_bits = quantize});
 
     gf::h5::Provenance prov;
     prov.writer = gf::tool::writer_name("gf-threshold");
@@ -42,8 +45,9 @@ int main(int argc, char** argv) {
     prov.inputs.emplace_back(input, reader.sha256());
     gf::formats::write_sparse_greens_file(output, out, prov);
     const gf::BlockFigures& ff = out.counts.free_free;
-    gf::notice("{}: eps {} ({}): free-free block {} of {} blocks kept, compression {:.4g}; {} blocks in all{}", output, epsilon,
-               gf::to_string(out.scheme), ff.kept_blocks, ff.dense_blocks, ff.compression(),
-               out.sparse.free.nnz() + out.sparse.fixed.nnz(), quantize ? fmt::format(", quantised to {} bits", quantize) : "");
+    gf::notice("{}: eps {} ({}): free-free block {} of {} blocks kept, compression {:.4g}; {} blocks in all{}", output,
+               epsilon, gf::to_string(out.scheme), ff.kept_blocks, ff.dense_blocks, ff.compression(),
+               out.sparse.free.nnz() + out.sparse.fixed.nnz(),
+               quantize ? fmt::format(", quantised to {} bits", quantize) : "");
   });
 }

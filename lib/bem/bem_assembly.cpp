@@ -8,12 +8,12 @@
 #include <mutex>
 #include <thread>
 
-#include <Eigen/Geometry>
 #include <fmt/core.h>
+#include <Eigen/Geometry>
 
-#include "gf/mesh/closed_manifold.h"
 #include "gf/core/error.h"
 #include "gf/core/log.h"
+#include "gf/mesh/closed_manifold.h"
 
 namespace gf {
 
@@ -113,13 +113,13 @@ void validate_bem_mesh(const TriMesh& mesh, const std::string& name) {
       used[static_cast<std::size_t>(v)] = 1;
     }
     const int a = mesh.F(f, 0), b = mesh.F(f, 1), c = mesh.F(f, 2);
-    const double area =
-        0.5 * (mesh.V.row(b) - mesh.V.row(a)).cross(mesh.V.row(c) - mesh.V.row(a)).norm();
+    const double area = 0.5 * (mesh.V.row(b) - mesh.V.row(a)).cross(mesh.V.row(c) - mesh.V.row(a)).norm();
     if (a == b || b == c || c == a || !(area > 1e-12 * diag2))
-      throw Error(fmt::format("{}: triangle {} (vertices {}, {}, {}) is degenerate (area {:.3g}, bounding-box "
-                              "diagonal {:.3g}): the boundary element method needs a proper normal on every "
-                              "triangle",
-                              name, f, a, b, c, area, std::sqrt(diag2)));
+      throw Error(
+          fmt::format("{}: triangle {} (vertices {}, {}, {}) is degenerate (area {:.3g}, bounding-box "
+                      "diagonal {:.3g}): the boundary element method needs a proper normal on every "
+                      "triangle",
+                      name, f, a, b, c, area, std::sqrt(diag2)));
   }
   for (int v = 0; v < n; ++v)
     if (!used[static_cast<std::size_t>(v)])
@@ -192,8 +192,8 @@ RbvpSystem assemble_rbvp(const TriMesh& mesh, const std::vector<std::uint8_t>& f
   return sys;
 }
 
-std::int64_t rbvp_assembly_bytes(std::int64_t num_vertices, std::int64_t num_r_column_nodes,
-                                 std::int64_t num_specified, int threads) {
+std::int64_t rbvp_assembly_bytes(std::int64_t num_vertices, std::int64_t num_r_column_nodes, std::int64_t num_specified,
+                                 int threads) {
   const std::int64_t m = 3 * num_vertices;
   const std::int64_t d = sizeof(double);
   const std::int64_t rows = static_cast<std::int64_t>(resolve_threads(threads)) * 3 * 3 * m * d;  // g, h, r rows

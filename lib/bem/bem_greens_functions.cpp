@@ -2,8 +2,8 @@
 
 #include <chrono>
 
-#include <Eigen/Geometry>
 #include <fmt/core.h>
+#include <Eigen/Geometry>
 
 #include "gf/core/dense_lu.h"
 #include "gf/core/error.h"
@@ -30,8 +30,9 @@ void check_support(const std::vector<std::uint8_t>& fixed, int num_vertices) {
     throw Error(fmt::format("support: {} fixed/free flags for {} vertices", fixed.size(), num_vertices));
   for (std::uint8_t f : fixed)
     if (f) return;
-  throw Error("support: no vertex is fixed; the reference problem needs at least one fixed vertex, otherwise "
-              "rigid motions are free and the BEM system is singular");
+  throw Error(
+      "support: no vertex is fixed; the reference problem needs at least one fixed vertex, otherwise "
+      "rigid motions are free and the BEM system is singular");
 }
 
 }  // namespace
@@ -69,31 +70,32 @@ BodyForceParticular body_force_particular(const TriMesh& mesh, const std::vector
 }
 
 GreensMemory predict_greens_memory(std::int64_t num_vertices, std::int64_t num_fixed, GreensColumns columns,
-                                 std::int64_t num_specified, bool body_force, const GreensOptions& options) {
+                                   std::int64_t num_specified, bool body_force, const GreensOptions& options) {
   const std::int64_t m = 3 * num_vertices, d = sizeof(double);
   const std::int64_t column_nodes = columns == GreensColumns::all_nodes    ? num_vertices
                                     : columns == GreensColumns::free_nodes ? num_vertices - num_fixed
-                                                                          : 0;
+                                                                           : 0;
   const std::int64_t body = body_force ? 3 : 0;
   GreensMemory mem;
   mem.system_bytes = DenseLU::bytes(m);
   mem.rhs_bytes = m * (3 * column_nodes + num_specified + body) * d;
   // Assembly rows (g, h, r per thread) and the particular solution's two 3n x 3 matrices.
-  mem.workspace_bytes = rbvp_assembly_bytes(num_vertices, 0, 0, options.assembly.threads) - m * m * d +
-                        (body_force ? 2 * m * 3 * d : 0);
+  mem.workspace_bytes =
+      rbvp_assembly_bytes(num_vertices, 0, 0, options.assembly.threads) - m * m * d + (body_force ? 2 * m * 3 * d : 0);
   mem.input_bytes = m * num_specified * d;
   return mem;
 }
 
 GreensFunctions compute_greens_functions(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed,
-                                       const Material& material, const GreensRequest& request,
-                                       const GreensOptions& options) {
+                                         const Material& material, const GreensRequest& request,
+                                         const GreensOptions& options) {
   validate_material(material);
   const int n = mesh.num_vertices();
   check_support(fixed, n);
   const Eigen::Index m = 3 * static_cast<Eigen::Index>(n);
   if (request.specified.size() > 0 && request.specified.rows() != m)
-    throw Error(fmt::format("specified values: {} rows, expected 3 x {} vertices = {}", request.specified.rows(), n, m));
+    throw Error(
+        fmt::format("specified values: {} rows, expected 3 x {} vertices = {}", request.specified.rows(), n, m));
   set_blas_threads(options.blas_threads);
 
   GreensFunctions out;
@@ -132,10 +134,11 @@ GreensFunctions compute_greens_functions(const TriMesh& mesh, const std::vector<
   std::size_t b = 0;
   if (request.specified.size() > 0) out.responses = std::move(sys.r_specified[b++]);
   if (request.body_force) out.body_force = std::move(sys.r_specified[b++]) + particular.unknowns;
-  detail("BEM Green's functions: {} vertices, {} columns, rcond_1(A) {:.3g}; assembly {:.2f} s, LU {:.2f} s, "
-         "solve {:.2f} s",
-         n, out.xi.cols(), out.rcond_1, out.timings.assembly_seconds, out.timings.factor_seconds,
-         out.timings.solve_seconds);
+  detail(
+      "BEM Green's functions: {} vertices, {} columns, rcond_1(A) {:.3g}; assembly {:.2f} s, LU {:.2f} s, "
+      "solve {:.2f} s",
+      n, out.xi.cols(), out.rcond_1, out.timings.assembly_seconds, out.timings.factor_seconds,
+      out.timings.solve_seconds);
   return out;
 }
 

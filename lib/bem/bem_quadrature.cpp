@@ -76,7 +76,7 @@ void gauss_legendre_01(int n, std::vector<double>& nodes, std::vector<double>& w
       z -= dz;
       if (std::abs(dz) < 1e-16) break;
     }
-    const double dp = legendre(n, z).dp;  // at the converged root, for the weight
+    const double dp = legendre(n, z).dp;           // at the converged root, for the weight
     nodes[i] = 0.5 * (1.0 - z);                    // map [-1, 1] -> [0, 1]
     weights[i] = 1.0 / ((1.0 - z * z) * dp * dp);  // 2 / ((1 - z^2) P'^2), halved for [0, 1]
   }
@@ -107,8 +107,8 @@ TriangleQuadrature::TriangleQuadrature(const BemQuadrature& options) : options_(
   gauss_legendre_01(options_.duffy_points, gauss_nodes_, gauss_weights_);
 }
 
-void TriangleQuadrature::integrate(const KelvinKernel& k, const Eigen::Vector3d& x, const BemTriangle& tri,
-                                   int corner, TriangleIntegrals& out) const {
+void TriangleQuadrature::integrate(const KelvinKernel& k, const Eigen::Vector3d& x, const BemTriangle& tri, int corner,
+                                   TriangleIntegrals& out) const {
   if (corner >= 0)
     singular(k, tri, corner, out);
   else if (is_near(x, tri))

@@ -4,13 +4,13 @@
 #include <cmath>
 #include <vector>
 
+#include <fmt/core.h>
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
-#include <fmt/core.h>
 
+#include "gf/bem/bem_greens_functions.h"
 #include "gf/core/dense_lu.h"
 #include "gf/core/error.h"
-#include "gf/bem/bem_greens_functions.h"
 #include "gf/core/log.h"
 
 namespace gf {
@@ -37,9 +37,12 @@ void tangent_frame(const Eigen::Vector3d& n, Eigen::Vector3d& t1, Eigen::Vector3
 
 const char* type_name(NodeCondition t) {
   switch (t) {
-    case NodeCondition::traction: return "traction";
-    case NodeCondition::displacement: return "displacement";
-    case NodeCondition::normal_displacement: return "normal_displacement";
+    case NodeCondition::traction:
+      return "traction";
+    case NodeCondition::displacement:
+      return "displacement";
+    case NodeCondition::normal_displacement:
+      return "normal_displacement";
   }
   return "?";
 }
@@ -55,14 +58,14 @@ MatrixX3d validate_conditions(const BoundaryConditions& bc, std::int64_t n) {
     throw Error(fmt::format("boundary conditions: normal is {} x {}, expected {} x 3 (one row per vertex)",
                             bc.normal.rows(), bc.normal.cols(), n));
   if (bc.normal_value.size() != n)
-    throw Error(fmt::format("boundary conditions: {} normal displacement values for {} vertices",
-                            bc.normal_value.size(), n));
+    throw Error(
+        fmt::format("boundary conditions: {} normal displacement values for {} vertices", bc.normal_value.size(), n));
   if (!bc.body_force.allFinite()) throw Error("boundary conditions: the body force is not finite");
   for (std::int64_t j = 0; j < n; ++j) {
     const NodeCondition t = bc.type[static_cast<std::size_t>(j)];
     if (t != NodeCondition::traction && t != NodeCondition::displacement && t != NodeCondition::normal_displacement)
-      throw Error(fmt::format("boundary conditions: vertex {} has an unknown condition type {}", j,
-                              static_cast<int>(t)));
+      throw Error(
+          fmt::format("boundary conditions: vertex {} has an unknown condition type {}", j, static_cast<int>(t)));
     if (!bc.value.row(j).allFinite())
       throw Error(fmt::format("boundary conditions: the {} value of vertex {} is not finite", type_name(t), j));
   }
@@ -72,9 +75,10 @@ MatrixX3d validate_conditions(const BoundaryConditions& bc, std::int64_t n) {
     const Eigen::Vector3d nj = bc.normal.row(j).transpose();
     const double len = nj.norm();
     if (!std::isfinite(len) || std::abs(len - 1.0) > kUnitNormalTolerance)
-      throw Error(fmt::format("boundary conditions: the normal ({}, {}, {}) of normal_displacement vertex {} has "
-                              "length {}, expected a unit vector (within {:g})",
-                              nj.x(), nj.y(), nj.z(), j, len, kUnitNormalTolerance));
+      throw Error(
+          fmt::format("boundary conditions: the normal ({}, {}, {}) of normal_displacement vertex {} has "
+                      "length {}, expected a unit vector (within {:g})",
+                      nj.x(), nj.y(), nj.z(), j, len, kUnitNormalTolerance));
     if (!std::isfinite(bc.normal_value[j]))
       throw Error(fmt::format("boundary conditions: the normal displacement of vertex {} is not finite", j));
     normals.row(j) = (nj / len).transpose();
@@ -93,9 +97,10 @@ void check_rigid_motions(const TriMesh& mesh, const BoundaryConditions& bc, cons
     num_normal += t == NodeCondition::normal_displacement;
   }
   if (num_disp + num_normal == 0)
-    throw Error("boundary conditions: no vertex has a displacement or normal_displacement condition; the rigid "
-                "motions of the body are free and the BEM system is singular (prescribe the displacement of a "
-                "support)");
+    throw Error(
+        "boundary conditions: no vertex has a displacement or normal_displacement condition; the rigid "
+        "motions of the body are free and the BEM system is singular (prescribe the displacement of a "
+        "support)");
   const Eigen::Vector3d c = mesh.V.colwise().mean().transpose();
   const double radius = std::max((mesh.V.rowwise() - c.transpose()).rowwise().norm().maxCoeff(), 1e-300);
   Eigen::MatrixXd M(3 * num_disp + num_normal, 6);  // constrained values per mode (rotations scaled by radius)
@@ -118,12 +123,13 @@ void check_rigid_motions(const TriMesh& mesh, const BoundaryConditions& bc, cons
   int rank = 0;
   for (Eigen::Index k = 0; k < sv.size(); ++k) rank += sv[k] > kRigidModeTolerance * sv[0];
   if (rank < 6)
-    throw Error(fmt::format("boundary conditions: the {} displacement and {} normal_displacement vertices leave {} of "
-                            "the 6 rigid-body motions free (e.g. a rotation about the line through collinear fixed "
-                            "vertices, or about the axis of a body of revolution with normal conditions only); the "
-                            "BEM system is singular. Prescribe the displacement of at least three non-collinear "
-                            "vertices",
-                            num_disp, num_normal, 6 - rank));
+    throw Error(
+        fmt::format("boundary conditions: the {} displacement and {} normal_displacement vertices leave {} of "
+                    "the 6 rigid-body motions free (e.g. a rotation about the line through collinear fixed "
+                    "vertices, or about the axis of a body of revolution with normal conditions only); the "
+                    "BEM system is singular. Prescribe the displacement of at least three non-collinear "
+                    "vertices",
+                    num_disp, num_normal, 6 - rank));
 }
 
 }  // namespace
@@ -206,9 +212,10 @@ BoundarySolution BemReferenceSolver::solve(const BoundaryConditions& bc, BemRefe
   stats.rcond_1 = lu.rcond_1();
   stats.factor_seconds = seconds_since(t0);
   if (!(stats.rcond_1 >= min_rcond()))
-    throw Error(fmt::format("boundary conditions: the switched BEM system is numerically singular (rcond_1 {:.3g} "
-                            "< {:g}); the conditions do not determine the solution",
-                            stats.rcond_1, min_rcond()));
+    throw Error(
+        fmt::format("boundary conditions: the switched BEM system is numerically singular (rcond_1 {:.3g} "
+                    "< {:g}); the conditions do not determine the solution",
+                    stats.rcond_1, min_rcond()));
 
   t0 = std::chrono::steady_clock::now();
   lu.solve_in_place(rhs);

@@ -16,7 +16,8 @@ void notice_str(const std::string& message) { fmt::print(stderr, "{}\n", message
 void detail_str(const std::string& message) { fmt::print(stderr, "{}\n", message); }
 
 Progress::Progress(std::string label, std::size_t total)
-    : label_(std::move(label)), total_(total),
+    : label_(std::move(label)),
+      total_(total),
       active_(g_verbosity >= Verbosity::normal && isatty(STDERR_FILENO) && total > 0) {}
 
 Progress::~Progress() { finish(); }

@@ -31,14 +31,21 @@ std::int64_t parse_byte_size(const std::string& text, const std::string& flag) {
   }
   std::string suffix = text.substr(pos);
   for (auto& c : suffix) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-  if (suffix.size() >= 2 && suffix.substr(suffix.size() - 2) == "IB") suffix.resize(suffix.size() - 2);
-  else if (!suffix.empty() && suffix.back() == 'B') suffix.pop_back();
+  if (suffix.size() >= 2 && suffix.substr(suffix.size() - 2) == "IB")
+    suffix.resize(suffix.size() - 2);
+  else if (!suffix.empty() && suffix.back() == 'B')
+    suffix.pop_back();
   double mult = 1;
-  if (suffix == "K") mult = 1024.0;
-  else if (suffix == "M") mult = 1024.0 * 1024;
-  else if (suffix == "G") mult = 1024.0 * 1024 * 1024;
-  else if (suffix == "T") mult = 1024.0 * 1024 * 1024 * 1024;
-  else if (!suffix.empty()) throw UsageError(fmt::format("{}: unknown size unit in '{}' (K, M, G, T)", flag, text));
+  if (suffix == "K")
+    mult = 1024.0;
+  else if (suffix == "M")
+    mult = 1024.0 * 1024;
+  else if (suffix == "G")
+    mult = 1024.0 * 1024 * 1024;
+  else if (suffix == "T")
+    mult = 1024.0 * 1024 * 1024 * 1024;
+  else if (!suffix.empty())
+    throw UsageError(fmt::format("{}: unknown size unit in '{}' (K, M, G, T)", flag, text));
   if (!(v > 0) || !std::isfinite(v)) throw UsageError(fmt::format("{}: '{}' must be a positive size", flag, text));
   return static_cast<std::int64_t>(v * mult);
 }

@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <cstdint>
 
-#include <Eigen/LU>
 #include <fmt/core.h>
+#include <Eigen/LU>
 
 #include "gf/core/error.h"
 
@@ -99,19 +99,22 @@ Eigen::SparseMatrix<double> assemble_stiffness(const TetMesh& m, const std::vect
   pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
   std::vector<std::int64_t> node_start(static_cast<std::size_t>(N + 1), 0);  // first pair of column node b
   for (std::int64_t p : pairs) ++node_start[static_cast<std::size_t>(p / N + 1)];
-  for (std::int64_t b = 0; b < N; ++b) node_start[static_cast<std::size_t>(b + 1)] += node_start[static_cast<std::size_t>(b)];
+  for (std::int64_t b = 0; b < N; ++b)
+    node_start[static_cast<std::size_t>(b + 1)] += node_start[static_cast<std::size_t>(b)];
   const std::int64_t nnz = 9 * static_cast<std::int64_t>(pairs.size());
   if (nnz > std::int64_t{2147483647}) throw Error("stiffness: more than 2^31 nonzeros");
   std::vector<int> outer(static_cast<std::size_t>(3 * N + 1)), inner(static_cast<std::size_t>(nnz));
   std::vector<double> values(static_cast<std::size_t>(nnz), 0.0);
   for (std::int64_t b = 0; b < N; ++b) {
-    const std::int64_t p0 = node_start[static_cast<std::size_t>(b)], deg = node_start[static_cast<std::size_t>(b + 1)] - p0;
+    const std::int64_t p0 = node_start[static_cast<std::size_t>(b)],
+                       deg = node_start[static_cast<std::size_t>(b + 1)] - p0;
     for (int c = 0; c < 3; ++c) {
       const std::int64_t col_start = 9 * p0 + 3 * deg * c;
       outer[static_cast<std::size_t>(3 * b + c)] = static_cast<int>(col_start);
       for (std::int64_t q = 0; q < deg; ++q) {
         const std::int64_t a = pairs[static_cast<std::size_t>(p0 + q)] % N;
-        for (int r = 0; r < 3; ++r) inner[static_cast<std::size_t>(col_start + 3 * q + r)] = static_cast<int>(3 * a + r);
+        for (int r = 0; r < 3; ++r)
+          inner[static_cast<std::size_t>(col_start + 3 * q + r)] = static_cast<int>(3 * a + r);
       }
     }
   }
@@ -166,7 +169,8 @@ Eigen::SparseMatrix<double> surface_load_matrix(const TetMesh& m) {
     Eigen::SparseMatrix<double> S(m.num_nodes(), n);
     std::vector<Eigen::Triplet<double>> t;
     for (int j = 0; j < M.outerSize(); ++j)
-      for (Eigen::SparseMatrix<double>::InnerIterator it(M, j); it; ++it) t.emplace_back(it.row(), it.col(), it.value());
+      for (Eigen::SparseMatrix<double>::InnerIterator it(M, j); it; ++it)
+        t.emplace_back(it.row(), it.col(), it.value());
     S.setFromTriplets(t.begin(), t.end());
     return S;
   }

@@ -28,19 +28,28 @@ struct SparseCholesky::Impl {
 namespace {
 const char* ordering_name(int o) {
   switch (o) {
-    case CHOLMOD_NATURAL: return "natural";
-    case CHOLMOD_GIVEN: return "given";
-    case CHOLMOD_AMD: return "AMD";
-    case CHOLMOD_METIS: return "METIS";
-    case CHOLMOD_NESDIS: return "NESDIS";
-    case CHOLMOD_COLAMD: return "COLAMD";
-    case CHOLMOD_POSTORDERED: return "postordered";
-    default: return "unknown";
+    case CHOLMOD_NATURAL:
+      return "natural";
+    case CHOLMOD_GIVEN:
+      return "given";
+    case CHOLMOD_AMD:
+      return "AMD";
+    case CHOLMOD_METIS:
+      return "METIS";
+    case CHOLMOD_NESDIS:
+      return "NESDIS";
+    case CHOLMOD_COLAMD:
+      return "COLAMD";
+    case CHOLMOD_POSTORDERED:
+      return "postordered";
+    default:
+      return "unknown";
   }
 }
 }  // namespace
 
-SparseCholesky::SparseCholesky(const Eigen::SparseMatrix<double>& A, const char* what) : impl_(std::make_unique<Impl>()) {
+SparseCholesky::SparseCholesky(const Eigen::SparseMatrix<double>& A, const char* what)
+    : impl_(std::make_unique<Impl>()) {
   if (A.rows() != A.cols()) throw Error(fmt::format("{}: {} x {} is not square", what, A.rows(), A.cols()));
   n_ = A.rows();
   if (n_ == 0) return;
@@ -81,8 +90,8 @@ SparseCholesky::SparseCholesky(const Eigen::SparseMatrix<double>& A, const char*
   if (!ok || c->status == CHOLMOD_OUT_OF_MEMORY)
     throw Error(fmt::format("{}: CHOLMOD's factorisation failed (status {}; out of memory?)", what, c->status));
   if (c->status == CHOLMOD_NOT_POSDEF || impl_->factor->minor < static_cast<std::size_t>(n_))
-    throw Error(fmt::format("{}: not positive definite (CHOLMOD stopped at column {} of {})", what,
-                            impl_->factor->minor, n_));
+    throw Error(
+        fmt::format("{}: not positive definite (CHOLMOD stopped at column {} of {})", what, impl_->factor->minor, n_));
   factor_nnz_ = static_cast<std::int64_t>(c->lnz);
   flops_ = c->fl;
   peak_bytes_ = static_cast<std::int64_t>(c->memory_usage);

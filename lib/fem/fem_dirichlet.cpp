@@ -10,7 +10,8 @@ DirichletSolver::DirichletSolver(const Eigen::SparseMatrix<double>& K, const std
                                  const char* what) {
   const Eigen::Index n = K.rows();
   if (K.cols() != n || static_cast<Eigen::Index>(constrained.size()) != n)
-    throw Error(fmt::format("{}: {} x {} matrix with {} constraint flags", what, K.rows(), K.cols(), constrained.size()));
+    throw Error(
+        fmt::format("{}: {} x {} matrix with {} constraint flags", what, K.rows(), K.cols(), constrained.size()));
   index_.resize(static_cast<std::size_t>(n));
   for (Eigen::Index d = 0; d < n; ++d) {
     auto& list = constrained[static_cast<std::size_t>(d)] ? d_dofs_ : u_dofs_;
@@ -52,7 +53,8 @@ void DirichletSolver::solve(const Eigen::MatrixXd& f, const Eigen::MatrixXd& uba
   if (f.rows() != n) throw Error(fmt::format("Dirichlet solve: {} load rows, expected {}", f.rows(), n));
   const bool have_ubar = ubar.size() > 0;
   if (have_ubar && (ubar.rows() != nd || ubar.cols() != k))
-    throw Error(fmt::format("Dirichlet solve: prescribed values {} x {}, expected {} x {}", ubar.rows(), ubar.cols(), nd, k));
+    throw Error(
+        fmt::format("Dirichlet solve: prescribed values {} x {}, expected {} x {}", ubar.rows(), ubar.cols(), nd, k));
   Eigen::MatrixXd x(nu, k), fd(nd, k);
   for (Eigen::Index r = 0; r < nu; ++r) x.row(r) = f.row(u_dofs_[static_cast<std::size_t>(r)]);
   for (Eigen::Index r = 0; r < nd; ++r) fd.row(r) = f.row(d_dofs_[static_cast<std::size_t>(r)]);

@@ -8,14 +8,14 @@
 #include <mutex>
 #include <thread>
 
-#include <Eigen/SparseCholesky>
 #include <fmt/core.h>
+#include <Eigen/SparseCholesky>
 
 #include "gf/core/dense_lu.h"
 #include "gf/core/error.h"
+#include "gf/core/log.h"
 #include "gf/fem/fem_assembly.h"
 #include "gf/fem/fem_dirichlet.h"
-#include "gf/core/log.h"
 
 namespace gf {
 
@@ -29,8 +29,10 @@ void check_support(const std::vector<std::uint8_t>& fixed, int n, const std::str
   if (fixed.size() != static_cast<std::size_t>(n))
     throw Error(fmt::format("{}: support has {} fixed/free flags for {} vertices", name, fixed.size(), n));
   if (std::none_of(fixed.begin(), fixed.end(), [](std::uint8_t f) { return f != 0; }))
-    throw Error(fmt::format("{}: no vertex is fixed; the reference problem needs at least one fixed vertex, otherwise "
-                            "rigid motions are free and the stiffness matrix is singular", name));
+    throw Error(
+        fmt::format("{}: no vertex is fixed; the reference problem needs at least one fixed vertex, otherwise "
+                    "rigid motions are free and the stiffness matrix is singular",
+                    name));
 }
 
 // The FEM reference problem on one mesh: matrices, constraints, factorisation.
@@ -60,10 +62,12 @@ class FemProblem {
         const int pi = fixed_pos_[static_cast<std::size_t>(it.row())], pj = fixed_pos_[static_cast<std::size_t>(j)];
         if (pi >= 0 && pj >= 0) t.emplace_back(pi, pj, it.value());
       }
-    Eigen::SparseMatrix<double> Mff(static_cast<Eigen::Index>(fixed_list_.size()), static_cast<Eigen::Index>(fixed_list_.size()));
+    Eigen::SparseMatrix<double> Mff(static_cast<Eigen::Index>(fixed_list_.size()),
+                                    static_cast<Eigen::Index>(fixed_list_.size()));
     Mff.setFromTriplets(t.begin(), t.end());
     mff_.compute(Mff);
-    if (mff_.info() != Eigen::Success) throw Error(fmt::format("{}: the boundary mass matrix of the support is singular", name));
+    if (mff_.info() != Eigen::Success)
+      throw Error(fmt::format("{}: the boundary mass matrix of the support is singular", name));
     constrained_node_ = fem_constrained_nodes(mesh, fixed);
   }
 
@@ -71,7 +75,8 @@ class FemProblem {
   void factor(const std::string& name) {
     std::vector<std::uint8_t> dof_flag(static_cast<std::size_t>(3 * mesh_.num_nodes()));
     for (int a = 0; a < mesh_.num_nodes(); ++a)
-      for (int c = 0; c < 3; ++c) dof_flag[static_cast<std::size_t>(3 * a + c)] = constrained_node_[static_cast<std::size_t>(a)];
+      for (int c = 0; c < 3; ++c)
+        dof_flag[static_cast<std::size_t>(3 * a + c)] = constrained_node_[static_cast<std::size_t>(a)];
     const std::string what = name + ": the reduced stiffness matrix";
     solver_ = std::make_unique<DirichletSolver>(K_, dof_flag, what.c_str());
   }
@@ -93,7 +98,8 @@ class FemProblem {
         for (int ax = 0; ax < 3; ++ax) {
           const auto row = vbar.row(3 * j + ax);
           if (row.isZero(0)) continue;
-          for (Eigen::SparseMatrix<double>::InnerIterator it(S_, j); it; ++it) f.row(3 * it.row() + ax) += it.value() * row;
+          for (Eigen::SparseMatrix<double>::InnerIterator it(S_, j); it; ++it)
+            f.row(3 * it.row() + ax) += it.value() * row;
         }
       }
       ubar.setZero(static_cast<Eigen::Index>(D.size()), k);
@@ -149,18 +155,21 @@ std::string fem_method_name(int order) { return order == 2 ? "fem-quadratic-tet"
 
 std::vector<std::uint8_t> fem_constrained_nodes(const TetMesh& mesh, const std::vector<std::uint8_t>& fixed) {
   std::vector<std::uint8_t> c(static_cast<std::size_t>(mesh.num_nodes()), 0);
-  for (int i = 0; i < mesh.num_surface_vertices; ++i) c[static_cast<std::size_t>(i)] = fixed[static_cast<std::size_t>(i)];
+  for (int i = 0; i < mesh.num_surface_vertices; ++i)
+    c[static_cast<std::size_t>(i)] = fixed[static_cast<std::size_t>(i)];
   if (mesh.order == 2)
     for (int f = 0; f < mesh.surface_faces.rows(); ++f)
       for (int e = 0; e < 3; ++e)
-        if (fixed[static_cast<std::size_t>(mesh.surface_faces(f, e))] && fixed[static_cast<std::size_t>(mesh.surface_faces(f, (e + 1) % 3))])
-          c[static_cast<std::size_t>(mesh.surface_face_mid[static_cast<std::size_t>(f)][static_cast<std::size_t>(e)])] = 1;
+        if (fixed[static_cast<std::size_t>(mesh.surface_faces(f, e))] &&
+            fixed[static_cast<std::size_t>(mesh.surface_faces(f, (e + 1) % 3))])
+          c[static_cast<std::size_t>(mesh.surface_face_mid[static_cast<std::size_t>(f)][static_cast<std::size_t>(e)])] =
+              1;
   return c;
 }
 
 FemGreensFunctions compute_fem_greens_functions(const TriMesh& surface, const std::vector<std::uint8_t>& fixed,
-                                              const Material& reference, const GreensRequest& request,
-                                              const FemGreensOptions& options) {
+                                                const Material& reference, const GreensRequest& request,
+                                                const FemGreensOptions& options) {
   validate_material(reference, options.name);
   validate_tet_options(options.tets, options.name);
   check_support(fixed, surface.num_vertices(), options.name);
@@ -174,20 +183,23 @@ FemGreensFunctions compute_fem_greens_functions(const TriMesh& surface, const st
 }
 
 FemGreensFunctions compute_fem_greens_functions(const TetMesh& mesh, const std::vector<std::uint8_t>& fixed,
-                                              const Material& reference, const GreensRequest& request,
-                                              const FemGreensOptions& options) {
+                                                const Material& reference, const GreensRequest& request,
+                                                const FemGreensOptions& options) {
   validate_material(reference, options.name);
   const int n = mesh.num_surface_vertices;
   check_support(fixed, n, options.name);
   if (request.specified.size() > 0 && request.specified.rows() != 3 * n)
-    throw Error(fmt::format("specified values: {} rows, expected 3 x {} vertices = {}", request.specified.rows(), n, 3 * n));
+    throw Error(
+        fmt::format("specified values: {} rows, expected 3 x {} vertices = {}", request.specified.rows(), n, 3 * n));
   if (options.block_columns < 1) throw UsageError("FEM Green's functions: block_columns must be >= 1");
   set_blas_threads(options.blas_threads);
 
   MaterialLayout layout = options.materials;
-  if (options.use_reference_as_base) layout.base = isotropic_material(reference.youngs_modulus, reference.poisson_ratio);
+  if (options.use_reference_as_base)
+    layout.base = isotropic_material(reference.youngs_modulus, reference.poisson_ratio);
   validate_fem_material(layout.base, options.name + " (base material)");
-  for (const MaterialRegion& r : layout.regions) validate_fem_material(r.material, options.name + " (region " + r.region + ")");
+  for (const MaterialRegion& r : layout.regions)
+    validate_fem_material(r.material, options.name + " (region " + r.region + ")");
 
   FemGreensFunctions out;
   FemStatistics& st = out.stats;
@@ -203,8 +215,9 @@ FemGreensFunctions compute_fem_greens_functions(const TetMesh& mesh, const std::
   std::vector<Matrix6d> D;
   for (int m = 0; m < layout.num_materials(); ++m) {
     D.push_back(layout.material(m).elasticity());
-    st.material_descriptions.push_back((m == 0 ? std::string("base") : layout.regions[static_cast<std::size_t>(m - 1)].region) +
-                                       ": " + layout.material(m).describe());
+    st.material_descriptions.push_back(
+        (m == 0 ? std::string("base") : layout.regions[static_cast<std::size_t>(m - 1)].region) + ": " +
+        layout.material(m).describe());
   }
   st.tets_per_material.assign(D.size(), 0);
   for (int m : material) ++st.tets_per_material[static_cast<std::size_t>(m)];
@@ -226,29 +239,32 @@ FemGreensFunctions compute_fem_greens_functions(const TetMesh& mesh, const std::
   g.material = reference;
   g.rcond_1 = chol.rcond();
   for (int j = 0; j < n; ++j)
-    if (request.columns == GreensColumns::all_nodes || (request.columns == GreensColumns::free_nodes && !fixed[static_cast<std::size_t>(j)]))
+    if (request.columns == GreensColumns::all_nodes ||
+        (request.columns == GreensColumns::free_nodes && !fixed[static_cast<std::size_t>(j)]))
       g.column_nodes.push_back(j);
-  const std::int64_t cols = 3 * static_cast<std::int64_t>(g.column_nodes.size()) + request.specified.cols() +
-                            (request.body_force ? 3 : 0);
+  const std::int64_t cols =
+      3 * static_cast<std::int64_t>(g.column_nodes.size()) + request.specified.cols() + (request.body_force ? 3 : 0);
   const std::int64_t block = std::min<std::int64_t>(options.block_columns, std::max<std::int64_t>(cols, 1));
-  st.predicted_bytes = st.factor_peak_bytes + 3 * n * cols * 8 + 5 * st.dofs * block * 8 * 2 +
-                       problem.stiffness().nonZeros() * 12 * 2;
+  st.predicted_bytes =
+      st.factor_peak_bytes + 3 * n * cols * 8 + 5 * st.dofs * block * 8 * 2 + problem.stiffness().nonZeros() * 12 * 2;
   if (options.max_memory_bytes > 0 && st.predicted_bytes > options.max_memory_bytes)
-    throw Error(fmt::format("{}: the FEM precomputation needs about {:.2f} GB (factor {:.2f} GB, Green's functions "
-                            "{:.2f} GB), more than the {:.2f} GB allowed", options.name, static_cast<double>(st.predicted_bytes) / 1e9,
-                            static_cast<double>(st.factor_peak_bytes) / 1e9, static_cast<double>(3 * n * cols * 8) / 1e9,
-                            static_cast<double>(options.max_memory_bytes) / 1e9));
+    throw Error(fmt::format(
+        "{}: the FEM precomputation needs about {:.2f} GB (factor {:.2f} GB, Green's functions "
+        "{:.2f} GB), more than the {:.2f} GB allowed",
+        options.name, static_cast<double>(st.predicted_bytes) / 1e9, static_cast<double>(st.factor_peak_bytes) / 1e9,
+        static_cast<double>(3 * n * cols * 8) / 1e9, static_cast<double>(options.max_memory_bytes) / 1e9));
   t0 = std::chrono::steady_clock::now();
   const Eigen::Index m3 = 3 * static_cast<Eigen::Index>(n);
   const Eigen::Index nc = 3 * static_cast<Eigen::Index>(g.column_nodes.size());
   g.xi.resize(m3, nc);
   std::unique_ptr<Progress> bar;
-  if (!options.progress_label.empty()) bar = std::make_unique<Progress>(options.progress_label, static_cast<std::size_t>(nc));
+  if (!options.progress_label.empty())
+    bar = std::make_unique<Progress>(options.progress_label, static_cast<std::size_t>(nc));
   // Column blocks in parallel, one BLAS thread each: the triangular solves of a 3D factor have
   // small supernodes, and narrow blocks that stay in cache beat threaded BLAS on wide ones
   // (measured, 2562 vertices: 32 columns x 2 workers 3x faster than 256 columns x 2 BLAS threads).
-  const int workers = std::max(1, options.solve_threads > 0 ? options.solve_threads
-                                                             : static_cast<int>(std::thread::hardware_concurrency()));
+  const int workers = std::max(
+      1, options.solve_threads > 0 ? options.solve_threads : static_cast<int>(std::thread::hardware_concurrency()));
   set_blas_threads(1);
   std::atomic<Eigen::Index> next{0}, done{0};
   std::exception_ptr failure;
@@ -291,10 +307,11 @@ FemGreensFunctions compute_fem_greens_functions(const TetMesh& mesh, const std::
     g.body_force = problem.solve(Eigen::MatrixXd(), problem.body_force_load());
   }
   g.timings.solve_seconds = seconds_since(t0);
-  detail("FEM Green's functions ({}): {} tetrahedra, {} nodes, {} dofs ({} constrained); nnz(L) {} ({} ordering); "
-         "{} columns; assembly {:.2f} s, factor {:.2f} s, solve {:.2f} s",
-         fem_method_name(mesh.order), st.tets, st.nodes, st.dofs, st.constrained_dofs, st.factor_nonzeros, st.ordering,
-         nc, g.timings.assembly_seconds, g.timings.factor_seconds, g.timings.solve_seconds);
+  detail(
+      "FEM Green's functions ({}): {} tetrahedra, {} nodes, {} dofs ({} constrained); nnz(L) {} ({} ordering); "
+      "{} columns; assembly {:.2f} s, factor {:.2f} s, solve {:.2f} s",
+      fem_method_name(mesh.order), st.tets, st.nodes, st.dofs, st.constrained_dofs, st.factor_nonzeros, st.ordering, nc,
+      g.timings.assembly_seconds, g.timings.factor_seconds, g.timings.solve_seconds);
   return out;
 }
 

@@ -3,8 +3,8 @@
 #include <cmath>
 #include <cstdlib>
 
-#include <Eigen/Eigenvalues>
 #include <fmt/core.h>
+#include <Eigen/Eigenvalues>
 
 #include "gf/core/error.h"
 #include "gf/core/material.h"
@@ -65,8 +65,10 @@ Matrix6d FemMaterial::elasticity() const {
 
 std::string FemMaterial::describe() const {
   if (!orthotropic) return fmt::format("isotropic E={:.9g} nu={:.9g}", youngs, poisson);
-  return fmt::format("orthotropic Ex={:.9g} Ey={:.9g} Ez={:.9g} nu_xy={:.9g} nu_xz={:.9g} nu_yz={:.9g} G_xy={:.9g} "
-                     "G_xz={:.9g} G_yz={:.9g}", ex, ey, ez, nu_xy, nu_xz, nu_yz, g_xy, g_xz, g_yz);
+  return fmt::format(
+      "orthotropic Ex={:.9g} Ey={:.9g} Ez={:.9g} nu_xy={:.9g} nu_xz={:.9g} nu_yz={:.9g} G_xy={:.9g} "
+      "G_xz={:.9g} G_yz={:.9g}",
+      ex, ey, ez, nu_xy, nu_xz, nu_yz, g_xy, g_xz, g_yz);
 }
 
 void validate_fem_material(const FemMaterial& m, const std::string& source) {
@@ -78,7 +80,8 @@ void validate_fem_material(const FemMaterial& m, const std::string& source) {
     if (!std::isfinite(x) || x <= 0)
       throw UsageError(fmt::format("{}: orthotropic moduli must be finite and > 0 ({})", source, m.describe()));
   for (double x : {m.nu_xy, m.nu_xz, m.nu_yz})
-    if (!std::isfinite(x)) throw UsageError(fmt::format("{}: a Poisson's ratio is not finite ({})", source, m.describe()));
+    if (!std::isfinite(x))
+      throw UsageError(fmt::format("{}: a Poisson's ratio is not finite ({})", source, m.describe()));
   Matrix6d S = Matrix6d::Zero();
   S(0, 0) = 1 / m.ex;
   S(1, 1) = 1 / m.ey;
@@ -88,16 +91,20 @@ void validate_fem_material(const FemMaterial& m, const std::string& source) {
   S(1, 2) = S(2, 1) = -m.nu_yz / m.ey;
   const Eigen::Vector3d lam = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(S.topLeftCorner<3, 3>()).eigenvalues();
   if (lam.minCoeff() <= 1e-12 * lam.cwiseAbs().maxCoeff())
-    throw UsageError(fmt::format("{}: the orthotropic Poisson's ratios make the material unstable (the compliance "
-                                 "matrix is not positive definite: need 1 - nu_xy nu_yx - nu_yz nu_zy - nu_xz nu_zx "
-                                 "- 2 nu_yx nu_zy nu_xz > 0 and each nu_ij² < E_i / E_j) ({})", source, m.describe()));
+    throw UsageError(
+        fmt::format("{}: the orthotropic Poisson's ratios make the material unstable (the compliance "
+                    "matrix is not positive definite: need 1 - nu_xy nu_yx - nu_yz nu_zy - nu_xz nu_zx "
+                    "- 2 nu_yx nu_zy nu_xz > 0 and each nu_ij² < E_i / E_j) ({})",
+                    source, m.describe()));
 }
 
 FemMaterial parse_orthotropic(const std::string& text, const std::string& source) {
   const std::vector<double> v = parse_numbers(text, "orthotropic material", source);
   if (v.size() != 9)
-    throw UsageError(fmt::format("{}: an orthotropic material is EX,EY,EZ,NUXY,NUXZ,NUYZ,GXY,GXZ,GYZ (9 numbers), "
-                                 "not '{}'", source, text));
+    throw UsageError(
+        fmt::format("{}: an orthotropic material is EX,EY,EZ,NUXY,NUXZ,NUYZ,GXY,GXZ,GYZ (9 numbers), "
+                    "not '{}'",
+                    source, text));
   FemMaterial m;
   m.orthotropic = true;
   m.ex = v[0], m.ey = v[1], m.ez = v[2], m.nu_xy = v[3], m.nu_xz = v[4], m.nu_yz = v[5];
@@ -108,7 +115,8 @@ FemMaterial parse_orthotropic(const std::string& text, const std::string& source
 
 bool RegionPredicate::contains(const Eigen::Vector3d& x) const {
   switch (kind) {
-    case all: return true;
+    case all:
+      return true;
     case half_space: {
       const double c = x[axis];
       return less ? (inclusive ? c <= v[0] : c < v[0]) : (inclusive ? c >= v[0] : c > v[0]);
@@ -117,7 +125,8 @@ bool RegionPredicate::contains(const Eigen::Vector3d& x) const {
       for (int k = 0; k < 3; ++k)
         if (x[k] < v[k] || x[k] > v[3 + k]) return false;
       return true;
-    case sphere: return (x - Eigen::Vector3d(v[0], v[1], v[2])).norm() <= v[3];
+    case sphere:
+      return (x - Eigen::Vector3d(v[0], v[1], v[2])).norm() <= v[3];
   }
   return false;
 }
@@ -136,7 +145,8 @@ RegionPredicate parse_region(const std::string& text, const std::string& source)
     p.kind = RegionPredicate::box;
     for (int k = 0; k < 6; ++k) p.v[k] = v[static_cast<std::size_t>(k)];
     for (int k = 0; k < 3; ++k)
-      if (p.v[k] > p.v[3 + k]) throw UsageError(fmt::format("{}: region '{}': box minimum above maximum", source, text));
+      if (p.v[k] > p.v[3 + k])
+        throw UsageError(fmt::format("{}: region '{}': box minimum above maximum", source, text));
     return p;
   }
   if (text.rfind("sphere:", 0) == 0) {
@@ -157,16 +167,20 @@ RegionPredicate parse_region(const std::string& text, const std::string& source)
     p.v[0] = v[0];
     return p;
   }
-  throw UsageError(fmt::format("{}: unknown region '{}' (all, x<V, y>=V, ..., box:X0,Y0,Z0,X1,Y1,Z1, "
-                               "sphere:CX,CY,CZ,R)", source, text));
+  throw UsageError(
+      fmt::format("{}: unknown region '{}' (all, x<V, y>=V, ..., box:X0,Y0,Z0,X1,Y1,Z1, "
+                  "sphere:CX,CY,CZ,R)",
+                  source, text));
 }
 
 MaterialRegion parse_material_rule(const std::string& text, const std::string& source) {
   const std::size_t eq = text.rfind('=');
   // "z<=0.5=10,0.3": the material follows the last '='; "<=" / ">=" belong to the region.
   if (eq == std::string::npos || eq == 0 || eq + 1 >= text.size() || text[eq - 1] == '<' || text[eq - 1] == '>')
-    throw UsageError(fmt::format("{}: a material rule is REGION=E,NU or REGION=ortho:EX,EY,EZ,NUXY,NUXZ,NUYZ,GXY,GXZ,"
-                                 "GYZ (e.g. 'sphere:0,0,0,0.5=100,0.3', 'z>0.2=10,0.45'), not '{}'", source, text));
+    throw UsageError(
+        fmt::format("{}: a material rule is REGION=E,NU or REGION=ortho:EX,EY,EZ,NUXY,NUXZ,NUYZ,GXY,GXZ,"
+                    "GYZ (e.g. 'sphere:0,0,0,0.5=100,0.3', 'z>0.2=10,0.45'), not '{}'",
+                    source, text));
   MaterialRegion r;
   r.region = text.substr(0, eq);
   r.predicate = parse_region(r.region, source);

@@ -3,9 +3,9 @@
 #include <chrono>
 #include <cmath>
 
+#include <fmt/core.h>
 #include <Eigen/Eigenvalues>
 #include <Eigen/SparseCholesky>
-#include <fmt/core.h>
 
 #include "gf/core/error.h"
 #include "gf/fem/fem_assembly.h"
@@ -40,7 +40,8 @@ FemReferenceSolver::~FemReferenceSolver() = default;
 
 void FemReferenceSolver::build(const std::string& name) {
   validate_fem_material(materials_.base, name + " (base material)");
-  for (const MaterialRegion& r : materials_.regions) validate_fem_material(r.material, name + " (region " + r.region + ")");
+  for (const MaterialRegion& r : materials_.regions)
+    validate_fem_material(r.material, name + " (region " + r.region + ")");
   data_ = std::make_unique<Data>();
   std::vector<Matrix6d> D;
   for (int m = 0; m < materials_.num_materials(); ++m) D.push_back(materials_.material(m).elasticity());
@@ -61,12 +62,13 @@ bool is_normal(const BoundaryConditions& bc, Eigen::Index i) {
 // normal_displacement condition.
 bool check_condition_sizes(const BoundaryConditions& bc, int n, const std::string& name) {
   if (bc.type.size() != static_cast<std::size_t>(n) || bc.value.rows() != n || bc.value.cols() != 3)
-    throw Error(fmt::format("{}: boundary conditions for {} nodes ({} x {} values), the model has {} surface nodes", name,
-                            bc.type.size(), bc.value.rows(), bc.value.cols(), n));
+    throw Error(fmt::format("{}: boundary conditions for {} nodes ({} x {} values), the model has {} surface nodes",
+                            name, bc.type.size(), bc.value.rows(), bc.value.cols(), n));
   bool any_normal = false;
   for (auto t : bc.type) any_normal = any_normal || t == NodeCondition::normal_displacement;
   if (any_normal && (bc.normal.rows() != n || bc.normal.cols() != 3 || bc.normal_value.size() != n))
-    throw Error(fmt::format("{}: normal_displacement conditions need n x 3 normals and n normal values (n = {})", name, n));
+    throw Error(
+        fmt::format("{}: normal_displacement conditions need n x 3 normals and n normal values (n = {})", name, n));
   if (!bc.value.allFinite() || !bc.body_force.allFinite())
     throw Error(fmt::format("{}: a boundary value or the body force is not finite", name));
   return any_normal;
@@ -75,10 +77,12 @@ bool check_condition_sizes(const BoundaryConditions& bc, int n, const std::strin
 // Constrained directions per node (P_i): displacement 3, normal 1, traction 0; and the rigid
 // motion check: the constraints applied to the 6 rigid modes must have rank 6. Returns the unit
 // normal of every normal_displacement node (zero elsewhere).
-std::vector<Eigen::Vector3d> check_rigid_modes(const TetMesh& mesh, const BoundaryConditions& bc, const std::string& name) {
+std::vector<Eigen::Vector3d> check_rigid_modes(const TetMesh& mesh, const BoundaryConditions& bc,
+                                               const std::string& name) {
   const int n = mesh.num_surface_vertices;
   const Eigen::Vector3d centre = mesh.nodes.topRows(n).colwise().mean().transpose();
-  const double size = std::max(1e-300, (mesh.nodes.topRows(n).rowwise() - centre.transpose()).rowwise().norm().maxCoeff());
+  const double size =
+      std::max(1e-300, (mesh.nodes.topRows(n).rowwise() - centre.transpose()).rowwise().norm().maxCoeff());
   Eigen::Matrix<double, 6, 6> G = Eigen::Matrix<double, 6, 6>::Zero();
   std::vector<Eigen::Vector3d> normal(static_cast<std::size_t>(n), Eigen::Vector3d::Zero());
   for (int i = 0; i < n; ++i) {
@@ -95,8 +99,10 @@ std::vector<Eigen::Vector3d> check_rigid_modes(const TetMesh& mesh, const Bounda
     } else {
       const Eigen::Vector3d nv = bc.normal.row(i).transpose();
       if (!nv.allFinite() || std::abs(nv.norm() - 1) > 1e-6)
-        throw Error(fmt::format("{}: the normal of node {} has length {} (unit normals are required)", name, i, nv.norm()));
-      if (!std::isfinite(bc.normal_value[i])) throw Error(fmt::format("{}: the normal value of node {} is not finite", name, i));
+        throw Error(
+            fmt::format("{}: the normal of node {} has length {} (unit normals are required)", name, i, nv.norm()));
+      if (!std::isfinite(bc.normal_value[i]))
+        throw Error(fmt::format("{}: the normal value of node {} is not finite", name, i));
       normal[static_cast<std::size_t>(i)] = nv.normalized();
       const Eigen::Matrix<double, 1, 6> g = nv.transpose() * R;
       G += g.transpose() * g;
@@ -104,15 +110,17 @@ std::vector<Eigen::Vector3d> check_rigid_modes(const TetMesh& mesh, const Bounda
   }
   const Eigen::Matrix<double, 6, 1> eig = Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>>(G).eigenvalues();
   if (!(eig[0] > 1e-9 * std::max(eig[5], 1e-300)))
-    throw Error(fmt::format("{}: the displacement conditions do not remove every rigid motion (the constrained "
-                            "directions span only {} of the 6 rigid modes): the problem is singular", name,
-                            (eig.array() > 1e-9 * std::max(eig[5], 1e-300)).count()));
+    throw Error(
+        fmt::format("{}: the displacement conditions do not remove every rigid motion (the constrained "
+                    "directions span only {} of the 6 rigid modes): the problem is singular",
+                    name, (eig.array() > 1e-9 * std::max(eig[5], 1e-300)).count()));
   return normal;
 }
 
 // Node frames: normal nodes rotated to (n, t1, t2), u = Q ũ; `frame` gets each surface node's
 // rotation (identity but at normal nodes). Returns Qᵀ K Q.
-Sparse stiffness_in_node_frames(const Sparse& K, const BoundaryConditions& bc, const std::vector<Eigen::Vector3d>& normal, int N,
+Sparse stiffness_in_node_frames(const Sparse& K, const BoundaryConditions& bc,
+                                const std::vector<Eigen::Vector3d>& normal, int N,
                                 std::vector<Eigen::Matrix3d>& frame) {
   const int n = static_cast<int>(frame.size());
   std::vector<Eigen::Triplet<double>> q;
@@ -145,7 +153,8 @@ Eigen::VectorXd known_loads(const BoundaryConditions& bc, const std::vector<Eige
     const NodeCondition t = bc.type[static_cast<std::size_t>(j)];
     if (t == NodeCondition::displacement) continue;
     Eigen::Vector3d p = bc.value.row(j).transpose();
-    if (t == NodeCondition::normal_displacement) p -= normal[static_cast<std::size_t>(j)] * normal[static_cast<std::size_t>(j)].dot(p);
+    if (t == NodeCondition::normal_displacement)
+      p -= normal[static_cast<std::size_t>(j)] * normal[static_cast<std::size_t>(j)].dot(p);
     if (p.isZero(0)) continue;
     for (Sparse::InnerIterator it(S, j); it; ++it) f.segment<3>(3 * it.row()) += it.value() * p;
   }
@@ -159,7 +168,8 @@ Eigen::VectorXd known_loads(const BoundaryConditions& bc, const std::vector<Eige
 std::vector<std::uint8_t> constrained_dof_flags(const TetMesh& mesh, const BoundaryConditions& bc) {
   const int n = mesh.num_surface_vertices, N = mesh.num_nodes();
   std::vector<std::uint8_t> disp_fixed(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i) disp_fixed[static_cast<std::size_t>(i)] = bc.type[static_cast<std::size_t>(i)] == NodeCondition::displacement;
+  for (int i = 0; i < n; ++i)
+    disp_fixed[static_cast<std::size_t>(i)] = bc.type[static_cast<std::size_t>(i)] == NodeCondition::displacement;
   std::vector<std::uint8_t> flag(static_cast<std::size_t>(3 * N), 0);
   std::vector<std::uint8_t> node_fixed(static_cast<std::size_t>(N), 0);
   for (int i = 0; i < n; ++i) node_fixed[static_cast<std::size_t>(i)] = disp_fixed[static_cast<std::size_t>(i)];
@@ -168,7 +178,8 @@ std::vector<std::uint8_t> constrained_dof_flags(const TetMesh& mesh, const Bound
       for (int e = 0; e < 3; ++e)
         if (disp_fixed[static_cast<std::size_t>(mesh.surface_faces(fc, e))] &&
             disp_fixed[static_cast<std::size_t>(mesh.surface_faces(fc, (e + 1) % 3))])
-          node_fixed[static_cast<std::size_t>(mesh.surface_face_mid[static_cast<std::size_t>(fc)][static_cast<std::size_t>(e)])] = 1;
+          node_fixed[static_cast<std::size_t>(
+              mesh.surface_face_mid[static_cast<std::size_t>(fc)][static_cast<std::size_t>(e)])] = 1;
   for (int a = 0; a < N; ++a)
     for (int c = 0; c < 3; ++c) flag[static_cast<std::size_t>(3 * a + c)] = node_fixed[static_cast<std::size_t>(a)];
   for (int i = 0; i < n; ++i)
@@ -178,7 +189,8 @@ std::vector<std::uint8_t> constrained_dof_flags(const TetMesh& mesh, const Bound
 
 // The prescribed value of every constrained dof D[r]: the n dof of a normal node its normal
 // value; displacement nodes and mid nodes the hat interpolation of the vertex values.
-Eigen::MatrixXd prescribed_values(const std::vector<Eigen::Index>& D, const BoundaryConditions& bc, const Sparse& Tt, int n) {
+Eigen::MatrixXd prescribed_values(const std::vector<Eigen::Index>& D, const BoundaryConditions& bc, const Sparse& Tt,
+                                  int n) {
   Eigen::MatrixXd ubar(static_cast<Eigen::Index>(D.size()), 1);
   for (std::size_t r = 0; r < D.size(); ++r) {
     const Eigen::Index a = D[r] / 3, ax = D[r] % 3;
@@ -212,8 +224,9 @@ SupportUnknowns support_unknowns(const BoundaryConditions& bc, int n) {
 
 // Vertex residuals in the constrained directions: ρ_i = P_iᵀ (Tᵀ r)_i. Displacement nodes gather
 // their own and their fixed mid nodes' reactions (global frame); normal nodes their n dof.
-Eigen::VectorXd vertex_residuals(const std::vector<Eigen::Index>& D, const Eigen::MatrixXd& reactions, const BoundaryConditions& bc,
-                                 const Sparse& Tt, const SupportUnknowns& unknowns, int n) {
+Eigen::VectorXd vertex_residuals(const std::vector<Eigen::Index>& D, const Eigen::MatrixXd& reactions,
+                                 const BoundaryConditions& bc, const Sparse& Tt, const SupportUnknowns& unknowns,
+                                 int n) {
   Eigen::VectorXd rho = Eigen::VectorXd::Zero(unknowns.nq);
   for (std::size_t r = 0; r < D.size(); ++r) {
     const Eigen::Index a = D[r] / 3, ax = D[r] % 3;
@@ -223,14 +236,16 @@ Eigen::VectorXd vertex_residuals(const std::vector<Eigen::Index>& D, const Eigen
     }
     for (Sparse::InnerIterator it(Tt, a); it; ++it)
       if (bc.type[static_cast<std::size_t>(it.row())] == NodeCondition::displacement)
-        rho[unknowns.offset[static_cast<std::size_t>(it.row())] + ax] += it.value() * reactions(static_cast<Eigen::Index>(r), 0);
+        rho[unknowns.offset[static_cast<std::size_t>(it.row())] + ax] +=
+            it.value() * reactions(static_cast<Eigen::Index>(r), 0);
   }
   return rho;
 }
 
 // The Galerkin system C q = ρ, C_(i)(k) = M_ik P_iᵀ P_k, solved for the unknown tractions q.
-Eigen::VectorXd solve_support_tractions(const Sparse& M, const BoundaryConditions& bc, const std::vector<Eigen::Vector3d>& normal,
-                                        const SupportUnknowns& unknowns, const Eigen::VectorXd& rho, const std::string& name) {
+Eigen::VectorXd solve_support_tractions(const Sparse& M, const BoundaryConditions& bc,
+                                        const std::vector<Eigen::Vector3d>& normal, const SupportUnknowns& unknowns,
+                                        const Eigen::VectorXd& rho, const std::string& name) {
   const std::vector<int>& unknown_start = unknowns.offset;
   std::vector<Eigen::Triplet<double>> ct;
   auto P = [&](int i) -> Eigen::MatrixXd {
@@ -246,7 +261,8 @@ Eigen::VectorXd solve_support_tractions(const Sparse& M, const BoundaryCondition
       const Eigen::MatrixXd block = it.value() * (P(i).transpose() * Pk);
       for (Eigen::Index r = 0; r < block.rows(); ++r)
         for (Eigen::Index c = 0; c < block.cols(); ++c)
-          ct.emplace_back(unknown_start[static_cast<std::size_t>(i)] + r, unknown_start[static_cast<std::size_t>(k)] + c, block(r, c));
+          ct.emplace_back(unknown_start[static_cast<std::size_t>(i)] + r,
+                          unknown_start[static_cast<std::size_t>(k)] + c, block(r, c));
     }
   }
   Sparse C(unknowns.nq, unknowns.nq);

@@ -11,8 +11,8 @@
 #include <string>
 #include <utility>
 
-#include <Eigen/Geometry>
 #include <fmt/core.h>
+#include <Eigen/Geometry>
 
 #include "gf/core/error.h"
 #include "gf/core/log.h"
@@ -78,17 +78,25 @@ std::string trim_lines(const std::string& text) {
 // TetGen 1.5's terminatetetgen() codes (tetgen.h).
 std::string tetgen_code_message(int code) {
   switch (code) {
-    case 1: return "out of memory";
-    case 2: return "internal error";
-    case 3: return "a self-intersection was detected";
-    case 4: return "a very small input feature size was detected";
-    case 5: return "two very close input facets were detected";
-    case 10: return "an input error was detected";
-    default: return fmt::format("error code {}", code);
+    case 1:
+      return "out of memory";
+    case 2:
+      return "internal error";
+    case 3:
+      return "a self-intersection was detected";
+    case 4:
+      return "a very small input feature size was detected";
+    case 5:
+      return "two very close input facets were detected";
+    case 10:
+      return "an input error was detected";
+    default:
+      return fmt::format("error code {}", code);
   }
 }
 
-double tet_volume(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c, const Eigen::Vector3d& d) {
+double tet_volume(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c,
+                  const Eigen::Vector3d& d) {
   return (b - a).cross(c - a).dot(d - a) / 6.0;
 }
 
@@ -112,24 +120,30 @@ void check_boundary(const TetMesh& m, const std::string& name) {
   for (int f = 0; f < m.surface_faces.rows(); ++f) {
     const auto it = count.find(sorted3(m.surface_faces(f, 0), m.surface_faces(f, 1), m.surface_faces(f, 2)));
     if (it == count.end() || it->second != 1)
-      throw Error(fmt::format("{}: TetGen did not keep surface triangle {} as a boundary face of the tetrahedra", name, f));
+      throw Error(
+          fmt::format("{}: TetGen did not keep surface triangle {} as a boundary face of the tetrahedra", name, f));
   }
   if (boundary != m.surface_faces.rows())
-    throw Error(fmt::format("{}: the tetrahedra have {} boundary faces, the surface {} triangles (TetGen changed the "
-                            "surface)", name, boundary, m.surface_faces.rows()));
+    throw Error(
+        fmt::format("{}: the tetrahedra have {} boundary faces, the surface {} triangles (TetGen changed the "
+                    "surface)",
+                    name, boundary, m.surface_faces.rows()));
 }
 
 }  // namespace
 
 void validate_tet_options(const TetMeshOptions& o, const std::string& source) {
   if (!std::isfinite(o.radius_edge_ratio) || o.radius_edge_ratio < 1.0)
-    throw UsageError(fmt::format("{}: the radius-edge ratio bound must be a number >= 1 (TetGen -q; 1.5 is a good "
-                                 "value, smaller may not terminate), not {}", source, o.radius_edge_ratio));
+    throw UsageError(
+        fmt::format("{}: the radius-edge ratio bound must be a number >= 1 (TetGen -q; 1.5 is a good "
+                    "value, smaller may not terminate), not {}",
+                    source, o.radius_edge_ratio));
   if (!std::isfinite(o.max_volume) || o.max_volume < 0)
-    throw UsageError(fmt::format("{}: the maximum tetrahedron volume must be >= 0 (0: no bound), not {}", source,
-                                 o.max_volume));
+    throw UsageError(
+        fmt::format("{}: the maximum tetrahedron volume must be >= 0 (0: no bound), not {}", source, o.max_volume));
   if (o.order != 1 && o.order != 2)
-    throw UsageError(fmt::format("{}: the tetrahedron order must be 1 (linear) or 2 (quadratic), not {}", source, o.order));
+    throw UsageError(
+        fmt::format("{}: the tetrahedron order must be 1 (linear) or 2 (quadratic), not {}", source, o.order));
 }
 
 std::string tetgen_switches(const TetMeshOptions& o) {
@@ -151,7 +165,8 @@ TetMesh tetrahedralise(const TriMesh& surface, const TetMeshOptions& options, co
         throw Error(fmt::format("{}: triangle {} names vertex {} of {}", name, f, surface.F(f, k), n));
 #ifndef TETLIBRARY
   (void)options;
-  throw Error(fmt::format("{}: libgf was built without TetGen (libtet); the finite element backend is unavailable", name));
+  throw Error(
+      fmt::format("{}: libgf was built without TetGen (libtet); the finite element backend is unavailable", name));
 #else
   static std::mutex tetgen_mutex;  // TetGen is not re-entrant, and the stdout capture is process-wide
   std::lock_guard<std::mutex> lock(tetgen_mutex);
@@ -198,9 +213,10 @@ TetMesh tetrahedralise(const TriMesh& surface, const TetMeshOptions& options, co
         const auto it = face_index.find(sorted3(t[0], t[1], t[2]));
         examples += fmt::format("{}{}", k ? ", " : "", it == face_index.end() ? -1 : it->second);
       }
-      throw Error(fmt::format("{}: TetGen cannot tetrahedralise the surface: a self-intersection was detected: {} "
-                              "triangles intersect others (triangles {}{}); the surface must not touch itself",
-                              name, found.numberoftrifaces, examples, found.numberoftrifaces > 6 ? ", ..." : ""));
+      throw Error(
+          fmt::format("{}: TetGen cannot tetrahedralise the surface: a self-intersection was detected: {} "
+                      "triangles intersect others (triangles {}{}); the surface must not touch itself",
+                      name, found.numberoftrifaces, examples, found.numberoftrifaces > 6 ? ", ..." : ""));
     }
   }
   const std::string switches = tetgen_switches(options);
@@ -229,7 +245,8 @@ TetMesh tetrahedralise(const TriMesh& surface, const TetMeshOptions& options, co
   m.num_surface_vertices = n;
   const int np = out.numberofpoints, nt = out.numberoftetrahedra;
   if (np < n || nt < 1 || out.numberofcorners != 4 || out.firstnumber != 0)
-    throw Error(fmt::format("{}: TetGen returned {} points and {} tetrahedra for a surface of {} vertices", name, np, nt, n));
+    throw Error(
+        fmt::format("{}: TetGen returned {} points and {} tetrahedra for a surface of {} vertices", name, np, nt, n));
   m.num_corner_nodes = np;
   m.nodes.resize(np, 3);
   for (int i = 0; i < np; ++i)
@@ -283,12 +300,14 @@ TetMesh make_quadratic(const TetMesh& linear) {
   }
   m.nodes.resize(linear.num_nodes() + static_cast<Eigen::Index>(extra.size()), 3);
   m.nodes.topRows(linear.num_nodes()) = linear.nodes;
-  for (std::size_t i = 0; i < extra.size(); ++i) m.nodes.row(linear.num_nodes() + static_cast<Eigen::Index>(i)) = extra[i];
+  for (std::size_t i = 0; i < extra.size(); ++i)
+    m.nodes.row(linear.num_nodes() + static_cast<Eigen::Index>(i)) = extra[i];
   m.surface_face_mid.resize(static_cast<std::size_t>(m.surface_faces.rows()));
   for (int f = 0; f < m.surface_faces.rows(); ++f)
     for (int k = 0; k < 3; ++k) {
       const auto it = midside.find(std::minmax(m.surface_faces(f, k), m.surface_faces(f, (k + 1) % 3)));
-      if (it == midside.end()) throw Error(fmt::format("make_quadratic: surface edge of triangle {} is not a tetrahedron edge", f));
+      if (it == midside.end())
+        throw Error(fmt::format("make_quadratic: surface edge of triangle {} is not a tetrahedron edge", f));
       m.surface_face_mid[static_cast<std::size_t>(f)][static_cast<std::size_t>(k)] = it->second;
     }
   return m;

@@ -50,9 +50,8 @@ std::vector<int> check_topology(const MatrixX3i& F, int n, const std::string& na
                         static_cast<std::uint64_t>(std::max(a, b)),
                     f, a, b});
     }
-  std::sort(he.begin(), he.end(), [](const HalfEdge& x, const HalfEdge& y) {
-    return x.key != y.key ? x.key < y.key : x.face < y.face;
-  });
+  std::sort(he.begin(), he.end(),
+            [](const HalfEdge& x, const HalfEdge& y) { return x.key != y.key ? x.key < y.key : x.face < y.face; });
   UnionFind uf(m);
   std::size_t boundary = 0, first_boundary = SIZE_MAX;
   int edges = 0;
@@ -64,8 +63,8 @@ std::vector<int> check_topology(const MatrixX3i& F, int n, const std::string& na
     if (count == 1) {
       if (boundary++ == 0) first_boundary = i;
     } else if (count > 2) {
-      throw Error(fmt::format("{}: non-manifold edge ({}, {}) is shared by {} faces", name,
-                              he[i].from + index_base, he[i].to + index_base, count));
+      throw Error(fmt::format("{}: non-manifold edge ({}, {}) is shared by {} faces", name, he[i].from + index_base,
+                              he[i].to + index_base, count));
     } else {
       if (he[i].from == he[i + 1].from)
         throw Error(fmt::format(
@@ -76,9 +75,10 @@ std::vector<int> check_topology(const MatrixX3i& F, int n, const std::string& na
     i = j;
   }
   if (boundary > 0)
-    throw Error(fmt::format("{}: open boundary: {} edges belong to one face only, e.g. ({}, {}); "
-                            "gf needs a closed surface (fill the holes first)",
-                            name, boundary, he[first_boundary].from + index_base, he[first_boundary].to + index_base));
+    throw Error(
+        fmt::format("{}: open boundary: {} edges belong to one face only, e.g. ({}, {}); "
+                    "gf needs a closed surface (fill the holes first)",
+                    name, boundary, he[first_boundary].from + index_base, he[first_boundary].to + index_base));
 
   // Vertex manifoldness: the faces around each vertex must form one fan. With every edge shared by
   // two faces in opposite directions, the map "outgoing half-edge v->a  =>  next outgoing v->c of
@@ -96,7 +96,8 @@ std::vector<int> check_topology(const MatrixX3i& F, int n, const std::string& na
                           f});
   std::sort(directed.begin(), directed.end());
   auto face_of = [&](int a, int b) {
-    const std::uint64_t key = static_cast<std::uint64_t>(a) * static_cast<std::uint64_t>(n) + static_cast<std::uint64_t>(b);
+    const std::uint64_t key =
+        static_cast<std::uint64_t>(a) * static_cast<std::uint64_t>(n) + static_cast<std::uint64_t>(b);
     auto it = std::lower_bound(directed.begin(), directed.end(), std::make_pair(key, -1));
     return it->second;
   };
@@ -115,8 +116,8 @@ std::vector<int> check_topology(const MatrixX3i& F, int n, const std::string& na
         ++steps;
       } while (f != f0 && steps <= face_count[v]);
       if (steps != face_count[v])
-        throw Error(fmt::format("{}: non-manifold vertex {}: its {} faces form more than one fan", name,
-                                v + index_base, face_count[v]));
+        throw Error(fmt::format("{}: non-manifold vertex {}: its {} faces form more than one fan", name, v + index_base,
+                                face_count[v]));
     }
 
   std::vector<int> comp(m);
@@ -179,11 +180,13 @@ TriMesh make_closed_manifold(const PolygonSoup& soup, const std::string& name, M
   for (std::size_t f = 0; f < m; ++f) {
     const auto& p = soup.polygons[f];
     if (p.size() != 3)
-      throw Error(fmt::format("{}: face {} has {} vertices; only triangles are accepted (triangulate the "
-                              "mesh first, gf does not triangulate polygons)",
-                              name, f + index_base, p.size()));
+      throw Error(
+          fmt::format("{}: face {} has {} vertices; only triangles are accepted (triangulate the "
+                      "mesh first, gf does not triangulate polygons)",
+                      name, f + index_base, p.size()));
     for (std::size_t v : p)
-      if (v >= np) throw Error(fmt::format("{}: face {} refers to missing vertex {}", name, f + index_base, v + index_base));
+      if (v >= np)
+        throw Error(fmt::format("{}: face {} refers to missing vertex {}", name, f + index_base, v + index_base));
     if (p[0] == p[1] || p[1] == p[2] || p[0] == p[2])
       throw Error(fmt::format("{}: face {} is degenerate: it repeats a vertex ({} {} {})", name, f + index_base,
                               p[0] + index_base, p[1] + index_base, p[2] + index_base));
@@ -228,8 +231,9 @@ TriMesh make_closed_manifold(const PolygonSoup& soup, const std::string& name, M
     for (std::size_t i = 1; i < keys.size(); ++i)
       if (keys[i].first == keys[i - 1].first)
         throw Error(fmt::format("{}: faces {} and {} are duplicates (both use vertices {} {} {})", name,
-                                keys[i - 1].second + index_base, keys[i].second + index_base, keys[i].first[0] + index_base,
-                                keys[i].first[1] + index_base, keys[i].first[2] + index_base));
+                                keys[i - 1].second + index_base, keys[i].second + index_base,
+                                keys[i].first[0] + index_base, keys[i].first[1] + index_base,
+                                keys[i].first[2] + index_base));
   }
 
   int num_components = 0, edges = 0;

@@ -209,7 +209,8 @@ class TriangleSurface {
 
   // Where the line p + t n, |t| <= reach, first meets the surface: the hit with the smallest |t|
   // (ties: the first triangle). False when it misses.
-  bool nearest_hit_on_line(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double reach, Eigen::Vector3d* hit) const {
+  bool nearest_hit_on_line(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double reach,
+                           Eigen::Vector3d* hit) const {
     const Kernel::Segment_3 segment(to_point(p - reach * n), to_point(p + reach * n));
     hits_.clear();
     tree_.all_intersections(segment, std::back_inserter(hits_));
@@ -448,20 +449,23 @@ FitResult fit_subdivision_mesh(const TriMesh& scan, const std::string& name, con
     throw UsageError(fmt::format("{}: --base-vertices {} is too few: a closed triangle mesh of {} needs at least {}",
                                  name, options.base_vertices, genus_words(scan_topology), fewest));
   if (options.base_vertices > scan.num_vertices())
-    throw UsageError(fmt::format("{}: --base-vertices {} is more than the scan's {} vertices (fitting simplifies the "
-                                 "scan, it does not refine it)",
-                                 name, options.base_vertices, scan.num_vertices()));
+    throw UsageError(
+        fmt::format("{}: --base-vertices {} is more than the scan's {} vertices (fitting simplifies the "
+                    "scan, it does not refine it)",
+                    name, options.base_vertices, scan.num_vertices()));
 
   // 1. Base mesh.
   const TriMesh base = simplify(scan, options.base_vertices, scan_topology.euler_characteristic);
   const MeshTopology base_topology = check_closed_manifold(base, fmt::format("{} (simplified base mesh)", name));
-  if (base_topology.components != scan_topology.components || base_topology.total_genus() != scan_topology.total_genus())
+  if (base_topology.components != scan_topology.components ||
+      base_topology.total_genus() != scan_topology.total_genus())
     throw Error(fmt::format("{}: the simplified base mesh has {}, the scan {}", name, genus_words(base_topology),
                             genus_words(scan_topology)));
   if (base.num_vertices() != options.base_vertices)
-    notice("{}: simplification stopped at {} base vertices ({} asked): no further collapse keeps the topology and "
-           "the triangles valid",
-           name, base.num_vertices(), options.base_vertices);
+    notice(
+        "{}: simplification stopped at {} base vertices ({} asked): no further collapse keeps the topology and "
+        "the triangles valid",
+        name, base.num_vertices(), options.base_vertices);
 
   // 2. Smooth subdivision surface.
   FitResult result;
@@ -471,8 +475,10 @@ FitResult fit_subdivision_mesh(const TriMesh& scan, const std::string& name, con
   const FlipGuard guard(smooth, F);
   for (Eigen::Index f = 0; f < F.rows(); ++f)
     if (!guard.smooth_is_valid(f))
-      throw Error(fmt::format("{}: the subdivided base mesh has a degenerate triangle (face {}); try another "
-                              "--base-vertices", name, f + 1));
+      throw Error(
+          fmt::format("{}: the subdivided base mesh has a degenerate triangle (face {}); try another "
+                      "--base-vertices",
+                      name, f + 1));
 
   // 3. Projection, 4. flip guard.
   const TriangleSurface scan_surface(scan);
@@ -482,9 +488,10 @@ FitResult fit_subdivision_mesh(const TriMesh& scan, const std::string& name, con
   // Self-intersections can only be avoided when the smooth surface itself has none (the fallback).
   const bool smooth_self_intersects = !self_intersecting_faces(smooth, F).empty();
   if (smooth_self_intersects)
-    notice("{}: the subdivided base mesh intersects itself; the fit keeps triangles from flipping but cannot keep "
-           "the surface from crossing itself (try another --base-vertices)",
-           name);
+    notice(
+        "{}: the subdivided base mesh intersects itself; the fit keeps triangles from flipping but cannot keep "
+        "the surface from crossing itself (try another --base-vertices)",
+        name);
   report.vertices_held_back = hold_back(smooth, target, F, guard, !smooth_self_intersects, &result.mesh.V);
   for (Eigen::Index f = 0; f < F.rows(); ++f) report.flipped_triangles += guard.flipped(result.mesh.V, f);
   if (report.flipped_triangles != 0)

@@ -1,9 +1,9 @@
 #include "gf/mesh/mesh_io.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cstdlib>
 #include <cstring>
-#include <cctype>
 #include <filesystem>
 #include <sstream>
 
@@ -49,11 +49,12 @@ std::string normalise_text(const std::string& in) {
 // tab-separated `f v/vt/vn` records, and statements that do not change the surface (l, p, vt, vn,
 // groups, materials) skipped. Only `v` and `f` records matter.
 PolygonSoup parse_obj(const std::string& text, const std::string& name) {
-  static const char* const ignored[] = {"vt", "vn", "vp", "l", "p", "o", "g", "s", "usemtl", "mtllib", "bevel",
-                                        "lod", "ctech", "c_interp", "d_interp", "usemap", "stech", "shadow_obj",
-                                        "trace_obj", "cstype", "deg", "step", "bmat", "con", "curv", "curv2",
-                                        "surf", "parm", "trim", "hole", "scrv", "sp", "end", "bsp", "bzp", "cdc",
-                                        "cdp", "res", "maplib", "call", "csh"};
+  static const char* const ignored[] = {"vt",       "vn",     "vp",     "l",          "p",         "o",      "g",
+                                        "s",        "usemtl", "mtllib", "bevel",      "lod",       "ctech",  "c_interp",
+                                        "d_interp", "usemap", "stech",  "shadow_obj", "trace_obj", "cstype", "deg",
+                                        "step",     "bmat",   "con",    "curv",       "curv2",     "surf",   "parm",
+                                        "trim",     "hole",   "scrv",   "sp",         "end",       "bsp",    "bzp",
+                                        "cdc",      "cdp",    "res",    "maplib",     "call",      "csh"};
   PolygonSoup soup;
   std::size_t line_no = 0, pos = 0;
   while (pos < text.size()) {
@@ -68,8 +69,7 @@ PolygonSoup parse_obj(const std::string& text, const std::string& name) {
       std::array<double, 3> p{};
       for (int d = 0; d < 3; ++d) {
         std::string tok;
-        if (!(ls >> tok))
-          throw Error(fmt::format("{}:{}: vertex record has fewer than 3 coordinates", name, line_no));
+        if (!(ls >> tok)) throw Error(fmt::format("{}:{}: vertex record has fewer than 3 coordinates", name, line_no));
         char* end = nullptr;
         p[d] = std::strtod(tok.c_str(), &end);
         if (end == tok.c_str() || *end != '\0')
@@ -90,8 +90,7 @@ PolygonSoup parse_obj(const std::string& text, const std::string& name) {
           throw Error(fmt::format("{}:{}: face refers to vertex {}, which does not exist", name, line_no, idx));
         poly.push_back(static_cast<std::size_t>(resolved));
       }
-      if (poly.size() < 3)
-        throw Error(fmt::format("{}:{}: face record has {} vertices", name, line_no, poly.size()));
+      if (poly.size() < 3) throw Error(fmt::format("{}:{}: face record has {} vertices", name, line_no, poly.size()));
       soup.polygons.push_back(std::move(poly));
     } else if (std::find(std::begin(ignored), std::end(ignored), tag) == std::end(ignored)) {
       throw Error(fmt::format("{}:{}: '{}' is not an OBJ statement (not an OBJ file?)", name, line_no,
@@ -159,12 +158,16 @@ PolygonSoup parse_off(const std::string& text, const std::string& name) {
     first = 1;
   }
   if (first == 1) {
-    if (tok.size() > 1) tok.erase(tok.begin());
-    else if (!next_line()) throw Error(fmt::format("{}: no vertex and face counts after the OFF header", name));
+    if (tok.size() > 1)
+      tok.erase(tok.begin());
+    else if (!next_line())
+      throw Error(fmt::format("{}: no vertex and face counts after the OFF header", name));
   }
   if (first == 0 && (tok[0].empty() || !std::isdigit(static_cast<unsigned char>(tok[0][0]))))
-    throw Error(fmt::format("{}:{}: not an OFF file (no OFF header, and '{}' is not a vertex count)", name, line_no, shown(tok[0])));
-  if (tok.size() < 2) throw Error(fmt::format("{}:{}: the counts line needs the numbers of vertices and faces", name, line_no));
+    throw Error(fmt::format("{}:{}: not an OFF file (no OFF header, and '{}' is not a vertex count)", name, line_no,
+                            shown(tok[0])));
+  if (tok.size() < 2)
+    throw Error(fmt::format("{}:{}: the counts line needs the numbers of vertices and faces", name, line_no));
   const std::size_t nv = count(tok[0], "vertex count"), nf = count(tok[1], "face count");
   for (std::size_t i = 0; i < nv; ++i) {
     if (!next_line()) throw Error(fmt::format("{}: the file ends after {} of its {} vertices", name, i, nv));
@@ -182,7 +185,8 @@ PolygonSoup parse_off(const std::string& text, const std::string& name) {
     if (!next_line()) throw Error(fmt::format("{}: the file ends after {} of its {} faces", name, f, nf));
     const std::size_t k = count(tok[0], "vertex count of a face");
     if (k < 3) throw Error(fmt::format("{}:{}: face record has {} vertices", name, line_no, k));
-    if (tok.size() < k + 1) throw Error(fmt::format("{}:{}: face record lists fewer than its {} vertices", name, line_no, k));
+    if (tok.size() < k + 1)
+      throw Error(fmt::format("{}:{}: face record lists fewer than its {} vertices", name, line_no, k));
     std::vector<std::size_t> poly(k);
     for (std::size_t j = 0; j < k; ++j) poly[j] = count(tok[j + 1], "vertex index");
     soup.polygons.push_back(std::move(poly));
@@ -209,13 +213,13 @@ struct PlyElement {
   std::vector<PlyProperty> properties;
 };
 struct PlyHeader {
-  std::string format;               // ascii, binary_little_endian or binary_big_endian
+  std::string format;  // ascii, binary_little_endian or binary_big_endian
   std::vector<PlyElement> elements;
-  std::size_t body = 0;             // offset of the first byte after end_header
+  std::size_t body = 0;  // offset of the first byte after end_header
 };
 
 bool is_ply_type(const std::string& t) {
-  static const char* const types[] = {"char", "uchar", "short", "ushort", "int", "uint", "float", "double",
+  static const char* const types[] = {"char", "uchar", "short", "ushort", "int",   "uint",   "float",   "double",
                                       "int8", "uint8", "int16", "uint16", "int32", "uint32", "float32", "float64"};
   return std::find(std::begin(types), std::end(types), t) != std::end(types);
 }
@@ -238,7 +242,8 @@ PlyProperty parse_ply_property(const std::vector<std::string>& tok, const std::s
   if (tok.size() == 5) return PlyProperty{true, tok[2], tok[3]};
   const std::string& type = tok[1];
   const std::string& prop = tok[2];
-  if ((element_name == "vertex" || element_name == "vertices") && (prop == "x" || prop == "y" || prop == "z") && !is_ply_float(type))
+  if ((element_name == "vertex" || element_name == "vertices") && (prop == "x" || prop == "y" || prop == "z") &&
+      !is_ply_float(type))
     throw bad(fmt::format("vertex coordinate '{}' must be float or double, not {}", prop, type));
   if (element_name == "halfedge" && (prop == "source" || prop == "target") && type != "uint" && type != "uint32")
     throw bad(fmt::format("halfedge '{}' must be uint, not {}", prop, type));
@@ -264,7 +269,8 @@ PlyHeader parse_ply_header(const std::string& bytes, const std::string& name) {
     std::vector<std::string> tok;
     for (std::string t; ls >> t;) tok.push_back(t);
     auto bad = [&](const std::string& why) {
-      return Error(fmt::format("{}:{}: {} (PLY header line '{}')", name, line_no, why, line.size() > 40 ? line.substr(0, 40) + "..." : line));
+      return Error(fmt::format("{}:{}: {} (PLY header line '{}')", name, line_no, why,
+                               line.size() > 40 ? line.substr(0, 40) + "..." : line));
     };
     if (line_no == 1) {
       if (tok.size() != 1 || tok[0] != "ply") throw bad("the first line of a PLY file is 'ply'");
@@ -283,7 +289,8 @@ PlyHeader parse_ply_header(const std::string& bytes, const std::string& name) {
     } else if (tok[0] == "element") {
       char* e = nullptr;
       const unsigned long long n = tok.size() == 3 ? std::strtoull(tok[2].c_str(), &e, 10) : 0;
-      if (tok.size() != 3 || tok[2].empty() || !std::isdigit(static_cast<unsigned char>(tok[2][0])) || *e != '\0' || n > (1ull << 40))
+      if (tok.size() != 3 || tok[2].empty() || !std::isdigit(static_cast<unsigned char>(tok[2][0])) || *e != '\0' ||
+          n > (1ull << 40))
         throw bad("an element line is 'element NAME COUNT'");
       items += n;
       header.elements.push_back(PlyElement{tok[1], n, {}});
@@ -304,8 +311,9 @@ PlyHeader parse_ply_header(const std::string& bytes, const std::string& name) {
 }
 
 Error ply_truncated(const std::string& name, const PlyElement& e, unsigned long long item) {
-  return Error(fmt::format("{}: the PLY data ends inside item {} of element '{}' (or a list there is longer than the file)", name,
-                           item, shown(e.name)));
+  return Error(
+      fmt::format("{}: the PLY data ends inside item {} of element '{}' (or a list there is longer than the file)",
+                  name, item, shown(e.name)));
 }
 
 void check_ply_ascii_body(const std::string& bytes, const PlyHeader& header, const std::string& name) {
@@ -326,7 +334,8 @@ void check_ply_ascii_body(const std::string& bytes, const PlyHeader& header, con
         char* end = nullptr;
         const long long k = std::strtoll(t.c_str(), &end, 10);
         if (*end != '\0' || k < 0)
-          throw Error(fmt::format("{}: item {} of element '{}' has list length '{}'", name, i, shown(e.name), shown(t)));
+          throw Error(
+              fmt::format("{}: item {} of element '{}' has list length '{}'", name, i, shown(e.name), shown(t)));
         // Each entry takes a character and a separator at least.
         if (static_cast<unsigned long long>(k) > (bytes.size() - at) / 2 + 1) throw ply_truncated(name, e, i);
         for (long long j = 0; j < k; ++j)
@@ -365,8 +374,10 @@ void check_ply_binary_body(const std::string& bytes, const PlyHeader& header, co
 // so every count must fit in what is left of the file. Returns the format.
 std::string check_ply_header(const std::string& bytes, const std::string& name) {
   const PlyHeader header = parse_ply_header(bytes, name);
-  if (header.format == "ascii") check_ply_ascii_body(bytes, header, name);
-  else check_ply_binary_body(bytes, header, name);
+  if (header.format == "ascii")
+    check_ply_ascii_body(bytes, header, name);
+  else
+    check_ply_binary_body(bytes, header, name);
   return header.format;
 }
 
@@ -416,7 +427,8 @@ PolygonSoup parse_polygon_soup(const std::string& bytes, const std::string& name
     switch (format) {
       case MeshFormat::obj:
       case MeshFormat::off: {
-        PolygonSoup soup = format == MeshFormat::obj ? parse_obj(normalise_text(bytes), name) : parse_off(normalise_text(bytes), name);
+        PolygonSoup soup =
+            format == MeshFormat::obj ? parse_obj(normalise_text(bytes), name) : parse_off(normalise_text(bytes), name);
         if (soup.points.empty()) throw Error(fmt::format("{}: no vertices found", name));
         if (soup.polygons.empty()) throw Error(fmt::format("{}: no faces found", name));
         check_face_indices(soup, name);

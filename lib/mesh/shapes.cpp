@@ -20,8 +20,8 @@ TriMesh make_icosahedron(double radius) {
       -t, 0, 1;
   m.V *= radius / std::sqrt(1 + t * t);
   m.F.resize(20, 3);
-  m.F << 0, 11, 5, 0, 5, 1, 0, 1, 7, 0, 7, 10, 0, 10, 11, 1, 5, 9, 5, 11, 4, 11, 10, 2, 10, 7, 6, 7, 1, 8, 3, 9, 4, 3, 4,
-      2, 3, 2, 6, 3, 6, 8, 3, 8, 9, 4, 9, 5, 2, 4, 11, 6, 2, 10, 8, 6, 7, 9, 8, 1;
+  m.F << 0, 11, 5, 0, 5, 1, 0, 1, 7, 0, 7, 10, 0, 10, 11, 1, 5, 9, 5, 11, 4, 11, 10, 2, 10, 7, 6, 7, 1, 8, 3, 9, 4, 3,
+      4, 2, 3, 2, 6, 3, 6, 8, 3, 8, 9, 4, 9, 5, 2, 4, 11, 6, 2, 10, 8, 6, 7, 9, 8, 1;
   return m;
 }
 
@@ -31,7 +31,8 @@ TriMesh refine_flat(const TriMesh& mesh) {
   out.V.resize(mesh.V.rows() + static_cast<Eigen::Index>(step.odd.size()), 3);
   out.V.topRows(mesh.V.rows()) = mesh.V;
   for (std::size_t i = 0; i < step.odd.size(); ++i)
-    out.V.row(mesh.V.rows() + static_cast<Eigen::Index>(i)) = 0.5 * (mesh.V.row(step.odd[i].a) + mesh.V.row(step.odd[i].b));
+    out.V.row(mesh.V.rows() + static_cast<Eigen::Index>(i)) =
+        0.5 * (mesh.V.row(step.odd[i].a) + mesh.V.row(step.odd[i].b));
   out.F = step.faces;
   return out;
 }
@@ -57,7 +58,8 @@ TriMesh make_torus(double R, double r, int nu, int nv) {
   int f = 0;
   for (int i = 0; i < nu; ++i)
     for (int j = 0; j < nv; ++j) {
-      const int a = i * nv + j, b = ((i + 1) % nu) * nv + j, c = ((i + 1) % nu) * nv + (j + 1) % nv, d = i * nv + (j + 1) % nv;
+      const int a = i * nv + j, b = ((i + 1) % nu) * nv + j, c = ((i + 1) % nu) * nv + (j + 1) % nv,
+                d = i * nv + (j + 1) % nv;
       m.F.row(f++) << a, b, c;
       m.F.row(f++) << a, c, d;
     }
@@ -67,7 +69,8 @@ TriMesh make_torus(double R, double r, int nu, int nv) {
 TriMesh make_box(double sx, double sy, double sz) {
   TriMesh m;
   m.V.resize(8, 3);
-  for (int i = 0; i < 8; ++i) m.V.row(i) << ((i & 1) ? 0.5 : -0.5) * sx, ((i & 2) ? 0.5 : -0.5) * sy, ((i & 4) ? 0.5 : -0.5) * sz;
+  for (int i = 0; i < 8; ++i)
+    m.V.row(i) << ((i & 1) ? 0.5 : -0.5) * sx, ((i & 2) ? 0.5 : -0.5) * sy, ((i & 4) ? 0.5 : -0.5) * sz;
   m.F.resize(12, 3);
   m.F << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5;
   return m;
@@ -131,7 +134,8 @@ TriMesh make_double_torus() {
   for (std::size_t i = 0; i < points.size(); ++i)
     m.V.row(static_cast<Eigen::Index>(i)) << points[i][0] - nx / 2.0, points[i][1] - ny / 2.0, points[i][2] - 0.5;
   m.F.resize(static_cast<Eigen::Index>(faces.size()), 3);
-  for (std::size_t f = 0; f < faces.size(); ++f) m.F.row(static_cast<Eigen::Index>(f)) << faces[f][0], faces[f][1], faces[f][2];
+  for (std::size_t f = 0; f < faces.size(); ++f)
+    m.F.row(static_cast<Eigen::Index>(f)) << faces[f][0], faces[f][1], faces[f][2];
   return m;
 }
 

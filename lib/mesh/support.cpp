@@ -32,7 +32,8 @@ std::vector<double> parse_numbers(const std::string& list, const std::string& pr
   std::string item;
   while (std::getline(ss, item, ',')) out.push_back(parse_number(item, predicate));
   if (out.size() != count)
-    throw UsageError(fmt::format("--fix '{}': expected {} comma-separated numbers, got {}", predicate, count, out.size()));
+    throw UsageError(
+        fmt::format("--fix '{}': expected {} comma-separated numbers, got {}", predicate, count, out.size()));
   return out;
 }
 
@@ -52,7 +53,8 @@ void apply(const MultiresMesh& mesh, const std::string& predicate, std::vector<s
     if (kind == "box") {
       const auto b = parse_numbers(arg, predicate, 6);
       for (Eigen::Index i = 0; i < n; ++i)
-        if (V(i, 0) >= b[0] && V(i, 0) <= b[3] && V(i, 1) >= b[1] && V(i, 1) <= b[4] && V(i, 2) >= b[2] && V(i, 2) <= b[5])
+        if (V(i, 0) >= b[0] && V(i, 0) <= b[3] && V(i, 1) >= b[1] && V(i, 1) <= b[4] && V(i, 2) >= b[2] &&
+            V(i, 2) <= b[5])
           fixed[i] = 1;
     } else if (kind == "sphere") {
       const auto s = parse_numbers(arg, predicate, 4);
@@ -91,8 +93,8 @@ void apply(const MultiresMesh& mesh, const std::string& predicate, std::vector<s
         }
       }
     } else {
-      throw UsageError(fmt::format("--fix '{}': unknown predicate kind '{}' (box, sphere, lowest, highest, file)",
-                                   predicate, kind));
+      throw UsageError(
+          fmt::format("--fix '{}': unknown predicate kind '{}' (box, sphere, lowest, highest, file)", predicate, kind));
     }
     return;
   }
@@ -154,10 +156,11 @@ Support select_support(const MultiresMesh& mesh, const std::vector<std::string>&
   std::string joined;
   for (const auto& p : predicates) joined += (joined.empty() ? "" : " ") + fmt::format("--fix '{}'", p);
   if (nf == 0)
-    throw Error(fmt::format("{}: {} fixes no vertex (the reference problem needs a support); bounding box is "
-                            "[{:.4g}, {:.4g}, {:.4g}] to [{:.4g}, {:.4g}, {:.4g}]",
-                            name, joined, mesh.V.col(0).minCoeff(), mesh.V.col(1).minCoeff(), mesh.V.col(2).minCoeff(),
-                            mesh.V.col(0).maxCoeff(), mesh.V.col(1).maxCoeff(), mesh.V.col(2).maxCoeff()));
+    throw Error(
+        fmt::format("{}: {} fixes no vertex (the reference problem needs a support); bounding box is "
+                    "[{:.4g}, {:.4g}, {:.4g}] to [{:.4g}, {:.4g}, {:.4g}]",
+                    name, joined, mesh.V.col(0).minCoeff(), mesh.V.col(1).minCoeff(), mesh.V.col(2).minCoeff(),
+                    mesh.V.col(0).maxCoeff(), mesh.V.col(1).maxCoeff(), mesh.V.col(2).maxCoeff()));
   if (nf == mesh.num_vertices())
     throw Error(fmt::format("{}: {} fixes every vertex ({}); no free vertex is left to load", name, joined, nf));
   return s;

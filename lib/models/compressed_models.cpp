@@ -25,7 +25,8 @@ formats::WaveletGreensFile wavelet_transform_model(formats::GreensFile dense, co
   return w;
 }
 
-formats::SparseGreensFile threshold_wavelet_model(const formats::WaveletGreensFile& wavelet, const SparseModelOptions& options) {
+formats::SparseGreensFile threshold_wavelet_model(const formats::WaveletGreensFile& wavelet,
+                                                  const SparseModelOptions& options) {
   const int bits = options.quantize_bits;
   if (bits != 0 && bits != 8 && bits != 16) throw UsageError(fmt::format("--quantize must be 8 or 16, not {}", bits));
   formats::SparseGreensFile s;
@@ -54,8 +55,8 @@ formats::GreensFile read_dense_greens(const h5::Reader& reader, const std::strin
     return formats::read_greens_groups(reader, true, true);
   }
   if (kind != formats::wavelet_greens_format)
-    throw Error(fmt::format("{}: is a '{}' file; {} needs dense Green's functions ('{}' from gf-precompute, or '{}')", reader.name(),
-                            kind, consumer, formats::greens_format, formats::wavelet_greens_format));
+    throw Error(fmt::format("{}: is a '{}' file; {} needs dense Green's functions ('{}' from gf-precompute, or '{}')",
+                            reader.name(), kind, consumer, formats::greens_format, formats::wavelet_greens_format));
   formats::WaveletGreensFile w = formats::read_wavelet_greens(reader, true);
   const DomainWavelets W = formats::domain_wavelets(w);
   if (w.greens.xi.size() > 0) W.inverse(w.greens.xi);

@@ -14,17 +14,22 @@ Eigen::MatrixXd free_level_columns(const formats::GreensFile& g, const std::stri
   const int L = g.mesh.mesh.levels;
   const int level = g.level < 0 ? L : g.level;
   if (g.column_vertices.empty() || g.xi.size() == 0)
-    throw Error(fmt::format("{}: holds no GF columns (gf-precompute --columns none?); the hierarchy needs the free vertices' columns", name));
+    throw Error(fmt::format(
+        "{}: holds no GF columns (gf-precompute --columns none?); the hierarchy needs the free vertices' columns",
+        name));
   if (level < L) return g.xi;  // the reader checked: the columns are K(level) ∩ Λp ascending
   const std::vector<std::int32_t> free = g.mesh.support->free_domain();
   std::vector<std::int32_t> column_of(static_cast<std::size_t>(g.mesh.mesh.num_vertices()), -1);
-  for (std::size_t q = 0; q < g.column_vertices.size(); ++q) column_of[static_cast<std::size_t>(g.column_vertices[q])] = static_cast<std::int32_t>(q);
+  for (std::size_t q = 0; q < g.column_vertices.size(); ++q)
+    column_of[static_cast<std::size_t>(g.column_vertices[q])] = static_cast<std::int32_t>(q);
   Eigen::MatrixXd out(g.xi.rows(), 3 * static_cast<Eigen::Index>(free.size()));
   for (std::size_t k = 0; k < free.size(); ++k) {
     const std::int32_t q = column_of[static_cast<std::size_t>(free[k])];
     if (q < 0)
-      throw Error(fmt::format("{}: has no GF column for free vertex {} (the hierarchy needs every free vertex's column: "
-                              "gf-precompute --columns free or all)", name, free[k]));
+      throw Error(
+          fmt::format("{}: has no GF column for free vertex {} (the hierarchy needs every free vertex's column: "
+                      "gf-precompute --columns free or all)",
+                      name, free[k]));
     out.middleCols<3>(3 * static_cast<Eigen::Index>(k)) = g.xi.middleCols<3>(3 * static_cast<Eigen::Index>(q));
   }
   return out;
@@ -41,8 +46,8 @@ HierarchicalFilter resolved_filter(const formats::GreensFile& g, const Hierarchi
 
 // Fills h.levels[top..0] from `cur` = Ξ[top] (3n x 3 count(top)), coarsening one level at a time:
 // Ξ[l-1] = Ξ[l] H_{l-1} (eq. 57-61) is taken before Ξ[l] is transformed and thresholded.
-void fill_levels(formats::HierGreensFile& h, Eigen::MatrixXd cur, const formats::GreensFile& g, const HierarchicalBasis& H,
-                 const DomainWavelets& W) {
+void fill_levels(formats::HierGreensFile& h, Eigen::MatrixXd cur, const formats::GreensFile& g,
+                 const HierarchicalBasis& H, const DomainWavelets& W) {
   h.levels.resize(static_cast<std::size_t>(h.top_level) + 1);
   for (int l = h.top_level; l >= 0; --l) {
     formats::HierLevel& lev = h.levels[static_cast<std::size_t>(l)];
@@ -69,7 +74,8 @@ void fill_levels(formats::HierGreensFile& h, Eigen::MatrixXd cur, const formats:
 }
 }  // namespace
 
-formats::HierGreensFile build_hierarchical_model(formats::GreensFile g, const std::string& name, const HierarchicalModelOptions& options) {
+formats::HierGreensFile build_hierarchical_model(formats::GreensFile g, const std::string& name,
+                                                 const HierarchicalModelOptions& options) {
   const bool dense = options.dense;
   if (!dense && (!(options.epsilon >= 0) || !std::isfinite(options.epsilon)))
     throw UsageError(fmt::format("--epsilon must be a finite number >= 0, not {}", options.epsilon));
@@ -87,8 +93,9 @@ formats::HierGreensFile build_hierarchical_model(formats::GreensFile g, const st
   const int L = g.mesh.mesh.levels;
   h.top_level = g.level < 0 ? L : g.level;
   if (h.top_level < L && g.filter != filter)
-    throw Error(fmt::format("{}: holds level-{} hierarchical GFs of the {} filter; coarsening them with the {} filter would mix two bases",
-                            name, h.top_level, to_string(g.filter), to_string(filter)));
+    throw Error(fmt::format(
+        "{}: holds level-{} hierarchical GFs of the {} filter; coarsening them with the {} filter would mix two bases",
+        name, h.top_level, to_string(g.filter), to_string(filter)));
   Eigen::MatrixXd top = free_level_columns(g, name);
   g.xi.resize(0, 0);
 
@@ -108,7 +115,8 @@ formats::HierGreensFile build_hierarchical_model(formats::GreensFile g, const st
 
 formats::SparseGreensFile level_sparse_file(const formats::HierGreensFile& h, int l) {
   const formats::HierLevel& lev = h.at(l);
-  if (h.dense) throw Error(fmt::format("hierarchical GFs: level {} is stored dense (gf-hier --dense), not as sparse blocks", l));
+  if (h.dense)
+    throw Error(fmt::format("hierarchical GFs: level {} is stored dense (gf-hier --dense), not as sparse blocks", l));
   formats::SparseGreensFile s;
   s.greens = h.greens;
   s.greens.column_vertices = lev.column_vertices;
@@ -125,7 +133,9 @@ formats::SparseGreensFile level_sparse_file(const formats::HierGreensFile& h, in
 
 formats::GreensFile level_greens_file(const formats::HierGreensFile& h, int l) {
   const formats::HierLevel& lev = h.at(l);
-  if (!h.dense) throw Error(fmt::format("hierarchical GFs: level {} is stored as thresholded sparse blocks, not dense (gf-hier --dense)", l));
+  if (!h.dense)
+    throw Error(fmt::format(
+        "hierarchical GFs: level {} is stored as thresholded sparse blocks, not dense (gf-hier --dense)", l));
   formats::GreensFile g = h.greens;
   g.column_vertices = lev.column_vertices;
   g.level = l;
@@ -149,16 +159,20 @@ BlockFigures dense_counts(const std::vector<std::int64_t>& level_counts, std::in
 }
 
 // `against` at its level, checked to be the same model as `h` and fine enough to give h's top level.
-int checked_against_level(const formats::HierGreensFile& h, const formats::GreensFile& against, const std::string& against_name) {
+int checked_against_level(const formats::HierGreensFile& h, const formats::GreensFile& against,
+                          const std::string& against_name) {
   const MultiresMesh& mesh = h.greens.mesh.mesh;
-  if (against.row_vertices != h.greens.row_vertices || against.mesh.mesh.V != mesh.V || against.mesh.mesh.level_count != mesh.level_count)
-    throw Error(fmt::format("{}: not the Green's functions of the same model (different mesh or support)", against_name));
+  if (against.row_vertices != h.greens.row_vertices || against.mesh.mesh.V != mesh.V ||
+      against.mesh.mesh.level_count != mesh.level_count)
+    throw Error(
+        fmt::format("{}: not the Green's functions of the same model (different mesh or support)", against_name));
   const int a_level = against.level < 0 ? mesh.levels : against.level;
   if (a_level < mesh.levels && against.filter != h.filter)
-    throw Error(fmt::format("{}: holds level-{} hierarchical GFs of the {} filter, the hierarchy uses {}", against_name, a_level,
-                            to_string(against.filter), to_string(h.filter)));
+    throw Error(fmt::format("{}: holds level-{} hierarchical GFs of the {} filter, the hierarchy uses {}", against_name,
+                            a_level, to_string(against.filter), to_string(h.filter)));
   if (a_level < h.top_level)
-    throw Error(fmt::format("{}: holds level-{} columns, coarser than the hierarchy's top level {}", against_name, a_level, h.top_level));
+    throw Error(fmt::format("{}: holds level-{} columns, coarser than the hierarchy's top level {}", against_name,
+                            a_level, h.top_level));
   return a_level;
 }
 }  // namespace
@@ -172,8 +186,10 @@ std::vector<GreensFigures> hierarchy_figures(const formats::HierGreensFile& h, c
   for (std::size_t l = 0; l < h.levels.size(); ++l) {
     const formats::HierLevel& lev = h.levels[l];
     if (h.dense) {
-      out[l].free_free = dense_counts(support.level_counts(mesh, false), static_cast<std::int64_t>(lev.column_vertices.size()));
-      out[l].fixed_rows = dense_counts(support.level_counts(mesh, true), static_cast<std::int64_t>(lev.column_vertices.size()));
+      out[l].free_free =
+          dense_counts(support.level_counts(mesh, false), static_cast<std::int64_t>(lev.column_vertices.size()));
+      out[l].fixed_rows =
+          dense_counts(support.level_counts(mesh, true), static_cast<std::int64_t>(lev.column_vertices.size()));
     } else {
       out[l] = lev.counts;
     }

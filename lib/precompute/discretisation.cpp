@@ -13,7 +13,8 @@ namespace gf {
 
 namespace {
 const char* const bem_elements = "flat linear triangles (hat functions for u and p)";
-const char* const fem_elements[] = {"4-node linear tetrahedra", "10-node quadratic tetrahedra (straight sides, 4-point rule)"};
+const char* const fem_elements[] = {"4-node linear tetrahedra",
+                                    "10-node quadratic tetrahedra (straight sides, 4-point rule)"};
 
 // The fields of one record as read: each typed key once, with the record's name in every error.
 class RecordReader {
@@ -29,7 +30,8 @@ class RecordReader {
   const nlohmann::json& at(const char* key, bool (nlohmann::json::*is_type)() const noexcept, const char* type) const {
     const auto it = object_.find(key);
     if (it == object_.end()) throw Error(fmt::format("{}: the discretisation record has no '{}'", source_, key));
-    if (!((*it).*is_type)()) throw Error(fmt::format("{}: the discretisation record's '{}' is not {}", source_, key, type));
+    if (!((*it).*is_type)())
+      throw Error(fmt::format("{}: the discretisation record's '{}' is not {}", source_, key, type));
     return *it;
   }
   std::string text(const char* key) const { return at(key, &nlohmann::json::is_string, "a string").get<std::string>(); }
@@ -45,7 +47,8 @@ class RecordReader {
   std::vector<std::string> texts(const char* key) const {
     std::vector<std::string> out;
     for (const nlohmann::json& v : at(key, &nlohmann::json::is_array, "an array")) {
-      if (!v.is_string()) throw Error(fmt::format("{}: the discretisation record's '{}' holds a non-string", source_, key));
+      if (!v.is_string())
+        throw Error(fmt::format("{}: the discretisation record's '{}' holds a non-string", source_, key));
       out.push_back(v.get<std::string>());
     }
     return out;
@@ -58,7 +61,8 @@ class RecordReader {
 };
 }  // namespace
 
-FemDiscretisation fem_discretisation(const FemStatistics& stats, const TetMeshOptions& tets, double reference_youngs_modulus) {
+FemDiscretisation fem_discretisation(const FemStatistics& stats, const TetMeshOptions& tets,
+                                     double reference_youngs_modulus) {
   FemDiscretisation d;
   d.tets = tets;
   d.tets.order = stats.order;
@@ -130,7 +134,8 @@ std::string to_json(const FemDiscretisation& d) {
 BemDiscretisation read_bem_discretisation(const std::string& json, const std::string& source) {
   const RecordReader r(json, source);
   if (r.text("elements") != bem_elements)
-    throw Error(fmt::format("{}: the discretisation record's elements are not the BEM's ('{}')", source, r.text("elements")));
+    throw Error(
+        fmt::format("{}: the discretisation record's elements are not the BEM's ('{}')", source, r.text("elements")));
   BemDiscretisation d;
   d.quadrature.duffy_points = static_cast<int>(r.integer("duffy_points"));
   d.quadrature.skinny_ratio = r.number("skinny_ratio");
@@ -143,9 +148,13 @@ FemDiscretisation read_fem_discretisation(const std::string& json, const std::st
   const RecordReader r(json, source);
   FemDiscretisation d;
   const std::string elements = r.text("elements");
-  if (elements == fem_elements[0]) d.tets.order = 1;
-  else if (elements == fem_elements[1]) d.tets.order = 2;
-  else throw Error(fmt::format("{}: the discretisation record's elements are not tetrahedra the FEM writes ('{}')", source, elements));
+  if (elements == fem_elements[0])
+    d.tets.order = 1;
+  else if (elements == fem_elements[1])
+    d.tets.order = 2;
+  else
+    throw Error(fmt::format("{}: the discretisation record's elements are not tetrahedra the FEM writes ('{}')", source,
+                            elements));
   d.tetgen_switches = r.text("tetgen_switches");
   d.tets.radius_edge_ratio = r.number("radius_edge_ratio_bound");
   d.tets.max_volume = r.number("max_volume_bound");

@@ -25,7 +25,8 @@ struct MemoryPlan {
 
 MemoryPlan plan_memory(std::int64_t n, const Support& support, const GreensRequest& request, const GreensOptions& bem,
                        const PrecomputeOptions& options) {
-  GreensMemory need = predict_greens_memory(n, support.num_fixed(), request.columns, request.specified.cols(), request.body_force, bem);
+  GreensMemory need =
+      predict_greens_memory(n, support.num_fixed(), request.columns, request.specified.cols(), request.body_force, bem);
   if (options.method == PrecomputeMethod::fem) {
     need.system_bytes = 0;
     need.workspace_bytes = 0;
@@ -43,7 +44,8 @@ MemoryPlan plan_memory(std::int64_t n, const Support& support, const GreensReque
          format_bytes(static_cast<double>(need.system_bytes)), format_bytes(static_cast<double>(need.rhs_bytes)));
   if (plan.limit > 0 && plan.total > plan.limit)
     throw Error(fmt::format("{}: precomputation needs {} of memory, but only {} is {}", options.name,
-                            format_bytes(static_cast<double>(plan.total)), format_bytes(static_cast<double>(plan.limit)), limit_source));
+                            format_bytes(static_cast<double>(plan.total)),
+                            format_bytes(static_cast<double>(plan.limit)), limit_source));
   return plan;
 }
 
@@ -114,7 +116,8 @@ PrecomputeResult precompute(formats::MeshFile mesh_file, PrecomputeOptions optio
   GreensFunctions gfs;
   std::string discretisation;
   if (options.method == PrecomputeMethod::fem) {
-    FemGreensFunctions r = compute_fem_greens_functions(mesh, support.fixed, options.material, request, fem_options(options, plan));
+    FemGreensFunctions r =
+        compute_fem_greens_functions(mesh, support.fixed, options.material, request, fem_options(options, plan));
     gfs = std::move(r.gfs);
     discretisation = to_json(fem_discretisation(r.stats, options.tets, options.material.youngs_modulus));
     result.fem = std::move(r.stats);
@@ -123,8 +126,9 @@ PrecomputeResult precompute(formats::MeshFile mesh_file, PrecomputeOptions optio
     discretisation = to_json(BemDiscretisation{bem.assembly.quadrature});
   }
   if (hierarchical) take_hierarchical_columns(gfs, *basis, options.level, hier_columns);
-  result.greens = formats::make_greens_file(std::move(mesh_file), std::move(gfs), hierarchical ? "hierarchical" : to_string(options.columns),
-                                            options.float32, discretisation);
+  result.greens = formats::make_greens_file(std::move(mesh_file), std::move(gfs),
+                                            hierarchical ? "hierarchical" : to_string(options.columns), options.float32,
+                                            discretisation);
   if (hierarchical) {
     result.greens.level = options.level;
     result.greens.filter = options.filter;

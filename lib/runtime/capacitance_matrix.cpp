@@ -4,15 +4,16 @@
 #include <cmath>
 #include <cstring>
 
-#include <Eigen/LU>
 #include <fmt/core.h>
+#include <Eigen/LU>
 
 #include "gf/core/dense_lu.h"
 #include "gf/core/error.h"
 
 namespace gf {
 
-CapacitanceMatrix::CapacitanceMatrix(const GreensOperator& op, CapacitanceOptions options) : op_(op), options_(options) {
+CapacitanceMatrix::CapacitanceMatrix(const GreensOperator& op, CapacitanceOptions options)
+    : op_(op), options_(options) {
   offset_.assign(1, 0);
   ++counters_.factorisations;  // the empty set
 }
@@ -21,11 +22,16 @@ void CapacitanceMatrix::validate(const std::vector<Constraint>& set) const {
   const std::int64_t n = op_.num_vertices();
   std::vector<char> seen(static_cast<std::size_t>(n), 0);
   for (const Constraint& c : set) {
-    if (c.vertex < 0 || c.vertex >= n) throw Error(fmt::format("vertex {} is not in the mesh ({} vertices)", c.vertex, n));
-    if (op_.is_fixed(c.vertex)) throw Error(fmt::format("vertex {} is fixed by the support; only free vertices can be constrained", c.vertex));
+    if (c.vertex < 0 || c.vertex >= n)
+      throw Error(fmt::format("vertex {} is not in the mesh ({} vertices)", c.vertex, n));
+    if (op_.is_fixed(c.vertex))
+      throw Error(fmt::format("vertex {} is fixed by the support; only free vertices can be constrained", c.vertex));
     if (!op_.has_column(c.vertex, c.level)) {
-      if (!op_.has_level(c.level)) throw Error(fmt::format("the model has no GFs of constraint level {} (levels stored: {})", c.level, op_.levels_text()));
-      throw Error(fmt::format("vertex {} has no GF column of level {} in this model", c.vertex, op_.resolve_level(c.level)));
+      if (!op_.has_level(c.level))
+        throw Error(
+            fmt::format("the model has no GFs of constraint level {} (levels stored: {})", c.level, op_.levels_text()));
+      throw Error(
+          fmt::format("vertex {} has no GF column of level {} in this model", c.vertex, op_.resolve_level(c.level)));
     }
     if (seen[c.vertex]++) throw Error(fmt::format("vertex {} is constrained twice", c.vertex));
     if (c.normal_only && !(c.normal.allFinite() && std::abs(c.normal.norm() - 1.0) < 1e-9))
@@ -52,16 +58,22 @@ void CapacitanceMatrix::reserve(std::int64_t nodes, std::int64_t scalars) {
   grow(X_, 3 * s_, 3 * nodes);
   grow(C_, m_, scalars);
   grow(inv_, m_, scalars);
-  if (column_norm_.size() < scalars) column_norm_.conservativeResize(std::max<std::int64_t>(scalars, 2 * column_norm_.size()));
+  if (column_norm_.size() < scalars)
+    column_norm_.conservativeResize(std::max<std::int64_t>(scalars, 2 * column_norm_.size()));
 }
 
 // C_ab = -D_a^T X_ab D_b (eq. 19 with normal selectors, docs/algorithms.md §5).
 template <class Out>
-void CapacitanceMatrix::project(const Constraint& a, const Constraint& b, const Eigen::Ref<const Eigen::Matrix3d>& Xab, Out&& out) const {
-  if (!a.normal_only && !b.normal_only) out = -Xab;
-  else if (a.normal_only && b.normal_only) out(0, 0) = -a.normal.dot(Xab * b.normal);
-  else if (a.normal_only) out = -(a.normal.transpose() * Xab);
-  else out = -(Xab * b.normal);
+void CapacitanceMatrix::project(const Constraint& a, const Constraint& b, const Eigen::Ref<const Eigen::Matrix3d>& Xab,
+                                Out&& out) const {
+  if (!a.normal_only && !b.normal_only)
+    out = -Xab;
+  else if (a.normal_only && b.normal_only)
+    out(0, 0) = -a.normal.dot(Xab * b.normal);
+  else if (a.normal_only)
+    out = -(a.normal.transpose() * Xab);
+  else
+    out = -(Xab * b.normal);
 }
 
 void CapacitanceMatrix::update_column_norms() {
@@ -76,9 +88,10 @@ double CapacitanceMatrix::condition_1() const {
 void CapacitanceMatrix::check_condition(const char* what) {
   const double cond = condition_1();
   if (!(cond <= options_.max_condition))
-    throw Error(fmt::format("the capacitance matrix of {} constrained vertices is singular or ill-conditioned after {} (cond_1 = {:.3g}, "
-                            "limit {:.3g}): the constraints are (nearly) dependent, or more than the model can hold",
-                            constraints_.size(), what, cond, options_.max_condition));
+    throw Error(fmt::format(
+        "the capacitance matrix of {} constrained vertices is singular or ill-conditioned after {} (cond_1 = {:.3g}, "
+        "limit {:.3g}): the constraints are (nearly) dependent, or more than the model can hold",
+        constraints_.size(), what, cond, options_.max_condition));
 }
 
 void CapacitanceMatrix::restore(const State& st) {
@@ -100,29 +113,36 @@ void CapacitanceMatrix::refactor(const std::vector<Constraint>& set) {
   State st;
   st.constraints = set;
   st.blocks.resize(3 * s, 3 * s);
-  for (std::int64_t b = 0; b < s; ++b) op_.column_blocks(vertices[b], vertices, st.blocks.middleCols(3 * b, 3), set[b].level);
+  for (std::int64_t b = 0; b < s; ++b)
+    op_.column_blocks(vertices[b], vertices, st.blocks.middleCols(3 * b, 3), set[b].level);
   std::vector<std::int64_t> off(set.size() + 1, 0);
   for (std::size_t i = 0; i < set.size(); ++i) off[i + 1] = off[i] + set[i].size();
   const std::int64_t m = off.back();
   st.matrix.resize(m, m);
   for (std::int64_t b = 0; b < s; ++b)
     for (std::int64_t a = 0; a < s; ++a)
-      project(set[a], set[b], st.blocks.block<3, 3>(3 * a, 3 * b), st.matrix.block(off[a], off[b], set[a].size(), set[b].size()));
+      project(set[a], set[b], st.blocks.block<3, 3>(3 * a, 3 * b),
+              st.matrix.block(off[a], off[b], set[a].size(), set[b].size()));
   if (!st.matrix.allFinite()) throw Error("the capacitance matrix has non-finite entries (a corrupt model?)");
   if (m > 0) {
     DenseLU lu;
     try {
       lu.factor(st.matrix);
     } catch (const Error&) {
-      throw Error(fmt::format("the capacitance matrix of {} constrained vertices is singular (cond_1 = inf): the constraints are dependent, "
-                              "or more than the model can hold", s));
+      throw Error(
+          fmt::format("the capacitance matrix of {} constrained vertices is singular (cond_1 = inf): the constraints "
+                      "are dependent, "
+                      "or more than the model can hold",
+                      s));
     }
     st.inverse = lu.solve(Eigen::MatrixXd::Identity(m, m));
-    const double cond = st.matrix.cwiseAbs().colwise().sum().maxCoeff() * st.inverse.cwiseAbs().colwise().sum().maxCoeff();
+    const double cond =
+        st.matrix.cwiseAbs().colwise().sum().maxCoeff() * st.inverse.cwiseAbs().colwise().sum().maxCoeff();
     if (!(cond <= options_.max_condition))
-      throw Error(fmt::format("the capacitance matrix of {} constrained vertices is singular or ill-conditioned (cond_1 = {:.3g}, "
-                              "limit {:.3g}): the constraints are (nearly) dependent, or more than the model can hold",
-                              s, cond, options_.max_condition));
+      throw Error(fmt::format(
+          "the capacitance matrix of {} constrained vertices is singular or ill-conditioned (cond_1 = {:.3g}, "
+          "limit {:.3g}): the constraints are (nearly) dependent, or more than the model can hold",
+          s, cond, options_.max_condition));
   }
   restore(st);
   ++counters_.factorisations;
@@ -157,7 +177,8 @@ void CapacitanceMatrix::add(const Constraint& c) {
   const auto bcol = C_.block(0, m, m, k);
   const auto crow = C_.block(m, 0, k, m);
   const Eigen::MatrixXd d = C_.block(m, m, k, k);
-  if (!bcol.allFinite() || !crow.allFinite() || !d.allFinite()) throw Error("the capacitance matrix has non-finite entries (a corrupt model?)");
+  if (!bcol.allFinite() || !crow.allFinite() || !d.allFinite())
+    throw Error("the capacitance matrix has non-finite entries (a corrupt model?)");
   // Bordering: with u = C^-1 b, w = c C^-1 and the Schur complement S = d - c u,
   //   [C b; c d]^-1 = [C^-1 + u S^-1 w, -u S^-1; -S^-1 w, S^-1].
   auto P = inv_.topLeftCorner(m, m);
@@ -165,17 +186,22 @@ void CapacitanceMatrix::add(const Constraint& c) {
   const Eigen::MatrixXd schur = d - crow * u;
   Eigen::FullPivLU<Eigen::MatrixXd> slu(schur);
   if (!slu.isInvertible())
-    throw Error(fmt::format("adding vertex {} makes the capacitance matrix singular (cond_1 = inf): its constraint depends on the others", c.vertex));
+    throw Error(fmt::format(
+        "adding vertex {} makes the capacitance matrix singular (cond_1 = inf): its constraint depends on the others",
+        c.vertex));
   const Eigen::MatrixXd sinv = slu.inverse();
   // Lower bound of the new cond_1 (S^-1 is a block of the new inverse), in O(m).
   double norm_c = 0;
   for (std::int64_t j = 0; j < m; ++j) norm_c = std::max(norm_c, column_norm_[j] + crow.col(j).cwiseAbs().sum());
-  for (std::int64_t j = 0; j < k; ++j) norm_c = std::max(norm_c, bcol.col(j).cwiseAbs().sum() + d.col(j).cwiseAbs().sum());
+  for (std::int64_t j = 0; j < k; ++j)
+    norm_c = std::max(norm_c, bcol.col(j).cwiseAbs().sum() + d.col(j).cwiseAbs().sum());
   const double bound = norm_c * sinv.cwiseAbs().colwise().sum().maxCoeff();
   if (!(bound <= options_.max_condition))
-    throw Error(fmt::format("adding vertex {} makes the capacitance matrix of {} vertices ill-conditioned (cond_1 >= {:.3g}, limit {:.3g}): "
-                            "its constraint (nearly) depends on the others",
-                            c.vertex, s + 1, bound, options_.max_condition));
+    throw Error(
+        fmt::format("adding vertex {} makes the capacitance matrix of {} vertices ill-conditioned (cond_1 >= {:.3g}, "
+                    "limit {:.3g}): "
+                    "its constraint (nearly) depends on the others",
+                    c.vertex, s + 1, bound, options_.max_condition));
   const Eigen::MatrixXd us = u * sinv;
   inv_.block(0, m, m, k) = -us;
   inv_.block(m, 0, k, m) = -sinv * w;
@@ -272,8 +298,10 @@ void CapacitanceMatrix::set(const std::vector<Constraint>& set) {
     for (std::size_t i = 0; i < constraints_.size(); ++i) current[constraints_[i].vertex] = i;
     for (const Constraint& c : set) {
       auto it = current.find(c.vertex);
-      if (it != current.end() && constraints_[it->second].same_as(c) && !keep[it->second]) keep[it->second] = 1;
-      else additions.push_back(c);
+      if (it != current.end() && constraints_[it->second].same_as(c) && !keep[it->second])
+        keep[it->second] = 1;
+      else
+        additions.push_back(c);
     }
   }
   std::vector<std::int32_t> removals;
@@ -300,7 +328,8 @@ void CapacitanceMatrix::set(const std::vector<Constraint>& set) {
   double update_cost = 0;
   for (const Constraint& c : additions) update_cost += update_flops(m_max, c.size());
   update_cost += update_flops(m_max, 3) / 3.0 * static_cast<double>(removals.size());
-  const bool too_many = updates_since_factor_ + static_cast<int>(additions.size() + removals.size()) > options_.refactor_after;
+  const bool too_many =
+      updates_since_factor_ + static_cast<int>(additions.size() + removals.size()) > options_.refactor_after;
   if (too_many || update_cost >= factor_flops(m_new)) {
     refactor(set);
     return;

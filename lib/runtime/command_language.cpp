@@ -45,7 +45,8 @@ std::int32_t vertex(std::string_view w) {
 }
 
 void arity(const std::vector<std::string_view>& w, std::size_t n, const char* usage) {
-  if (w.size() != n) throw UsageError(fmt::format("'{}' takes {} argument{}: {}", std::string(w[0]), n - 1, n == 2 ? "" : "s", usage));
+  if (w.size() != n)
+    throw UsageError(fmt::format("'{}' takes {} argument{}: {}", std::string(w[0]), n - 1, n == 2 ? "" : "s", usage));
 }
 
 Eigen::Vector3d vec(const std::vector<std::string_view>& w, std::size_t i, const char* what) {
@@ -84,10 +85,16 @@ bool parse_command(std::string_view line, Command& c) {
     c.kind = K::displacements;
     c.scalar = 1;  // a level is given
     c.vertex = vertex(w[1]);
-  } else if (k == "clear" || k == "solve" || k == "displacements" || k == "contact" || k == "proxy" || k == "quit" || k == "help") {
+  } else if (k == "clear" || k == "solve" || k == "displacements" || k == "contact" || k == "proxy" || k == "quit" ||
+             k == "help") {
     arity(w, 1, std::string(k).c_str());
-    c.kind = k == "clear" ? K::clear : k == "solve" ? K::solve : k == "displacements" ? K::displacements
-           : k == "contact" ? K::contact : k == "proxy" ? K::proxy : k == "quit" ? K::quit : K::help;
+    c.kind = k == "clear"           ? K::clear
+             : k == "solve"         ? K::solve
+             : k == "displacements" ? K::displacements
+             : k == "contact"       ? K::contact
+             : k == "proxy"         ? K::proxy
+             : k == "quit"          ? K::quit
+                                    : K::help;
   } else if (k == "gravity" || k == "bodyforce") {
     arity(w, 4, k == "gravity" ? "gravity GX GY GZ" : "bodyforce BX BY BZ");
     c.kind = k == "gravity" ? K::gravity : K::body_force;
@@ -99,8 +106,10 @@ bool parse_command(std::string_view line, Command& c) {
   } else if (k == "level") {
     arity(w, 2, "level L (a constraint level stored in the model, or 'finest')");
     c.kind = K::level;
-    if (w[1] == "finest") c.vertex = -1;
-    else c.vertex = vertex(w[1]);  // a non-negative integer
+    if (w[1] == "finest")
+      c.vertex = -1;
+    else
+      c.vertex = vertex(w[1]);  // a non-negative integer
   } else if (k == "budget") {
     arity(w, 2, "budget US (0: none)");
     c.kind = K::budget;
@@ -109,12 +118,19 @@ bool parse_command(std::string_view line, Command& c) {
   } else if (k == "degrade") {
     arity(w, 2, "degrade uniform|graded|graded-outskirts");
     c.kind = K::degrade;
-    if (w[1] == "uniform") c.vertex = 0;
-    else if (w[1] == "graded") c.vertex = 1;
-    else if (w[1] == "graded-outskirts") c.vertex = 2;
-    else throw UsageError("'degrade' takes uniform, graded or graded-outskirts");
+    if (w[1] == "uniform")
+      c.vertex = 0;
+    else if (w[1] == "graded")
+      c.vertex = 1;
+    else if (w[1] == "graded-outskirts")
+      c.vertex = 2;
+    else
+      throw UsageError("'degrade' takes uniform, graded or graded-outskirts");
   } else if (k == "probe") {
-    if (w.size() < 2) throw UsageError("'probe' needs a kind: probe sphere CX CY CZ R | probe plane PX PY PZ NX NY NZ | probe point X Y Z | probe off");
+    if (w.size() < 2)
+      throw UsageError(
+          "'probe' needs a kind: probe sphere CX CY CZ R | probe plane PX PY PZ NX NY NZ | probe point X Y Z | probe "
+          "off");
     const std::string_view p = w[1];
     if (p == "sphere") {
       if (w.size() != 6) throw UsageError("'probe sphere' takes 4 numbers: probe sphere CX CY CZ R");
@@ -150,17 +166,33 @@ CommandInterpreter::CommandInterpreter(Simulator& sim, std::function<void(const 
 bool CommandInterpreter::execute(const Command& c, std::string& reply) {
   using K = Command::Kind;
   switch (c.kind) {
-    case K::traction: sim_.set_traction(c.vertex, c.a); break;
-    case K::force: sim_.set_force(c.vertex, c.a); break;
-    case K::displace: sim_.displace(c.vertex, c.a); break;
-    case K::normal:
-      if (c.b.norm() > 0) sim_.constrain_normal(c.vertex, c.scalar, c.b.normalized());
-      else sim_.constrain_normal(c.vertex, c.scalar);
+    case K::traction:
+      sim_.set_traction(c.vertex, c.a);
       break;
-    case K::release: sim_.release(c.vertex); break;
-    case K::clear: sim_.clear(); break;
-    case K::gravity: sim_.set_gravity(c.a); break;
-    case K::body_force: sim_.set_body_force(c.a); break;
+    case K::force:
+      sim_.set_force(c.vertex, c.a);
+      break;
+    case K::displace:
+      sim_.displace(c.vertex, c.a);
+      break;
+    case K::normal:
+      if (c.b.norm() > 0)
+        sim_.constrain_normal(c.vertex, c.scalar, c.b.normalized());
+      else
+        sim_.constrain_normal(c.vertex, c.scalar);
+      break;
+    case K::release:
+      sim_.release(c.vertex);
+      break;
+    case K::clear:
+      sim_.clear();
+      break;
+    case K::gravity:
+      sim_.set_gravity(c.a);
+      break;
+    case K::body_force:
+      sim_.set_body_force(c.a);
+      break;
     case K::probe_sphere: {
       Obstacle o;
       o.kind = Obstacle::Kind::sphere;
@@ -184,18 +216,28 @@ bool CommandInterpreter::execute(const Command& c, std::string& reply) {
       sim_.set_obstacle(o);
       break;
     }
-    case K::probe_off: sim_.set_obstacle(Obstacle{}); break;
-    case K::level: sim_.set_constraint_level(c.vertex); break;
-    case K::budget: sim_.set_budget(c.scalar); break;
+    case K::probe_off:
+      sim_.set_obstacle(Obstacle{});
+      break;
+    case K::level:
+      sim_.set_constraint_level(c.vertex);
+      break;
+    case K::budget:
+      sim_.set_budget(c.scalar);
+      break;
     case K::degrade:
-      sim_.set_degradation(c.vertex == 1 ? Degradation::graded : c.vertex == 2 ? Degradation::graded_outskirts : Degradation::uniform);
+      sim_.set_degradation(c.vertex == 1   ? Degradation::graded
+                           : c.vertex == 2 ? Degradation::graded_outskirts
+                                           : Degradation::uniform);
       break;
     case K::solve: {
       const SolveReport r = sim_.solve();
       ++solves_;
       if (on_solve_) on_solve_(r);
       reply += fmt::format("ok force {} constraints {} us {:.1f}", g17(r.force), r.constraints, r.microseconds);
-      if (r.degraded) reply += fmt::format(" level {}{}{}", r.level, r.over_budget ? " over-budget" : "", r.ill_conditioned ? " ill-conditioned" : "");
+      if (r.degraded)
+        reply += fmt::format(" level {}{}{}", r.level, r.over_budget ? " over-budget" : "",
+                             r.ill_conditioned ? " ill-conditioned" : "");
       reply += "\n";
       return true;
     }
@@ -251,7 +293,8 @@ bool CommandInterpreter::execute_line(std::string_view line, std::int64_t line_n
 const char* command_language_help() {
   return "traction V PX PY PZ | force V FX FY FZ | displace V UX UY UZ | normal V UN [NX NY NZ] | release V | clear | "
          "gravity GX GY GZ | bodyforce BX BY BZ | probe sphere CX CY CZ R | probe plane PX PY PZ NX NY NZ | "
-         "probe point X Y Z | probe off | level L|finest | budget US | degrade uniform|graded|graded-outskirts | solve | displacement V | displacements [L] | tractionat V | contact | proxy | help | quit";
+         "probe point X Y Z | probe off | level L|finest | budget US | degrade uniform|graded|graded-outskirts | solve "
+         "| displacement V | displacements [L] | tractionat V | contact | proxy | help | quit";
 }
 
 }  // namespace gf

@@ -45,14 +45,16 @@ ContactSolver::ContactSolver(std::shared_ptr<const GreensOperator> model, Contac
   model_size_ = (hi - lo).norm();
   centroid_ = 0.5 * (lo + hi);
   bounding_radius_ = 0;
-  for (std::int64_t v = 0; v < n; ++v) bounding_radius_ = std::max(bounding_radius_, (V.row(v).transpose() - centroid_).norm());
+  for (std::int64_t v = 0; v < n; ++v)
+    bounding_radius_ = std::max(bounding_radius_, (V.row(v).transpose() - centroid_).norm());
 }
 
 void ContactSolver::set_obstacle(const Obstacle& obstacle) {
   Obstacle o = obstacle;
   require_finite(o.center, "probe position");
   if (o.kind == Obstacle::Kind::sphere && !(o.radius > 0 && o.radius <= kMaxMagnitude))
-    throw Error(fmt::format("the probe sphere's radius must be a number in (0, {:g}], not {}", kMaxMagnitude, o.radius));
+    throw Error(
+        fmt::format("the probe sphere's radius must be a number in (0, {:g}], not {}", kMaxMagnitude, o.radius));
   if (o.kind == Obstacle::Kind::plane) {
     require_finite(o.normal, "probe plane normal");
     if (o.normal.norm() < 1e-12) throw Error("the probe plane's normal is zero");
@@ -117,7 +119,8 @@ void ContactSolver::warm_start(const Eigen::MatrixXd& displacement, const std::v
   }
 }
 
-ContactSolver::ActiveSetReport ContactSolver::run_active_set(const std::function<void()>& solve, const Eigen::MatrixXd& displacement,
+ContactSolver::ActiveSetReport ContactSolver::run_active_set(const std::function<void()>& solve,
+                                                             const Eigen::MatrixXd& displacement,
                                                              const Eigen::MatrixXd& traction,
                                                              const std::vector<std::int32_t>& user_index) {
   const std::int64_t n = model_->num_vertices();
@@ -133,7 +136,8 @@ ContactSolver::ActiveSetReport ContactSolver::run_active_set(const std::function
     for (const Constraint& c : contact_) in_contact[c.vertex] = 1;
     // Tensile contact tractions (n·p < 0: the obstacle would pull) are released.
     double max_pressure = 0;
-    for (const Constraint& c : contact_) max_pressure = std::max(max_pressure, std::abs(c.normal.dot(traction.row(c.vertex).transpose())));
+    for (const Constraint& c : contact_)
+      max_pressure = std::max(max_pressure, std::abs(c.normal.dot(traction.row(c.vertex).transpose())));
     std::vector<std::pair<double, std::size_t>> tensile;
     for (std::size_t i = 0; i < contact_.size(); ++i) {
       const double lambda = contact_[i].normal.dot(traction.row(contact_[i].vertex).transpose());
@@ -223,7 +227,9 @@ void ContactSolver::update_point_probe(const std::vector<std::int32_t>& user_ind
   const Eigen::Vector3d y = obstacle_.center;
   const MatrixX3d& V = model_->mesh().V;
   const std::int64_t n = model_->num_vertices();
-  auto usable = [&](std::int32_t v) { return !model_->is_fixed(v) && model_->has_column(v) && user_index[static_cast<std::size_t>(v)] < 0; };
+  auto usable = [&](std::int32_t v) {
+    return !model_->is_fixed(v) && model_->has_column(v) && user_index[static_cast<std::size_t>(v)] < 0;
+  };
   if (proxy_vertex_ >= 0 && !usable(proxy_vertex_)) proxy_vertex_ = -1;
   if (proxy_vertex_ < 0) {
     // Entering: the nearest usable vertex, if the probe is under the surface there. Far from the

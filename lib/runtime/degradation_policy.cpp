@@ -14,14 +14,17 @@ namespace gf {
 
 DegradationPolicy::DegradationPolicy(std::shared_ptr<const GreensOperator> model, const DegradationOptions& options)
     : model_(std::move(model)), options_(options) {
-  if (!(options_.budget_us >= 0) || !std::isfinite(options_.budget_us)) throw UsageError("the budget must be a finite number >= 0");
-  if (!(options_.flops_per_us >= 0) || !std::isfinite(options_.flops_per_us)) throw UsageError("the flop rate must be a finite number >= 0");
+  if (!(options_.budget_us >= 0) || !std::isfinite(options_.budget_us))
+    throw UsageError("the budget must be a finite number >= 0");
+  if (!(options_.flops_per_us >= 0) || !std::isfinite(options_.flops_per_us))
+    throw UsageError("the flop rate must be a finite number >= 0");
   if (!(options_.max_condition >= 1)) throw UsageError("the degradation's condition limit must be >= 1");
   if (options_.budget_us > 0) calibrate();
 }
 
 void DegradationPolicy::set_budget(double us) {
-  if (!(us >= 0) || !std::isfinite(us)) throw Error(fmt::format("the budget must be a finite number >= 0 of microseconds, not {}", us));
+  if (!(us >= 0) || !std::isfinite(us))
+    throw Error(fmt::format("the budget must be a finite number >= 0 of microseconds, not {}", us));
   options_.budget_us = us;
   if (us > 0 && flop_rate_ == 0) calibrate();
 }
@@ -84,13 +87,14 @@ double DegradationPolicy::predict_flops(const std::vector<UserConstraint>& users
   }
   const double m_old = static_cast<double>(in.capacitance.scalar_size());
   changed += std::max(0.0, static_cast<double>(current.size()) - (s - changed));  // removals
-  const double block_read = block_read_flops_;  // per 3x3 block of Ξ_SS (calibrated)
+  const double block_read = block_read_flops_;                                    // per 3x3 block of Ξ_SS (calibrated)
   const double update = changed * (CapacitanceMatrix::update_flops(std::max(m, m_old), 3) + 2 * s * block_read);
   const double factor = CapacitanceMatrix::factor_flops(m) + s * s * block_read;
   return (changed > 0 ? std::min(update, factor) : 0.0) + 2.0 * m * m + 18.0 * s;
 }
 
-std::vector<UserConstraint> DegradationPolicy::coarsened(const std::vector<UserConstraint>& users, const DegradationInputs& in,
+std::vector<UserConstraint> DegradationPolicy::coarsened(const std::vector<UserConstraint>& users,
+                                                         const DegradationInputs& in,
                                                          const std::vector<char>* coarsen) const {
   const MultiresMesh& mesh = model_->mesh();
   std::vector<UserConstraint> out;
@@ -154,28 +158,31 @@ std::vector<UserConstraint> DegradationPolicy::coarsened(const std::vector<UserC
 
 bool DegradationPolicy::same_levels(const std::vector<UserConstraint>& a, const std::vector<UserConstraint>& b) {
   return a.size() == b.size() &&
-         std::equal(a.begin(), a.end(), b.begin(), [](const UserConstraint& x, const UserConstraint& y) { return x.c.level == y.c.level; });
+         std::equal(a.begin(), a.end(), b.begin(),
+                    [](const UserConstraint& x, const UserConstraint& y) { return x.c.level == y.c.level; });
 }
 
 DegradationPolicy::Plan DegradationPolicy::plan(const std::vector<UserConstraint>& users, const DegradationInputs& in) {
   Plan out;
   double flops = predict_flops(users, in);
-  out.users = options_.mode == Degradation::uniform ? degrade_uniform(users, in, flops, out) : degrade_graded(users, in, flops, out);
+  out.users = options_.mode == Degradation::uniform ? degrade_uniform(users, in, flops, out)
+                                                    : degrade_graded(users, in, flops, out);
   out.predicted_us = flops / flop_rate_;
   last_predicted_flops_ = flops;
   return out;
 }
 
-std::optional<std::vector<UserConstraint>> DegradationPolicy::coarser_after_refusal(const std::vector<UserConstraint>& solved,
-                                                                                    const DegradationInputs& in) {
+std::optional<std::vector<UserConstraint>> DegradationPolicy::coarser_after_refusal(
+    const std::vector<UserConstraint>& solved, const DegradationInputs& in) {
   std::vector<UserConstraint> coarser = coarsened(solved, in);
   if (same_levels(coarser, solved)) return std::nullopt;
   last_predicted_flops_ = predict_flops(coarser, in);
   return coarser;
 }
 
-std::vector<UserConstraint> DegradationPolicy::degrade_uniform(std::vector<UserConstraint> users, const DegradationInputs& in,
-                                                               double& flops, Plan& plan) const {
+std::vector<UserConstraint> DegradationPolicy::degrade_uniform(std::vector<UserConstraint> users,
+                                                               const DegradationInputs& in, double& flops,
+                                                               Plan& plan) const {
   while (flops / flop_rate_ > options_.budget_us) {
     std::vector<UserConstraint> coarser = coarsened(users, in);
     if (same_levels(coarser, users)) {
@@ -189,8 +196,9 @@ std::vector<UserConstraint> DegradationPolicy::degrade_uniform(std::vector<UserC
   return users;
 }
 
-std::vector<UserConstraint> DegradationPolicy::degrade_graded(std::vector<UserConstraint> users, const DegradationInputs& in,
-                                                              double& flops, Plan& plan) const {
+std::vector<UserConstraint> DegradationPolicy::degrade_graded(std::vector<UserConstraint> users,
+                                                              const DegradationInputs& in, double& flops,
+                                                              Plan& plan) const {
   const MatrixX3d& V = model_->mesh().V;
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   for (const UserConstraint& uc : users) centre += V.row(uc.c.vertex).transpose();

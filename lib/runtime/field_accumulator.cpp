@@ -5,7 +5,9 @@
 namespace gf {
 
 FieldAccumulator::FieldAccumulator(std::shared_ptr<const GreensOperator> model, std::shared_ptr<Scratch> scratch)
-    : model_(std::move(model)), sum_(model_->accumulator()), target_(scratch ? std::move(scratch) : std::make_shared<Scratch>()) {}
+    : model_(std::move(model)),
+      sum_(model_->accumulator()),
+      target_(scratch ? std::move(scratch) : std::make_shared<Scratch>()) {}
 
 void FieldAccumulator::sync(const std::vector<FieldTerm>& terms, const Eigen::Vector3d& body_force) {
   const double inv_E = 1.0 / model_->youngs_modulus();

@@ -33,7 +33,8 @@ void init_common(const formats::GreensFile& g, MultiresMesh& mesh, Support& supp
   nu = g.material.poisson_ratio;
   const std::int64_t n = mesh.num_vertices();
   row_of_vertex.assign(static_cast<std::size_t>(n), -1);
-  for (std::size_t r = 0; r < g.row_vertices.size(); ++r) row_of_vertex[g.row_vertices[r]] = static_cast<std::int32_t>(r);
+  for (std::size_t r = 0; r < g.row_vertices.size(); ++r)
+    row_of_vertex[g.row_vertices[r]] = static_cast<std::int32_t>(r);
   num_free = g.num_free;
 }
 
@@ -44,7 +45,8 @@ int file_level(const formats::GreensFile& g) {
 
 }  // namespace
 
-void GreensOperator::add_level(int level, const std::vector<std::int32_t>& column_vertices, Eigen::VectorXd phi_integral) {
+void GreensOperator::add_level(int level, const std::vector<std::int32_t>& column_vertices,
+                               Eigen::VectorXd phi_integral) {
   const std::int64_t n = num_vertices();
   if (static_cast<int>(column_of_vertex_.size()) <= level) {
     column_of_vertex_.resize(static_cast<std::size_t>(level) + 1);
@@ -54,12 +56,14 @@ void GreensOperator::add_level(int level, const std::vector<std::int32_t>& colum
   cov.assign(static_cast<std::size_t>(n), -1);
   for (std::size_t c = 0; c < column_vertices.size(); ++c) {
     const std::int32_t v = column_vertices[c];
-    if (v < 0 || v >= n) throw Error(fmt::format("GF column {} of level {} belongs to vertex {}, not in the mesh", c, level, v));
+    if (v < 0 || v >= n)
+      throw Error(fmt::format("GF column {} of level {} belongs to vertex {}, not in the mesh", c, level, v));
     // The runtime switches free vertices only: columns of fixed vertices (--columns all) are not used.
     if (!support_.fixed[v]) cov[v] = static_cast<std::int32_t>(c);
   }
   if (level < mesh_.levels && phi_integral.size() != static_cast<Eigen::Index>(column_vertices.size()))
-    throw Error(fmt::format("level {}: {} basis integrals for {} columns", level, phi_integral.size(), column_vertices.size()));
+    throw Error(
+        fmt::format("level {}: {} basis integrals for {} columns", level, phi_integral.size(), column_vertices.size()));
   phi_integral_[static_cast<std::size_t>(level)] = std::move(phi_integral);
   top_level_ = std::max(top_level_, level);
 }
@@ -68,7 +72,8 @@ void GreensOperator::build_bases(HierarchicalFilter filter) {
   free_domain_ = support_.free_domain();
   basis_.assign(column_of_vertex_.size(), {});
   bool any = false;
-  for (std::size_t l = 0; l < column_of_vertex_.size(); ++l) any |= !column_of_vertex_[l].empty() && static_cast<int>(l) < mesh_.levels;
+  for (std::size_t l = 0; l < column_of_vertex_.size(); ++l)
+    any |= !column_of_vertex_[l].empty() && static_cast<int>(l) < mesh_.levels;
   if (!any) return;
   const HierarchicalBasis H(mesh_, support_, filter);
   for (std::size_t l = 0; l < column_of_vertex_.size(); ++l)
@@ -82,12 +87,14 @@ std::int32_t GreensOperator::column_index(std::int32_t vertex, int level) const 
   level = resolve_level(level);
   if (vertex < 0 || vertex >= num_vertices())
     throw Error(fmt::format("vertex {} is not in the mesh ({} vertices)", vertex, num_vertices()));
-  if (!has_level(level)) throw Error(fmt::format("the model has no GFs of constraint level {} (levels stored: {})", level, levels_text()));
+  if (!has_level(level))
+    throw Error(fmt::format("the model has no GFs of constraint level {} (levels stored: {})", level, levels_text()));
   const std::int32_t c = column_of_vertex_[static_cast<std::size_t>(level)][vertex];
   if (c < 0) {
     if (is_fixed(vertex)) throw Error(fmt::format("vertex {} is fixed by the support", vertex));
     if (level < mesh_.levels && mesh_.level_of(vertex) > level)
-      throw Error(fmt::format("vertex {} is not a level-{} vertex (it appears at level {})", vertex, level, mesh_.level_of(vertex)));
+      throw Error(fmt::format("vertex {} is not a level-{} vertex (it appears at level {})", vertex, level,
+                              mesh_.level_of(vertex)));
     throw Error(fmt::format("vertex {} has no GF column of level {} in this model", vertex, level));
   }
   return c;
@@ -107,7 +114,8 @@ double GreensOperator::phi_integral(std::int32_t vertex, int level) const {
   return phi_integral_[static_cast<std::size_t>(level)][c];
 }
 
-void GreensOperator::basis_function(std::int32_t vertex, int level, std::vector<std::pair<std::int32_t, double>>& out) const {
+void GreensOperator::basis_function(std::int32_t vertex, int level,
+                                    std::vector<std::pair<std::int32_t, double>>& out) const {
   out.clear();
   level = resolve_level(level);
   const std::int32_t c = column_index(vertex, level);
@@ -131,7 +139,8 @@ Eigen::Matrix3d GreensOperator::block(std::int32_t row, std::int32_t column, int
 
 class DenseAccumulator final : public GreensAccumulator {
  public:
-  explicit DenseAccumulator(const DenseGreensOperator& op) : op_(op), v_(Eigen::VectorXd::Zero(3 * op.num_vertices())) {}
+  explicit DenseAccumulator(const DenseGreensOperator& op)
+      : op_(op), v_(Eigen::VectorXd::Zero(3 * op.num_vertices())) {}
 
   void clear() override {
     v_.setZero();
@@ -158,17 +167,20 @@ class DenseAccumulator final : public GreensAccumulator {
     return x;
   }
   void rows(const std::vector<std::int32_t>& vertices, Eigen::Ref<Eigen::MatrixXd> out) override {
-    for (std::size_t a = 0; a < vertices.size(); ++a) out.row(static_cast<Eigen::Index>(a)) = row(vertices[a]).transpose();
+    for (std::size_t a = 0; a < vertices.size(); ++a)
+      out.row(static_cast<Eigen::Index>(a)) = row(vertices[a]).transpose();
   }
   void up_to_level(int level, Eigen::Ref<Eigen::MatrixXd> out) override {
     flush();
     const std::int64_t nl = op_.mesh().level_count[static_cast<std::size_t>(level)];
-    for (std::int64_t v = 0; v < nl; ++v) out.row(v) = v_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
+    for (std::int64_t v = 0; v < nl; ++v)
+      out.row(v) = v_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
   }
   void all(Eigen::Ref<Eigen::MatrixXd> out) override {
     flush();
     const std::int64_t n = op_.num_vertices();
-    for (std::int64_t v = 0; v < n; ++v) out.row(v) = v_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
+    for (std::int64_t v = 0; v < n; ++v)
+      out.row(v) = v_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
   }
 
  private:
@@ -192,7 +204,8 @@ class DenseAccumulator final : public GreensAccumulator {
 
 DenseGreensOperator::DenseGreensOperator(std::shared_ptr<const formats::GreensFile> greens) {
   const formats::GreensFile& g = *greens;
-  init_common(g, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_, &discretisation_);
+  init_common(g, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_,
+              &discretisation_);
   if (g.xi.cols() != 3 * static_cast<Eigen::Index>(g.column_vertices.size()) || g.xi.rows() != 3 * num_vertices())
     throw Error("the dense model's GF columns are not in memory");
   const int level = file_level(g);
@@ -207,11 +220,13 @@ DenseGreensOperator::DenseGreensOperator(std::shared_ptr<const formats::GreensFi
 
 DenseGreensOperator::DenseGreensOperator(const formats::HierGreensFile& h) {
   if (!h.dense) throw Error("the hierarchy is stored as thresholded wavelet blocks: use the wavelet operator");
-  init_common(h.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_, &discretisation_);
+  init_common(h.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_,
+              num_free_, &discretisation_);
   xi_.assign(h.levels.size(), nullptr);
   for (std::size_t l = 0; l < h.levels.size(); ++l) {
     auto g = std::make_shared<formats::GreensFile>(level_greens_file(h, static_cast<int>(l)));
-    add_level(static_cast<int>(l), h.levels[l].column_vertices, static_cast<int>(l) < mesh_.levels ? h.levels[l].phi_integral : Eigen::VectorXd());
+    add_level(static_cast<int>(l), h.levels[l].column_vertices,
+              static_cast<int>(l) < mesh_.levels ? h.levels[l].phi_integral : Eigen::VectorXd());
     xi_[l] = &g->xi;
     if (!body_force_ && g->body_force.size() > 0) body_force_ = &g->body_force;
     files_.push_back(std::move(g));
@@ -220,15 +235,18 @@ DenseGreensOperator::DenseGreensOperator(const formats::HierGreensFile& h) {
   build_bases(h.filter);
 }
 
-std::unique_ptr<GreensAccumulator> DenseGreensOperator::accumulator() const { return std::make_unique<DenseAccumulator>(*this); }
+std::unique_ptr<GreensAccumulator> DenseGreensOperator::accumulator() const {
+  return std::make_unique<DenseAccumulator>(*this);
+}
 
-void DenseGreensOperator::column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows, Eigen::Ref<Eigen::MatrixXd> out,
-                                        int level) const {
+void DenseGreensOperator::column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows,
+                                        Eigen::Ref<Eigen::MatrixXd> out, int level) const {
   level = resolve_level(level);
   const std::int64_t c = 3 * static_cast<std::int64_t>(column_index(column, level));
   const Eigen::MatrixXd& X = xi(level);
   for (std::size_t a = 0; a < rows.size(); ++a)
-    out.block<3, 3>(3 * static_cast<Eigen::Index>(a), 0) = X.block<3, 3>(3 * static_cast<std::int64_t>(row_of_vertex_[rows[a]]), c);
+    out.block<3, 3>(3 * static_cast<Eigen::Index>(a), 0) =
+        X.block<3, 3>(3 * static_cast<std::int64_t>(row_of_vertex_[rows[a]]), c);
 }
 
 std::int64_t DenseGreensOperator::storage_bytes() const {
@@ -252,7 +270,9 @@ struct DomainColumns {
   std::vector<double> pd;  // 12 per block, or empty
   bool is_double() const { return !pd.empty(); }
   std::int64_t nnz() const { return col_ptr.back(); }
-  double at(std::int64_t k, int r, int c) const { return is_double() ? pd[12 * k + 4 * c + r] : static_cast<double>(pf[12 * k + 4 * c + r]); }
+  double at(std::int64_t k, int r, int c) const {
+    return is_double() ? pd[12 * k + 4 * c + r] : static_cast<double>(pf[12 * k + 4 * c + r]);
+  }
 };
 
 struct WaveletGreensOperator::Columns {
@@ -306,7 +326,8 @@ typedef float v4f __attribute__((vector_size(16)));
 // g4[4 row .. +3] += block * w over the column's kept blocks (fast summation, §8 steps 3 and 6):
 // three 4-wide multiply-adds per block (the padding row adds zero to the unused 4th slot).
 template <class T>
-void axpy_blocks(const DomainColumns& d, const T* __restrict blocks, std::int64_t j, const Eigen::Vector3d& w, double* __restrict g4) {
+void axpy_blocks(const DomainColumns& d, const T* __restrict blocks, std::int64_t j, const Eigen::Vector3d& w,
+                 double* __restrict g4) {
   const v4d w0 = {w[0], w[0], w[0], w[0]}, w1 = {w[1], w[1], w[1], w[1]}, w2 = {w[2], w[2], w[2], w[2]};
   const std::int32_t* __restrict row = d.row.data();
   const std::int64_t end = d.col_ptr[j + 1];
@@ -335,8 +356,10 @@ void axpy_blocks(const DomainColumns& d, const T* __restrict blocks, std::int64_
 }
 
 void axpy_column(const DomainColumns& d, std::int64_t j, const Eigen::Vector3d& w, double* g4) {
-  if (d.is_double()) axpy_blocks(d, d.pd.data(), j, w, g4);
-  else axpy_blocks(d, d.pf.data(), j, w, g4);
+  if (d.is_double())
+    axpy_blocks(d, d.pd.data(), j, w, g4);
+  else
+    axpy_blocks(d, d.pf.data(), j, w, g4);
 }
 
 // Scatters column j into a zeroed column-major 3|D| x 3 buffer; unscatter zeroes it again.
@@ -388,12 +411,15 @@ class WaveletAccumulator final : public GreensAccumulator {
     refresh();
     const std::int64_t r = op_.row_of_vertex_[vertex];
     Eigen::Vector3d x;
-    if (r < op_.num_free_) rec_free_.value(r, x.data());
-    else rec_fixed_.value(r - op_.num_free_, x.data());
+    if (r < op_.num_free_)
+      rec_free_.value(r, x.data());
+    else
+      rec_fixed_.value(r - op_.num_free_, x.data());
     return x;
   }
   void rows(const std::vector<std::int32_t>& vertices, Eigen::Ref<Eigen::MatrixXd> out) override {
-    for (std::size_t a = 0; a < vertices.size(); ++a) out.row(static_cast<Eigen::Index>(a)) = row(vertices[a]).transpose();
+    for (std::size_t a = 0; a < vertices.size(); ++a)
+      out.row(static_cast<Eigen::Index>(a)) = row(vertices[a]).transpose();
   }
   void up_to_level(int level, Eigen::Ref<Eigen::MatrixXd> out) override {
     const std::int64_t n = op_.num_vertices(), nf = op_.num_free_;
@@ -402,7 +428,8 @@ class WaveletAccumulator final : public GreensAccumulator {
     op_.free_w_->inverse_to_level(work_.data(), level);
     op_.fixed_w_->inverse_to_level(work_.data() + 3 * nf, level);
     const std::int64_t nl = op_.mesh().level_count[static_cast<std::size_t>(level)];
-    for (std::int64_t v = 0; v < nl; ++v) out.row(v) = work_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
+    for (std::int64_t v = 0; v < nl; ++v)
+      out.row(v) = work_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
   }
   void all(Eigen::Ref<Eigen::MatrixXd> out) override {
     // One inverse transform per domain (§8 step 7) on a 3-per-vertex copy: g stays the coefficients.
@@ -411,7 +438,8 @@ class WaveletAccumulator final : public GreensAccumulator {
     for (std::int64_t r = 0; r < n; ++r) work_.segment<3>(3 * r) = g4_.segment<3>(4 * r);
     op_.free_w_->inverse(work_.data(), 1, 3 * nf);
     op_.fixed_w_->inverse(work_.data() + 3 * nf, 1, 3 * (n - nf));
-    for (std::int64_t v = 0; v < n; ++v) out.row(v) = work_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
+    for (std::int64_t v = 0; v < n; ++v)
+      out.row(v) = work_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
   }
 
  private:
@@ -441,13 +469,15 @@ void WaveletGreensOperator::build_transforms(LiftingIntegrals integrals) {
 }
 
 WaveletGreensOperator::WaveletGreensOperator(const formats::SparseGreensFile& s) {
-  init_common(s.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_, &discretisation_);
+  init_common(s.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_,
+              num_free_, &discretisation_);
   scheme_ = s.scheme;
   epsilon_ = s.sparse.epsilon;
   const int level = file_level(s.greens);
   add_level(level, s.greens.column_vertices);
   columns_.resize(static_cast<std::size_t>(level) + 1);
-  columns_[static_cast<std::size_t>(level)] = std::make_unique<Columns>(Columns{from_sparse(s.sparse.free), from_sparse(s.sparse.fixed)});
+  columns_[static_cast<std::size_t>(level)] =
+      std::make_unique<Columns>(Columns{from_sparse(s.sparse.free), from_sparse(s.sparse.fixed)});
   body_force_ = s.greens.body_force;
   has_body_force_ = body_force_.size() > 0;
   build_transforms(s.integrals);
@@ -455,7 +485,8 @@ WaveletGreensOperator::WaveletGreensOperator(const formats::SparseGreensFile& s)
 }
 
 WaveletGreensOperator::WaveletGreensOperator(const formats::WaveletGreensFile& w) {
-  init_common(w.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_, &discretisation_);
+  init_common(w.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_,
+              num_free_, &discretisation_);
   if (w.greens.xi.rows() != 3 * num_vertices()) throw Error("the wavelet model's GF columns are not in memory");
   scheme_ = w.scheme;
   epsilon_ = 0;
@@ -472,13 +503,15 @@ WaveletGreensOperator::WaveletGreensOperator(const formats::WaveletGreensFile& w
 
 WaveletGreensOperator::WaveletGreensOperator(const formats::HierGreensFile& h) {
   if (h.dense) throw Error("the hierarchy is stored dense: use the dense operator");
-  init_common(h.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_, num_free_, &discretisation_);
+  init_common(h.greens, mesh_, support_, nodal_area_, youngs_modulus_, poisson_ratio_, method_, row_of_vertex_,
+              num_free_, &discretisation_);
   scheme_ = h.scheme;
   epsilon_ = h.epsilon;
   columns_.resize(h.levels.size());
   for (std::size_t l = 0; l < h.levels.size(); ++l) {
     const formats::HierLevel& lev = h.levels[l];
-    add_level(static_cast<int>(l), lev.column_vertices, static_cast<int>(l) < mesh_.levels ? lev.phi_integral : Eigen::VectorXd());
+    add_level(static_cast<int>(l), lev.column_vertices,
+              static_cast<int>(l) < mesh_.levels ? lev.phi_integral : Eigen::VectorXd());
     columns_[l] = std::make_unique<Columns>(Columns{from_sparse(lev.sparse.free), from_sparse(lev.sparse.fixed)});
   }
   body_force_ = h.greens.body_force;
@@ -489,12 +522,16 @@ WaveletGreensOperator::WaveletGreensOperator(const formats::HierGreensFile& h) {
 
 WaveletGreensOperator::~WaveletGreensOperator() = default;
 
-std::string WaveletGreensOperator::kind() const { return fmt::format("wavelet {} eps {}", to_string(scheme_), epsilon_); }
+std::string WaveletGreensOperator::kind() const {
+  return fmt::format("wavelet {} eps {}", to_string(scheme_), epsilon_);
+}
 
-std::unique_ptr<GreensAccumulator> WaveletGreensOperator::accumulator() const { return std::make_unique<WaveletAccumulator>(*this); }
+std::unique_ptr<GreensAccumulator> WaveletGreensOperator::accumulator() const {
+  return std::make_unique<WaveletAccumulator>(*this);
+}
 
-void WaveletGreensOperator::column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows, Eigen::Ref<Eigen::MatrixXd> out,
-                                          int level) const {
+void WaveletGreensOperator::column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows,
+                                          Eigen::Ref<Eigen::MatrixXd> out, int level) const {
   level = resolve_level(level);
   const std::int64_t c = column_index(column, level);
   const Columns& C = *columns_[static_cast<std::size_t>(level)];
@@ -545,10 +582,12 @@ double WaveletGreensOperator::blocks_per_column() const {
 std::shared_ptr<const GreensOperator> load_greens_operator(const h5::Reader& r) {
   const std::string& path = r.name();
   const std::string format = r.format();
-  if (format == formats::sparse_greens_format) return std::make_shared<WaveletGreensOperator>(formats::read_sparse_greens(r));
+  if (format == formats::sparse_greens_format)
+    return std::make_shared<WaveletGreensOperator>(formats::read_sparse_greens(r));
   if (format == formats::wavelet_greens_format) {
     const formats::WaveletGreensFile w = formats::read_wavelet_greens(r, true);
-    if (w.greens.column_vertices.empty()) throw Error(fmt::format("{}: the model has no GF columns (precomputed with --columns none)", path));
+    if (w.greens.column_vertices.empty())
+      throw Error(fmt::format("{}: the model has no GF columns (precomputed with --columns none)", path));
     return std::make_shared<WaveletGreensOperator>(w);
   }
   if (format == formats::hier_greens_format) {
@@ -559,11 +598,14 @@ std::shared_ptr<const GreensOperator> load_greens_operator(const h5::Reader& r) 
   if (format == formats::greens_format) {
     r.require_format(formats::greens_format, formats::greens_format_version);
     auto g = std::make_shared<formats::GreensFile>(formats::read_greens_groups(r, true, true));
-    if (g->column_vertices.empty()) throw Error(fmt::format("{}: the model has no GF columns (precomputed with --columns none)", path));
+    if (g->column_vertices.empty())
+      throw Error(fmt::format("{}: the model has no GF columns (precomputed with --columns none)", path));
     return std::make_shared<DenseGreensOperator>(std::move(g));
   }
-  throw Error(fmt::format("{}: a '{}' file is not a model (gf-simulate reads gf-greens, gf-wavelet-greens, gf-sparse-greens or gf-hier-greens)", path,
-                          format.empty() ? "unknown" : format));
+  throw Error(
+      fmt::format("{}: a '{}' file is not a model (gf-simulate reads gf-greens, gf-wavelet-greens, gf-sparse-greens or "
+                  "gf-hier-greens)",
+                  path, format.empty() ? "unknown" : format));
 }
 
 std::shared_ptr<const GreensOperator> load_greens_operator(const std::string& path) {

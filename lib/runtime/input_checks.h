@@ -1,7 +1,7 @@
 // Checks of the values a caller hands the simulator and the contact solver (internal to libgf).
 #pragma once
-#include <Eigen/Core>
 #include <fmt/core.h>
+#include <Eigen/Core>
 
 #include "gf/core/error.h"
 

@@ -35,8 +35,10 @@ std::vector<ScenarioLine> parse_scenario(std::string_view text, const std::strin
 namespace {
 // Notices for what a solve reports without failing.
 void report_solve(const SolveReport& r, const std::string& name, std::int64_t line) {
-  if (r.ill_conditioned) notice("{}:{}: the constraint set was singular at its level; solved at level {}", name, line, r.level);
-  if (r.over_budget) notice("{}:{}: over the budget even at level {} (predicted {:.0f} us)", name, line, r.level, r.predicted_us);
+  if (r.ill_conditioned)
+    notice("{}:{}: the constraint set was singular at its level; solved at level {}", name, line, r.level);
+  if (r.over_budget)
+    notice("{}:{}: over the budget even at level {} (predicted {:.0f} us)", name, line, r.level, r.predicted_us);
   if (!r.contact_converged) notice("{}:{}: contact did not converge in {} rounds", name, line, r.contact_iterations);
 }
 }  // namespace
@@ -89,7 +91,8 @@ std::int64_t run_stream(Simulator& sim, std::istream& in, std::FILE* out, const 
     const bool go_on = interp.execute_line(line, number, reply);
     // A reply that cannot be written ends the session with an error rather than answering into the void.
     if (std::fwrite(reply.data(), 1, reply.size(), out) != reply.size() || std::fflush(out) != 0)
-      throw Error(fmt::format("-: cannot write the reply to line {} to {}: {}", number, out_name, std::strerror(errno)));
+      throw Error(
+          fmt::format("-: cannot write the reply to line {} to {}: {}", number, out_name, std::strerror(errno)));
     if (!go_on) break;
   }
   return number;

@@ -2,16 +2,16 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cstdlib>
 #include <cmath>
+#include <cstdlib>
 #include <set>
 #include <utility>
 
 #include <fmt/core.h>
 
 #include "gf/core/dense_lu.h"
-#include "gf/mesh/loop_subdivide.h"
 #include "gf/core/error.h"
+#include "gf/mesh/loop_subdivide.h"
 #include "input_checks.h"
 
 namespace gf {
@@ -22,7 +22,8 @@ using detail::require_finite;
 namespace {
 // The density is checked first (the degradation policy checks its own options next).
 const SimulatorOptions& checked(const SimulatorOptions& options) {
-  if (!(options.density >= 0) || !std::isfinite(options.density)) throw UsageError("the density must be a finite number >= 0");
+  if (!(options.density >= 0) || !std::isfinite(options.density))
+    throw UsageError("the density must be a finite number >= 0");
   return options;
 }
 
@@ -48,9 +49,15 @@ Simulator::Simulator(std::shared_ptr<const GreensOperator> model, SimulatorOptio
 
 Simulator::Simulator(std::shared_ptr<const GreensOperator> model, std::shared_ptr<const ReferenceSolver> reference,
                      SimulatorOptions options)
-    : model_(std::move(model)), reference_(std::move(reference)), options_(checked(options)), capacitance_(*model_, options.capacitance),
-      sum_scratch_(std::make_shared<FieldAccumulator::Scratch>()), load_sum_(model_, sum_scratch_), field_sum_(model_, sum_scratch_),
-      degradation_(model_, degradation_options(options_)), contact_(model_, contact_options(options_)) {
+    : model_(std::move(model)),
+      reference_(std::move(reference)),
+      options_(checked(options)),
+      capacitance_(*model_, options.capacitance),
+      sum_scratch_(std::make_shared<FieldAccumulator::Scratch>()),
+      load_sum_(model_, sum_scratch_),
+      field_sum_(model_, sum_scratch_),
+      degradation_(model_, degradation_options(options_)),
+      contact_(model_, contact_options(options_)) {
   const std::int64_t n = model_->num_vertices();
   if (reference_ && reference_->num_nodes() != n)
     throw Error(fmt::format("the reference solver has {} nodes, the model {} vertices", reference_->num_nodes(), n));
@@ -73,13 +80,15 @@ Simulator::~Simulator() = default;
 
 void Simulator::check_free(std::int32_t vertex, const char* what, int level) const {
   const std::int64_t n = num_vertices();
-  if (vertex < 0 || vertex >= n) throw Error(fmt::format("{}: vertex {} is not in the mesh (0..{})", what, vertex, n - 1));
+  if (vertex < 0 || vertex >= n)
+    throw Error(fmt::format("{}: vertex {} is not in the mesh (0..{})", what, vertex, n - 1));
   if (model_->is_fixed(vertex)) throw Error(fmt::format("{}: vertex {} is fixed by the support", what, vertex));
   level = model_->resolve_level(level);
   if (!model_->has_column(vertex, level)) {
     const int L = model_->mesh().levels;
     if (level < L && model_->mesh().level_of(vertex) > level)
-      throw Error(fmt::format("{}: vertex {} is not a level-{} vertex (it appears at level {})", what, vertex, level, model_->mesh().level_of(vertex)));
+      throw Error(fmt::format("{}: vertex {} is not a level-{} vertex (it appears at level {})", what, vertex, level,
+                              model_->mesh().level_of(vertex)));
     throw Error(fmt::format("{}: vertex {} has no GF column of level {} in this model", what, vertex, level));
   }
 }
@@ -92,8 +101,9 @@ void Simulator::set_constraint_level(int level) {
 
 void Simulator::set_traction(std::int32_t vertex, const Eigen::Vector3d& traction) {
   if (model_->top_level() < model_->mesh().levels)
-    throw Error(fmt::format("traction: the model stores only level-{} hierarchical GFs; nodal tractions need its finest (level {}) columns",
-                            model_->top_level(), model_->mesh().levels));
+    throw Error(fmt::format(
+        "traction: the model stores only level-{} hierarchical GFs; nodal tractions need its finest (level {}) columns",
+        model_->top_level(), model_->mesh().levels));
   check_free(vertex, "traction", -1);
   require_finite(traction, "traction");
   applied_traction_.row(vertex) = traction.transpose();
@@ -123,14 +133,16 @@ void Simulator::displace(std::int32_t vertex, const Eigen::Vector3d& u) {
   uc.c.vertex = vertex;
   uc.c.level = model_->resolve_level(constraint_level_);
   uc.displacement = u;
-  if (user_index_[vertex] >= 0) user_[user_index_[vertex]] = uc;
+  if (user_index_[vertex] >= 0)
+    user_[user_index_[vertex]] = uc;
   else {
     user_index_[vertex] = static_cast<std::int32_t>(user_.size());
     user_.push_back(uc);
   }
 }
 
-void Simulator::constrain_normal(std::int32_t vertex, double normal_displacement, std::optional<Eigen::Vector3d> normal) {
+void Simulator::constrain_normal(std::int32_t vertex, double normal_displacement,
+                                 std::optional<Eigen::Vector3d> normal) {
   check_free(vertex, "normal", constraint_level_);
   if (!std::isfinite(normal_displacement)) throw Error("the normal displacement is not finite");
   if (std::abs(normal_displacement) > kMaxMagnitude)
@@ -144,7 +156,8 @@ void Simulator::constrain_normal(std::int32_t vertex, double normal_displacement
   uc.c.normal = n;
   uc.c.level = model_->resolve_level(constraint_level_);
   uc.normal_displacement = normal_displacement;
-  if (user_index_[vertex] >= 0) user_[user_index_[vertex]] = uc;
+  if (user_index_[vertex] >= 0)
+    user_[user_index_[vertex]] = uc;
   else {
     user_index_[vertex] = static_cast<std::int32_t>(user_.size());
     user_.push_back(uc);
@@ -152,12 +165,14 @@ void Simulator::constrain_normal(std::int32_t vertex, double normal_displacement
 }
 
 void Simulator::release(std::int32_t vertex) {
-  if (vertex < 0 || vertex >= num_vertices()) throw Error(fmt::format("release: vertex {} is not in the mesh (0..{})", vertex, num_vertices() - 1));
+  if (vertex < 0 || vertex >= num_vertices())
+    throw Error(fmt::format("release: vertex {} is not in the mesh (0..{})", vertex, num_vertices() - 1));
   const std::int32_t i = user_index_[vertex];
   if (i < 0) throw Error(fmt::format("release: vertex {} is not constrained", vertex));
   user_.erase(user_.begin() + i);
   user_index_[vertex] = -1;
-  for (std::size_t k = static_cast<std::size_t>(i); k < user_.size(); ++k) user_index_[user_[k].c.vertex] = static_cast<std::int32_t>(k);
+  for (std::size_t k = static_cast<std::size_t>(i); k < user_.size(); ++k)
+    user_index_[user_[k].c.vertex] = static_cast<std::int32_t>(k);
 }
 
 void Simulator::clear() {
@@ -182,16 +197,20 @@ void Simulator::build_constraints(const std::vector<UserConstraint>& users) {
   prescribed_.clear();
   for (const UserConstraint& uc : users) {
     constraints_.push_back(uc.c);
-    if (uc.c.normal_only) prescribed_.push_back(uc.normal_displacement);
-    else prescribed_.insert(prescribed_.end(), uc.displacement.data(), uc.displacement.data() + 3);
+    if (uc.c.normal_only)
+      prescribed_.push_back(uc.normal_displacement);
+    else
+      prescribed_.insert(prescribed_.end(), uc.displacement.data(), uc.displacement.data() + 3);
   }
   const std::vector<Constraint>& contact = contact_.constraints();
   const Eigen::Vector3d& probe = contact_.probe_displacement();
   for (std::size_t i = 0; i < contact.size(); ++i) {
     constraints_.push_back(contact[i]);
     constraints_.back().level = model_->resolve_level(contact[i].level);
-    if (contact[i].normal_only) prescribed_.push_back(contact_.values()[i]);
-    else prescribed_.insert(prescribed_.end(), probe.data(), probe.data() + 3);
+    if (contact[i].normal_only)
+      prescribed_.push_back(contact_.values()[i]);
+    else
+      prescribed_.insert(prescribed_.end(), probe.data(), probe.data() + 3);
   }
   // p̄: applied tractions on vertices that stay traction-specified; the tangential part on
   // normal-only constrained vertices; nothing on fully constrained ones.
@@ -251,7 +270,8 @@ void Simulator::set_traction_field(const std::vector<Eigen::Vector3d>& constrain
     }
     if (c.normal_only) {  // the specified tangential traction stays (it is part of p̄)
       const Eigen::Vector3d applied = applied_traction_.row(v).transpose();
-      if (applied.squaredNorm() > 0) last_.force += model_->nodal_area()[v] * (applied - c.normal * c.normal.dot(applied));
+      if (applied.squaredNorm() > 0)
+        last_.force += model_->nodal_area()[v] * (applied - c.normal * c.normal.dot(applied));
     }
   }
   for (std::int32_t v : traction_vertices_) mark_[v] = 0;
@@ -308,14 +328,16 @@ void Simulator::solve_fixed_set() {
       // Degrading, the set must also be well enough conditioned for the GFs' own error: on
       // thresholded GFs, cond_1 amplifies their relative error ε into the solution's.
       if (degrading && changed && !(capacitance_.condition_1() <= degradation_.max_condition()))
-        throw Error(fmt::format("cond_1 = {:.3g} is above the degradation limit {:.3g}", capacitance_.condition_1(), degradation_.max_condition()));
+        throw Error(fmt::format("cond_1 = {:.3g} is above the degradation limit {:.3g}", capacitance_.condition_1(),
+                                degradation_.max_condition()));
       break;
     } catch (const Error&) {
       // Degrading, a set the capacitance matrix refuses (thresholded GFs cannot tell adjacent
       // fine vertices apart) moves one level coarser as a whole, until it solves or nothing is
       // coarser; without a budget the refusal stands.
       if (!degrading) throw;
-      std::optional<std::vector<UserConstraint>> coarser = degradation_.coarser_after_refusal(*solved, degradation_inputs());
+      std::optional<std::vector<UserConstraint>> coarser =
+          degradation_.coarser_after_refusal(*solved, degradation_inputs());
       if (!coarser) throw;
       users = std::move(*coarser);
       solved = &users;
@@ -332,7 +354,8 @@ void Simulator::solve_current_set() {
   const auto& order = capacitance_.constraints();
   for (std::size_t i = 0; i < constraints_.size(); ++i) slot_[constraints_[i].vertex] = static_cast<std::int32_t>(i);
   std::vector<std::int64_t> prescribed_offset(constraints_.size() + 1, 0);
-  for (std::size_t i = 0; i < constraints_.size(); ++i) prescribed_offset[i + 1] = prescribed_offset[i] + constraints_[i].size();
+  for (std::size_t i = 0; i < constraints_.size(); ++i)
+    prescribed_offset[i + 1] = prescribed_offset[i] + constraints_[i].size();
 
   // v0 at S: D^T (Ξ p̄ + B β) - ū (eq. 20, docs/algorithms.md §5; on wavelet GFs §8 steps 3-4).
   load_sum_.sync(load_terms_, body_force_);
@@ -341,9 +364,11 @@ void Simulator::solve_current_set() {
   for (std::size_t k = 0; k < order.size(); ++k) {
     const std::int32_t v = order[k].vertex;
     const std::size_t i = static_cast<std::size_t>(slot_[v]);
-    const Eigen::Vector3d x = (load_terms_.empty() && body_force_.squaredNorm() == 0) ? Eigen::Vector3d::Zero() : load_sum_.row(v);
+    const Eigen::Vector3d x =
+        (load_terms_.empty() && body_force_.squaredNorm() == 0) ? Eigen::Vector3d::Zero() : load_sum_.row(v);
     const std::int64_t o = capacitance_.offset(k);
-    if (order[k].normal_only) rhs_[o] = order[k].normal.dot(x) - prescribed_[prescribed_offset[i]];
+    if (order[k].normal_only)
+      rhs_[o] = order[k].normal.dot(x) - prescribed_[prescribed_offset[i]];
     else
       for (int a = 0; a < 3; ++a) rhs_[o + a] = x[a] - prescribed_[prescribed_offset[i] + a];
   }
@@ -354,7 +379,8 @@ void Simulator::solve_current_set() {
   for (std::size_t k = 0; k < order.size(); ++k) {
     const std::size_t i = static_cast<std::size_t>(slot_[order[k].vertex]);
     const std::int64_t o = capacitance_.offset(k);
-    p[i] = order[k].normal_only ? Eigen::Vector3d(E * solved_gs_[o] * order[k].normal) : Eigen::Vector3d(E * solved_gs_.segment<3>(o));
+    p[i] = order[k].normal_only ? Eigen::Vector3d(E * solved_gs_[o] * order[k].normal)
+                                : Eigen::Vector3d(E * solved_gs_.segment<3>(o));
   }
   for (const Constraint& c : constraints_) slot_[c.vertex] = -1;
   set_traction_field(p);
@@ -384,7 +410,8 @@ Simulator::Reproduction Simulator::reproduce(const Eigen::MatrixXd& field) {
     } else {
       x = field.row(c.vertex).transpose();
     }
-    if (c.normal_only) prescribed_[o] = c.normal.dot(x);
+    if (c.normal_only)
+      prescribed_[o] = c.normal.dot(x);
     else
       for (int a = 0; a < 3; ++a) prescribed_[o + a] = x[a];
     o += c.size();
@@ -405,7 +432,9 @@ void Simulator::solve_reference() {
   const std::int64_t n = num_vertices();
   for (const Constraint& c : constraints_)
     if (c.level < model_->mesh().levels)
-      throw Error(fmt::format("the direct solver takes finest-level constraints only (vertex {} is constrained at level {})", c.vertex, c.level));
+      throw Error(
+          fmt::format("the direct solver takes finest-level constraints only (vertex {} is constrained at level {})",
+                      c.vertex, c.level));
   BoundaryConditions bc = BoundaryConditions::traction_free(n);
   for (std::int64_t v = 0; v < n; ++v)
     if (model_->is_fixed(static_cast<std::int32_t>(v))) bc.type[v] = NodeCondition::displacement;  // u = 0
@@ -442,14 +471,17 @@ void Simulator::evaluate_field() {
   field_sum_.all(field_);
   const std::int64_t n = num_vertices();
   for (std::int64_t v = 0; v < n; ++v) {
-    if (model_->is_fixed(static_cast<std::int32_t>(v))) displacement_.row(v).setZero();
-    else displacement_.row(v) = field_.row(v);
+    if (model_->is_fixed(static_cast<std::int32_t>(v)))
+      displacement_.row(v).setZero();
+    else
+      displacement_.row(v) = field_.row(v);
   }
   // Fully constrained vertices take their prescribed displacement exactly (the CMA reproduces it
   // to round-off; the exactness tests compare the field itself).
   std::size_t o = 0;
   for (const Constraint& c : constraints_) {
-    if (!c.normal_only) displacement_.row(c.vertex) = Eigen::RowVector3d(prescribed_[o], prescribed_[o + 1], prescribed_[o + 2]);
+    if (!c.normal_only)
+      displacement_.row(c.vertex) = Eigen::RowVector3d(prescribed_[o], prescribed_[o + 1], prescribed_[o + 2]);
     o += c.size();
   }
   field_valid_ = true;
@@ -512,7 +544,8 @@ SolveReport Simulator::solve() {
 // Results
 
 Eigen::Vector3d Simulator::displacement(std::int32_t vertex) {
-  if (vertex < 0 || vertex >= num_vertices()) throw Error(fmt::format("vertex {} is not in the mesh (0..{})", vertex, num_vertices() - 1));
+  if (vertex < 0 || vertex >= num_vertices())
+    throw Error(fmt::format("vertex {} is not in the mesh (0..{})", vertex, num_vertices() - 1));
   if (field_valid_) return displacement_.row(vertex).transpose();
   if (model_->is_fixed(vertex)) return Eigen::Vector3d::Zero();
   // Selective evaluation (§3.2.4): this row only.
@@ -520,7 +553,8 @@ Eigen::Vector3d Simulator::displacement(std::int32_t vertex) {
   Eigen::Vector3d u = field_sum_.row(vertex);
   std::size_t o = 0;
   for (const Constraint& c : constraints_) {
-    if (!c.normal_only && c.vertex == vertex) return Eigen::Vector3d(prescribed_[o], prescribed_[o + 1], prescribed_[o + 2]);
+    if (!c.normal_only && c.vertex == vertex)
+      return Eigen::Vector3d(prescribed_[o], prescribed_[o + 1], prescribed_[o + 2]);
     o += c.size();
   }
   return u;
@@ -528,7 +562,8 @@ Eigen::Vector3d Simulator::displacement(std::int32_t vertex) {
 
 Eigen::MatrixXd Simulator::displacements(const std::vector<std::int32_t>& vertices) {
   Eigen::MatrixXd out(static_cast<Eigen::Index>(vertices.size()), 3);
-  for (std::size_t a = 0; a < vertices.size(); ++a) out.row(static_cast<Eigen::Index>(a)) = displacement(vertices[a]).transpose();
+  for (std::size_t a = 0; a < vertices.size(); ++a)
+    out.row(static_cast<Eigen::Index>(a)) = displacement(vertices[a]).transpose();
   return out;
 }
 
@@ -552,7 +587,8 @@ Eigen::MatrixXd Simulator::displacements_at_level(int level) {
     if (model_->is_fixed(static_cast<std::int32_t>(v))) u.row(v).setZero();
   std::size_t o = 0;
   for (const Constraint& c : constraints_) {
-    if (!c.normal_only && c.vertex < nl) u.row(c.vertex) = Eigen::RowVector3d(prescribed_[o], prescribed_[o + 1], prescribed_[o + 2]);
+    if (!c.normal_only && c.vertex < nl)
+      u.row(c.vertex) = Eigen::RowVector3d(prescribed_[o], prescribed_[o + 1], prescribed_[o + 2]);
     o += c.size();
   }
   return u;
@@ -569,7 +605,8 @@ MatrixX3d Simulator::detail_positions(int level) {
 }
 
 Eigen::Vector3d Simulator::traction(std::int32_t vertex) {
-  if (vertex < 0 || vertex >= num_vertices()) throw Error(fmt::format("vertex {} is not in the mesh (0..{})", vertex, num_vertices() - 1));
+  if (vertex < 0 || vertex >= num_vertices())
+    throw Error(fmt::format("vertex {} is not in the mesh (0..{})", vertex, num_vertices() - 1));
   if (!model_->is_fixed(vertex)) return traction_field_.row(vertex).transpose();
   if (reference_solution_ && reference_) return reference_solution_->traction.row(vertex).transpose();
   // Support traction: the fixed row of the field, E-scaled.

@@ -7,8 +7,8 @@
 
 #include <fmt/core.h>
 
-#include "gf/runtime/capacitance_matrix.h"
 #include "gf/core/error.h"
+#include "gf/runtime/capacitance_matrix.h"
 #include "gf/runtime/level_blend.h"
 
 namespace gf {
@@ -58,7 +58,8 @@ PressedPatchStudy study_pressed_patch(std::shared_ptr<const GreensOperator> mode
                                       std::shared_ptr<const GreensOperator> reference) {
   if (!reference) reference = model;
   if (reference->num_vertices() != model->num_vertices())
-    throw Error(fmt::format("the reference model has {} vertices, the model {}", reference->num_vertices(), model->num_vertices()));
+    throw Error(fmt::format("the reference model has {} vertices, the model {}", reference->num_vertices(),
+                            model->num_vertices()));
   if (options.frames < 2) throw UsageError("the pressed patch needs at least 2 frames");
   if (options.patch_vertices < 1) throw UsageError("the pressed patch needs at least 1 vertex");
   if (!(options.depth > 0)) throw UsageError("the tool depth must be > 0");
@@ -130,7 +131,8 @@ PressedPatchStudy study_pressed_patch(std::shared_ptr<const GreensOperator> mode
     f.error_u = (u_frames[t] - ref_frames[t]).rowwise().norm().maxCoeff() / su;
     f.error_f = (f_frames[t] - fref_frames[t]).norm() / sf;
     if (t > 0) {
-      f.pop_u = ((u_frames[t] - u_frames[t - 1]) - (ref_frames[t] - ref_frames[t - 1])).rowwise().norm().maxCoeff() / su;
+      f.pop_u =
+          ((u_frames[t] - u_frames[t - 1]) - (ref_frames[t] - ref_frames[t - 1])).rowwise().norm().maxCoeff() / su;
       f.pop_f = ((f_frames[t] - f_frames[t - 1]) - (fref_frames[t] - fref_frames[t - 1])).norm() / sf;
     }
     out.max_error_u = std::max(out.max_error_u, f.error_u);
@@ -160,7 +162,8 @@ std::vector<LevelFactorisation> time_factorisation_by_level(const GreensOperator
     std::vector<Constraint> set;
     for (std::int64_t v = 0; v < model.mesh().level_count[static_cast<std::size_t>(l)]; ++v) {
       const auto vi = static_cast<std::int32_t>(v);
-      if (model.is_fixed(vi) || !model.has_column(vi, l) || (V.row(v) - V.row(centre)).squaredNorm() > radius2) continue;
+      if (model.is_fixed(vi) || !model.has_column(vi, l) || (V.row(v) - V.row(centre)).squaredNorm() > radius2)
+        continue;
       Constraint c;
       c.vertex = vi;
       c.level = l;
@@ -179,7 +182,8 @@ std::vector<LevelFactorisation> time_factorisation_by_level(const GreensOperator
       } catch (const Error&) {
         f.condition = std::numeric_limits<double>::infinity();  // singular: NaN in the inverse
       }
-      f.microseconds = std::min(f.microseconds, std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+      f.microseconds = std::min(
+          f.microseconds, std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
       f.scalar_size = C.scalar_size() > 0 ? C.scalar_size() : 3 * f.vertices;
       if (C.scalar_size() > 0) f.condition = C.condition_1();
     }

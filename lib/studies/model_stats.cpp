@@ -66,8 +66,10 @@ void set_sparse_stats(ModelStats& s, const h5::Reader& r, const std::string& aga
   s.figures = sp.counts;
   if (against.empty()) return;
   const formats::GreensFile g = read_against(against);
-  if (g.row_vertices != sp.greens.row_vertices || g.column_vertices != sp.greens.column_vertices || g.mesh.mesh.V != sp.greens.mesh.mesh.V)
-    throw Error(fmt::format("{}: not the Green's functions of {} (different mesh, support or columns)", against, r.name()));
+  if (g.row_vertices != sp.greens.row_vertices || g.column_vertices != sp.greens.column_vertices ||
+      g.mesh.mesh.V != sp.greens.mesh.mesh.V)
+    throw Error(
+        fmt::format("{}: not the Green's functions of {} (different mesh, support or columns)", against, r.name()));
   const DomainWavelets W = formats::domain_wavelets(sp);
   s.figures = compare_with_dense(W, sp.sparse, g.xi, free_columns(g.column_vertices, *g.mesh.support));
   s.against = against;
@@ -81,7 +83,9 @@ void set_hierarchy_stats(ModelStats& s, const h5::Reader& r, const std::string& 
   s.epsilon = h.epsilon;
   s.quantize_bits = h.quantize_bits;
   s.hier_filter = to_string(h.filter);
-  s.hier_storage = h.dense ? "dense-float64" : h.quantize_bits ? fmt::format("quantised-{}", h.quantize_bits) : "float32";
+  s.hier_storage = h.dense           ? "dense-float64"
+                   : h.quantize_bits ? fmt::format("quantised-{}", h.quantize_bits)
+                                     : "float32";
   std::vector<GreensFigures> figures;
   if (against.empty()) {
     figures = hierarchy_figures(h);
@@ -129,8 +133,10 @@ ModelStats collect_stats(const h5::Reader& r, const std::string& against) {
   } else if (kind == formats::hier_greens_format) {
     set_hierarchy_stats(s, r, against);
   } else {
-    throw Error(fmt::format("{}: '{}' is not a gf file kind that gf-stats knows (gf-mesh, gf-greens, gf-wavelet-greens, "
-                            "gf-sparse-greens, gf-hier-greens)", r.name(), kind));
+    throw Error(
+        fmt::format("{}: '{}' is not a gf file kind that gf-stats knows (gf-mesh, gf-greens, gf-wavelet-greens, "
+                    "gf-sparse-greens, gf-hier-greens)",
+                    r.name(), kind));
   }
   return s;
 }
@@ -147,7 +153,9 @@ std::string bytes_text(std::int64_t b) {
   if (b < 0) return "unknown (stdin)";
   return fmt::format("{} bytes ({:.3f} MB)", b, static_cast<double>(b) / 1e6);
 }
-std::string ratio(double x) { return std::isnan(x) ? std::string("n/a") : std::isfinite(x) ? fmt::format("{:.4g}", x) : std::string("inf"); }
+std::string ratio(double x) {
+  return std::isnan(x) ? std::string("n/a") : std::isfinite(x) ? fmt::format("{:.4g}", x) : std::string("inf");
+}
 std::string json_ints(const std::vector<std::int64_t>& v) {
   std::string a = "[";
   for (std::size_t i = 0; i < v.size(); ++i) a += fmt::format("{}{}", i ? ", " : "", v[i]);
@@ -184,8 +192,8 @@ std::string stats_text(const ModelStats& s) {
     auto nw = [l](const std::vector<std::int64_t>& c) { return c[l] - (l ? c[l - 1] : 0); };
     t += fmt::format("{:>5} {:>9} {:>9}", l, s.level_count[l], nw(s.level_count));
     if (s.has_support)
-      t += fmt::format(" {:>9} {:>9} {:>9} {:>9}", s.free_level_count[l], nw(s.free_level_count), s.fixed_level_count[l],
-                       nw(s.fixed_level_count));
+      t += fmt::format(" {:>9} {:>9} {:>9} {:>9}", s.free_level_count[l], nw(s.free_level_count),
+                       s.fixed_level_count[l], nw(s.fixed_level_count));
     t += "\n";
   }
   if (s.has_support) {
@@ -205,13 +213,17 @@ std::string stats_text(const ModelStats& s) {
     t += fmt::format("threshold: epsilon {}, storage {}\n", s.epsilon,
                      s.quantize_bits ? fmt::format("quantised to {} bits", s.quantize_bits) : std::string("float32"));
     t += fmt::format("kept blocks: {} in all (free and fixed rows of every column)\n", s.nnz);
-    t += fmt::format("free-free block: {} of {} blocks kept, compression {}\n", ff.kept_blocks, ff.dense_blocks, ratio(ff.compression()));
-    t += fmt::format("fixed rows: {} of {} blocks kept, compression {}\n", fx.kept_blocks, fx.dense_blocks, ratio(fx.compression()));
-    t += fmt::format("{:>5} {:>12} {:>12} {:>9} {:>12} {:>12}\n", "level", "free kept", "free total", "fraction", "fixed kept",
-                     "fixed total");
+    t += fmt::format("free-free block: {} of {} blocks kept, compression {}\n", ff.kept_blocks, ff.dense_blocks,
+                     ratio(ff.compression()));
+    t += fmt::format("fixed rows: {} of {} blocks kept, compression {}\n", fx.kept_blocks, fx.dense_blocks,
+                     ratio(fx.compression()));
+    t += fmt::format("{:>5} {:>12} {:>12} {:>9} {:>12} {:>12}\n", "level", "free kept", "free total", "fraction",
+                     "fixed kept", "fixed total");
     for (std::size_t l = 0; l < ff.kept_per_level.size(); ++l)
       t += fmt::format("{:>5} {:>12} {:>12} {:>9.4f} {:>12} {:>12}\n", l, ff.kept_per_level[l], ff.total_per_level[l],
-                       ff.total_per_level[l] ? static_cast<double>(ff.kept_per_level[l]) / static_cast<double>(ff.total_per_level[l]) : 0.0,
+                       ff.total_per_level[l]
+                           ? static_cast<double>(ff.kept_per_level[l]) / static_cast<double>(ff.total_per_level[l])
+                           : 0.0,
                        fx.kept_per_level[l], fx.total_per_level[l]);
     if (s.figures.has_errors) {
       t += fmt::format("against {} ({})\n", s.against, bytes_text(s.against_bytes));
@@ -224,17 +236,19 @@ std::string stats_text(const ModelStats& s) {
   }
   if (!s.hier_levels.empty()) {
     const bool e = s.figures.has_errors;
-    t += fmt::format("hierarchy: levels 0..{}, filter {}, storage {}{}\n", s.hier_levels.back().level, s.hier_filter, s.hier_storage,
+    t += fmt::format("hierarchy: levels 0..{}, filter {}, storage {}{}\n", s.hier_levels.back().level, s.hier_filter,
+                     s.hier_storage,
                      s.hier_storage == "dense-float64" ? std::string() : fmt::format(", epsilon {}", s.epsilon));
-    t += fmt::format("{:>5} {:>8} {:>12} {:>12} {:>12} {:>11}", "level", "columns", "sum int phi", "free kept", "free dense",
-                     "compression");
+    t += fmt::format("{:>5} {:>8} {:>12} {:>12} {:>12} {:>11}", "level", "columns", "sum int phi", "free kept",
+                     "free dense", "compression");
     if (e) t += fmt::format(" {:>11} {:>11} {:>11}", "RMS error", "MAX error", "fixed RMS");
     t += "\n";
     for (const ModelStats::HierLevel& h : s.hier_levels) {
       const BlockFigures& ff = h.figures.free_free;
-      t += fmt::format("{:>5} {:>8} {:>12.6g} {:>12} {:>12} {:>11}", h.level, h.columns, h.phi_integral_sum, ff.kept_blocks,
-                       ff.dense_blocks, ratio(ff.compression()));
-      if (e) t += fmt::format(" {:>11.4g} {:>11.4g} {:>11.4g}", ff.rms_error, ff.max_error, h.figures.fixed_rows.rms_error);
+      t += fmt::format("{:>5} {:>8} {:>12.6g} {:>12} {:>12} {:>11}", h.level, h.columns, h.phi_integral_sum,
+                       ff.kept_blocks, ff.dense_blocks, ratio(ff.compression()));
+      if (e)
+        t += fmt::format(" {:>11.4g} {:>11.4g} {:>11.4g}", ff.rms_error, ff.max_error, h.figures.fixed_rows.rms_error);
       t += "\n";
     }
     if (e) t += fmt::format("against {} ({})\n", s.against, bytes_text(s.against_bytes));
@@ -248,7 +262,8 @@ std::string stats_json(const ModelStats& s) {
   j.add("levels", static_cast<std::int64_t>(s.levels)).add("vertices", s.vertices).add("faces", s.faces);
   j.add_raw("level_vertex_count", json_ints(s.level_count));
   j.add("num_free", s.num_free).add("num_fixed", s.num_fixed);
-  j.add_raw("free_level_count", json_ints(s.free_level_count)).add_raw("fixed_level_count", json_ints(s.fixed_level_count));
+  j.add_raw("free_level_count", json_ints(s.free_level_count))
+      .add_raw("fixed_level_count", json_ints(s.fixed_level_count));
   j.add("dense_free_free_float32_bytes", dense_free_free_float32_bytes(s));
   j.add("block_columns", s.block_columns);
   j.add_raw("scheme", s.scheme.empty() ? "null" : h5::json_quote(s.scheme));
@@ -258,7 +273,8 @@ std::string stats_json(const ModelStats& s) {
     add_block_fields(j, s.figures.free_free, e).add_raw("fixed_rows", block_json(s.figures.fixed_rows, e));
     j.add_raw("against", s.against.empty() ? "null" : h5::json_quote(s.against)).add("against_bytes", s.against_bytes);
   } else {
-    for (const char* k : {"epsilon", "rms_error", "max_error", "compression", "kept_blocks", "dense_blocks"}) j.add_raw(k, "null");
+    for (const char* k : {"epsilon", "rms_error", "max_error", "compression", "kept_blocks", "dense_blocks"})
+      j.add_raw(k, "null");
   }
   if (!s.hier_levels.empty()) {
     const bool e = s.figures.has_errors;
@@ -266,7 +282,9 @@ std::string stats_json(const ModelStats& s) {
     for (std::size_t i = 0; i < s.hier_levels.size(); ++i) {
       const ModelStats::HierLevel& h = s.hier_levels[i];
       h5::JsonObject level;
-      level.add("level", static_cast<std::int64_t>(h.level)).add("columns", h.columns).add("phi_integral_sum", h.phi_integral_sum);
+      level.add("level", static_cast<std::int64_t>(h.level))
+          .add("columns", h.columns)
+          .add("phi_integral_sum", h.phi_integral_sum);
       add_block_fields(level, h.figures.free_free, e).add_raw("fixed_rows", block_json(h.figures.fixed_rows, e));
       levels += (i ? ", " : "") + level.str();
     }
@@ -288,9 +306,10 @@ std::string sweep_csv(const std::vector<SweepRow>& rows) {
   for (const SweepRow& r : rows) {
     const BlockFigures& f = r.figures.free_free;
     const BlockFigures& x = r.figures.fixed_rows;
-    t += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{}\n", to_string(r.scheme), r.epsilon, f.kept_blocks, f.dense_blocks,
-                     json_num(f.compression()), json_num(f.rms_error), json_num(f.max_error), x.kept_blocks, x.dense_blocks,
-                     json_num(x.rms_error), json_num(x.max_error), r.stored_bytes_float32);
+    t += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{}\n", to_string(r.scheme), r.epsilon, f.kept_blocks,
+                     f.dense_blocks, json_num(f.compression()), json_num(f.rms_error), json_num(f.max_error),
+                     x.kept_blocks, x.dense_blocks, json_num(x.rms_error), json_num(x.max_error),
+                     r.stored_bytes_float32);
   }
   return t;
 }

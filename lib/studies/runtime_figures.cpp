@@ -8,8 +8,8 @@
 
 #include <fmt/core.h>
 
-#include "gf/runtime/capacitance_matrix.h"
 #include "gf/core/error.h"
+#include "gf/runtime/capacitance_matrix.h"
 #include "gf/runtime/simulator.h"
 
 namespace gf {
@@ -47,7 +47,8 @@ FreeVertices free_vertices_and_top(const GreensOperator& op) {
   if (out.free.empty()) throw Error("the model has no free vertex with a GF column");
   support_centre /= static_cast<double>(std::max<std::int64_t>(fixed_count, 1));
   out.top = *std::max_element(out.free.begin(), out.free.end(), [&](std::int32_t a, std::int32_t b) {
-    return (V.row(a).transpose() - support_centre).squaredNorm() < (V.row(b).transpose() - support_centre).squaredNorm();
+    return (V.row(a).transpose() - support_centre).squaredNorm() <
+           (V.row(b).transpose() - support_centre).squaredNorm();
   });
   return out;
 }
@@ -86,7 +87,8 @@ void time_point_contact(std::shared_ptr<const GreensOperator> model, std::int32_
 }
 
 // The `count` vertices of `pool` nearest `centre`.
-std::vector<std::int32_t> nearest_vertices(const MatrixX3d& V, std::vector<std::int32_t> pool, std::int32_t centre, std::int64_t count) {
+std::vector<std::int32_t> nearest_vertices(const MatrixX3d& V, std::vector<std::int32_t> pool, std::int32_t centre,
+                                           std::int64_t count) {
   count = std::min<std::int64_t>(count, static_cast<std::int64_t>(pool.size()));
   std::partial_sort(pool.begin(), pool.begin() + count, pool.end(), [&](std::int32_t a, std::int32_t b) {
     return (V.row(a) - V.row(centre)).squaredNorm() < (V.row(b) - V.row(centre)).squaredNorm();
@@ -126,7 +128,8 @@ bool regular_capacitance(const GreensOperator& op, const std::vector<std::int32_
 // singular (the reason for hierarchical constraints, paper §6): then the s vertices are spread
 // over a wider area by farthest-point sampling (reported as patch_spread). Empty when no s
 // vertices give a regular C (a very coarse threshold).
-std::vector<std::int32_t> choose_patch(const GreensOperator& op, const FreeVertices& fv, std::int64_t s, RuntimeFigures& f) {
+std::vector<std::int32_t> choose_patch(const GreensOperator& op, const FreeVertices& fv, std::int64_t s,
+                                       RuntimeFigures& f) {
   const MatrixX3d& V = op.mesh().V;
   std::vector<std::int32_t> patch = nearest_vertices(V, fv.free, fv.top, s);
   for (std::int64_t widen = 4; !regular_capacitance(op, patch); widen *= 4) {
@@ -138,8 +141,8 @@ std::vector<std::int32_t> choose_patch(const GreensOperator& op, const FreeVerti
 }
 
 // The patch held and moved each frame: solve only, and solve with every displacement.
-void time_patch(std::shared_ptr<const GreensOperator> model, const std::vector<std::int32_t>& patch, std::int32_t top, int reps,
-                RuntimeFigures& f) {
+void time_patch(std::shared_ptr<const GreensOperator> model, const std::vector<std::int32_t>& patch, std::int32_t top,
+                int reps, RuntimeFigures& f) {
   Simulator sim(model, SimulatorOptions{});
   const double size = sim.model_size();
   const Eigen::Vector3d n = sim.vertex_normals().row(top).transpose();
@@ -167,7 +170,8 @@ void time_patch(std::shared_ptr<const GreensOperator> model, const std::vector<s
 }
 
 // Capacitance updates at the patch's constrained vertices: one out, one in; and the refactoring.
-void time_capacitance_updates(const GreensOperator& op, const std::vector<std::int32_t>& patch, int reps, RuntimeFigures& f) {
+void time_capacitance_updates(const GreensOperator& op, const std::vector<std::int32_t>& patch, int reps,
+                              RuntimeFigures& f) {
   for (bool normal_only : {false, true}) {
     CapacitanceOptions copt;
     copt.cache_bytes = 0;
@@ -215,7 +219,8 @@ void time_column_sums(const GreensOperator& op, const std::vector<std::int32_t>&
     acc->all(out);
     const double alone = us_since(t0);
     t0 = Clock::now();
-    for (int c = 0; c < columns; ++c) acc->add(free[static_cast<std::size_t>(c) * free.size() / columns], Eigen::Vector3d(1, -0.5, 0.25));
+    for (int c = 0; c < columns; ++c)
+      acc->add(free[static_cast<std::size_t>(c) * free.size() / columns], Eigen::Vector3d(1, -0.5, 0.25));
     acc->all(out);
     add_t.push_back(std::max(0.0, us_since(t0) - alone) / columns);
     all_t.push_back(alone);
@@ -258,13 +263,16 @@ RuntimeFigures measure_runtime(std::shared_ptr<const GreensOperator> model, cons
 
 std::string to_json(const RuntimeFigures& f) {
   return fmt::format(
-      "{{\"kind\": \"{}\", \"vertices\": {}, \"free_vertices\": {}, \"blocks_per_column\": {:.6g}, \"point_force_us\": {:.4g}, "
-      "\"point_full_us\": {:.4g}, \"patch_size\": {}, \"patch_spread\": {}, \"patch_solve_us\": {:.4g}, \"patch_full_us\": {:.4g}, "
+      "{{\"kind\": \"{}\", \"vertices\": {}, \"free_vertices\": {}, \"blocks_per_column\": {:.6g}, \"point_force_us\": "
+      "{:.4g}, "
+      "\"point_full_us\": {:.4g}, \"patch_size\": {}, \"patch_spread\": {}, \"patch_solve_us\": {:.4g}, "
+      "\"patch_full_us\": {:.4g}, "
       "\"capacitance_update_us\": {:.4g}, \"capacitance_update_normal_us\": {:.4g}, \"capacitance_factor_us\": {:.4g}, "
       "\"column_sum_us\": {:.4g}, \"full_evaluation_us\": {:.4g}, \"reference_frame_us\": {:.6g}}}",
-      f.kind, f.vertices, f.free_vertices, f.blocks_per_column, f.point_force_us, f.point_full_us, f.patch_size, f.patch_spread ? "true" : "false", f.patch_solve_us,
-      f.patch_full_us, f.capacitance_update_us, f.capacitance_update_normal_us, f.capacitance_factor_us, f.column_sum_us,
-      f.full_evaluation_us, f.reference_frame_us);
+      f.kind, f.vertices, f.free_vertices, f.blocks_per_column, f.point_force_us, f.point_full_us, f.patch_size,
+      f.patch_spread ? "true" : "false", f.patch_solve_us, f.patch_full_us, f.capacitance_update_us,
+      f.capacitance_update_normal_us, f.capacitance_factor_us, f.column_sum_us, f.full_evaluation_us,
+      f.reference_frame_us);
 }
 
 }  // namespace gf

@@ -17,17 +17,20 @@ HierarchicalFilter hierarchical_filter_from_string(const std::string& s) {
 HierarchicalBasis::HierarchicalBasis(const MultiresMesh& mesh, const Support& support, HierarchicalFilter filter)
     : filter_(filter), levels_(mesh.levels), num_vertices_(mesh.num_vertices()) {
   if (static_cast<std::int64_t>(support.fixed.size()) != num_vertices_)
-    throw Error(fmt::format("hierarchical basis: a support of {} vertices for a mesh of {}", support.fixed.size(), num_vertices_));
+    throw Error(fmt::format("hierarchical basis: a support of {} vertices for a mesh of {}", support.fixed.size(),
+                            num_vertices_));
   domain_ = support.free_domain();
   if (domain_.empty()) throw Error("hierarchical basis: the support leaves no free vertex");
   // The domain transform's own prediction stencils (unlifted: the prediction is all we use).
-  const SurfaceWaveletTransform W(mesh, domain_, filter == HierarchicalFilter::linear ? WaveletScheme::linear : WaveletScheme::butterfly);
+  const SurfaceWaveletTransform W(
+      mesh, domain_, filter == HierarchicalFilter::linear ? WaveletScheme::linear : WaveletScheme::butterfly);
   count_ = W.level_counts();
   H_.resize(static_cast<std::size_t>(levels_));
   orphans_.assign(static_cast<std::size_t>(levels_) + 1, 0);
   for (int l = 0; l < levels_; ++l) {
     std::vector<Eigen::Triplet<double>> t;
-    for (std::int64_t i = 0; i < count_[l]; ++i) t.emplace_back(static_cast<int>(i), static_cast<int>(i), 1.0);  // even: copy
+    for (std::int64_t i = 0; i < count_[l]; ++i)
+      t.emplace_back(static_cast<int>(i), static_cast<int>(i), 1.0);  // even: copy
     for (std::int64_t j = count_[l]; j < count_[l + 1]; ++j) {
       const StencilRow p = W.prediction(j);  // sources have level <= l
       for (int k = 0; k < p.size; ++k) t.emplace_back(static_cast<int>(j), p.index[k], p.weight[k]);
@@ -69,7 +72,8 @@ Eigen::SparseMatrix<double> HierarchicalBasis::basis(int l) const {
 
 Eigen::VectorXd HierarchicalBasis::integrals(int l, const Eigen::VectorXd& nodal_area) const {
   if (nodal_area.size() != num_vertices_)
-    throw Error(fmt::format("hierarchical integrals: {} nodal areas for {} vertices", nodal_area.size(), num_vertices_));
+    throw Error(
+        fmt::format("hierarchical integrals: {} nodal areas for {} vertices", nodal_area.size(), num_vertices_));
   Eigen::VectorXd a(size());
   for (std::int64_t j = 0; j < size(); ++j) a[j] = nodal_area[domain_[static_cast<std::size_t>(j)]];
   // ∫φ[l,k] = Σ_j (H_{l->L})_jk a_j = (H_l^T ... H_{L-1}^T a)_k, computed level by level.
@@ -95,8 +99,8 @@ Eigen::MatrixXd HierarchicalBasis::coarsen(const Eigen::Ref<const Eigen::MatrixX
   check_level(l, levels_ - 1, "hierarchical GFs");
   const Eigen::SparseMatrix<double>& h = H_[l];
   if (fine.cols() != 3 * h.rows())
-    throw Error(fmt::format("hierarchical GFs: {} columns at level {}, expected 3 x {} level-{} free vertices", fine.cols(), l + 1,
-                            h.rows(), l + 1));
+    throw Error(fmt::format("hierarchical GFs: {} columns at level {}, expected 3 x {} level-{} free vertices",
+                            fine.cols(), l + 1, h.rows(), l + 1));
   Eigen::MatrixXd out = Eigen::MatrixXd::Zero(fine.rows(), 3 * h.cols());
   for (Eigen::Index k = 0; k < h.outerSize(); ++k)
     for (Eigen::SparseMatrix<double>::InnerIterator it(h, k); it; ++it)
@@ -108,7 +112,8 @@ Eigen::MatrixXd HierarchicalBasis::coarsen(const Eigen::Ref<const Eigen::MatrixX
   check_level(from, levels_, "hierarchical GFs");
   check_level(to, from, "hierarchical GFs");
   if (xi.cols() != 3 * count_[from])
-    throw Error(fmt::format("hierarchical GFs: {} columns, expected 3 x {} level-{} free vertices", xi.cols(), count_[from], from));
+    throw Error(fmt::format("hierarchical GFs: {} columns, expected 3 x {} level-{} free vertices", xi.cols(),
+                            count_[from], from));
   Eigen::MatrixXd cur = xi;
   for (int l = from - 1; l >= to; --l) cur = coarsen(cur, l);
   return cur;
@@ -142,7 +147,8 @@ std::int64_t add_hierarchical_fields(GreensRequest& request, const HierarchicalB
 
 void take_hierarchical_columns(GreensFunctions& gfs, const HierarchicalBasis& H, int level, std::int64_t columns) {
   if (columns != 3 * H.count(level) || gfs.responses.cols() < columns)
-    throw Error(fmt::format("hierarchical columns: {} responses for {} level-{} columns", gfs.responses.cols(), columns, level));
+    throw Error(fmt::format("hierarchical columns: {} responses for {} level-{} columns", gfs.responses.cols(), columns,
+                            level));
   if (gfs.responses.cols() == columns) {
     gfs.xi = std::move(gfs.responses);
     gfs.responses.resize(0, 0);

@@ -65,13 +65,17 @@ void SelectiveReconstruction::set_coefficients(const double* x, int columns, std
 
 void SelectiveReconstruction::set_coefficients(const Eigen::MatrixXd& X) {
   if (X.rows() != W_.rows())
-    throw Error(fmt::format("selective reconstruction: {} rows for a domain of {} vertices (3 per vertex)", X.rows(), W_.size()));
+    throw Error(fmt::format("selective reconstruction: {} rows for a domain of {} vertices (3 per vertex)", X.rows(),
+                            W_.size()));
   set_coefficients(X.data(), static_cast<int>(X.cols()), X.rows());
 }
 
 void SelectiveReconstruction::set_column(const SparseBlockColumns& S, std::int64_t j) {
-  if (S.block_rows != W_.size()) throw Error(fmt::format("selective reconstruction: {} block rows for a domain of {} vertices", S.block_rows, W_.size()));
-  if (j < 0 || j >= S.block_cols()) throw Error(fmt::format("selective reconstruction: column {} of {}", j, S.block_cols()));
+  if (S.block_rows != W_.size())
+    throw Error(
+        fmt::format("selective reconstruction: {} block rows for a domain of {} vertices", S.block_rows, W_.size()));
+  if (j < 0 || j >= S.block_cols())
+    throw Error(fmt::format("selective reconstruction: column {} of {}", j, S.block_cols()));
   const std::int64_t rows = W_.rows();
   if (buffer_.empty()) buffer_.assign(static_cast<std::size_t>(3 * rows), 0.0);
   for (std::int32_t i : buffer_rows_)
@@ -82,7 +86,8 @@ void SelectiveReconstruction::set_column(const SparseBlockColumns& S, std::int64
     const std::int32_t i = S.row[k];
     buffer_rows_.push_back(i);
     for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) buffer_[3 * static_cast<std::int64_t>(i) + r + c * rows] = S.blocks[9 * k + 3 * r + c];
+      for (int c = 0; c < 3; ++c)
+        buffer_[3 * static_cast<std::int64_t>(i) + r + c * rows] = S.blocks[9 * k + 3 * r + c];
   }
   set_coefficients(buffer_.data(), 3, rows);
 }
@@ -119,7 +124,8 @@ const double* SelectiveReconstruction::eval(std::int32_t j, int l) {
 
 void SelectiveReconstruction::value(std::int64_t local, double* out) {
   if (!data_) throw Error("selective reconstruction: no coefficients set");
-  if (local < 0 || local >= W_.size()) throw Error(fmt::format("selective reconstruction: vertex {} of a {}-vertex domain", local, W_.size()));
+  if (local < 0 || local >= W_.size())
+    throw Error(fmt::format("selective reconstruction: vertex {} of a {}-vertex domain", local, W_.size()));
   const double* v = eval(static_cast<std::int32_t>(local), lifted_ ? L_ : W_.level(local));
   std::copy(v, v + 3 * columns_, out);
 }
@@ -131,7 +137,8 @@ Eigen::MatrixXd SelectiveReconstruction::value(std::int64_t local) {
 }
 
 Eigen::Matrix3d SelectiveReconstruction::block(std::int64_t local) {
-  if (columns_ != 3) throw Error(fmt::format("selective reconstruction: a 3x3 block needs 3 columns, not {}", columns_));
+  if (columns_ != 3)
+    throw Error(fmt::format("selective reconstruction: a 3x3 block needs 3 columns, not {}", columns_));
   Eigen::Matrix3d b;
   value(local, b.data());
   return b;

@@ -8,16 +8,21 @@ namespace gf {
 
 const char* to_string(WaveletScheme s) {
   switch (s) {
-    case WaveletScheme::linear: return "linear";
-    case WaveletScheme::lifted_linear: return "lifted-linear";
-    case WaveletScheme::butterfly: return "butterfly";
-    case WaveletScheme::lifted_butterfly: return "lifted-butterfly";
+    case WaveletScheme::linear:
+      return "linear";
+    case WaveletScheme::lifted_linear:
+      return "lifted-linear";
+    case WaveletScheme::butterfly:
+      return "butterfly";
+    case WaveletScheme::lifted_butterfly:
+      return "lifted-butterfly";
   }
   return "?";
 }
 
 WaveletScheme wavelet_scheme_from_string(const std::string& s) {
-  for (WaveletScheme w : {WaveletScheme::linear, WaveletScheme::lifted_linear, WaveletScheme::butterfly, WaveletScheme::lifted_butterfly})
+  for (WaveletScheme w :
+       {WaveletScheme::linear, WaveletScheme::lifted_linear, WaveletScheme::butterfly, WaveletScheme::lifted_butterfly})
     if (s == to_string(w)) return w;
   throw UsageError(fmt::format("unknown wavelet scheme '{}' (linear, lifted-linear, butterfly, lifted-butterfly)", s));
 }
@@ -30,8 +35,8 @@ LiftingIntegrals lifting_integrals_from_string(const std::string& s) {
   throw UsageError(fmt::format("unknown lifting integrals '{}' (refinable, geometric)", s));
 }
 
-SurfaceWaveletTransform::SurfaceWaveletTransform(const MultiresMesh& mesh, std::vector<std::int32_t> domain, WaveletScheme scheme,
-                                                 LiftingIntegrals integrals)
+SurfaceWaveletTransform::SurfaceWaveletTransform(const MultiresMesh& mesh, std::vector<std::int32_t> domain,
+                                                 WaveletScheme scheme, LiftingIntegrals integrals)
     : scheme_(scheme), integrals_(integrals), levels_(mesh.levels), domain_(std::move(domain)) {
   const std::int64_t n = mesh.num_vertices();
   const int L = levels_;
@@ -44,7 +49,8 @@ SurfaceWaveletTransform::SurfaceWaveletTransform(const MultiresMesh& mesh, std::
     const std::int32_t v = domain_[j];
     if (v < 0 || v >= n) throw Error(fmt::format("domain vertex {} is not in the mesh ({} vertices)", v, n));
     if (j > 0 && v <= domain_[j - 1])
-      throw Error(fmt::format("domain vertices must be strictly ascending (coarse to fine): {} after {}", v, domain_[j - 1]));
+      throw Error(
+          fmt::format("domain vertices must be strictly ascending (coarse to fine): {} after {}", v, domain_[j - 1]));
     local_of_[static_cast<std::size_t>(v)] = static_cast<std::int32_t>(j);
     int l = 0;
     while (v >= mesh.level_count[static_cast<std::size_t>(l)]) ++l;
@@ -61,8 +67,8 @@ SurfaceWaveletTransform::SurfaceWaveletTransform(const MultiresMesh& mesh, std::
   const auto loc = [&](std::int32_t v) { return local_of_[static_cast<std::size_t>(v)]; };
   for (std::int64_t j = n0; j < nd; ++j) {
     const OddStencil& s = mesh.stencil(domain_[static_cast<std::size_t>(j)]);
-    const bool bfly = uses_butterfly(scheme_) && s.has_butterfly() && in_d(s.a) && in_d(s.b) && in_d(s.c) && in_d(s.d) && in_d(s.e) &&
-                      in_d(s.f) && in_d(s.g) && in_d(s.h);
+    const bool bfly = uses_butterfly(scheme_) && s.has_butterfly() && in_d(s.a) && in_d(s.b) && in_d(s.c) &&
+                      in_d(s.d) && in_d(s.e) && in_d(s.f) && in_d(s.g) && in_d(s.h);
     if (bfly) {
       butterfly_[static_cast<std::size_t>(j - n0)] = 1;
       ++butterfly_count_;
@@ -102,7 +108,8 @@ SurfaceWaveletTransform::SurfaceWaveletTransform(const MultiresMesh& mesh, std::
       for (int l = L - 1; l >= 0; --l) {
         I[l].assign(I[l + 1].begin(), I[l + 1].begin() + count_[l]);
         for (std::int64_t m = count_[l]; m < count_[l + 1]; ++m)
-          for (std::int64_t k = pred_ptr_[m - n0]; k < pred_ptr_[m - n0 + 1]; ++k) I[l][pred_idx_[k]] += pred_w_[k] * I[l + 1][m];
+          for (std::int64_t k = pred_ptr_[m - n0]; k < pred_ptr_[m - n0 + 1]; ++k)
+            I[l][pred_idx_[k]] += pred_w_[k] * I[l + 1][m];
       }
     }
   }
@@ -173,7 +180,8 @@ namespace {
 struct Prediction {
   double s0 = 0, s1 = 0, s2 = 0;
 };
-inline Prediction predict(const double* x, const std::int32_t* idx, const double* w, std::int64_t begin, std::int64_t end) {
+inline Prediction predict(const double* x, const std::int32_t* idx, const double* w, std::int64_t begin,
+                          std::int64_t end) {
   Prediction p;
   for (std::int64_t k = begin; k < end; ++k) {
     const double* xp = x + 3 * static_cast<std::int64_t>(idx[k]);
@@ -187,7 +195,8 @@ inline Prediction predict(const double* x, const std::int32_t* idx, const double
 // The lifting update of one odd vertex's detail xj into the vertices idx(k), k in [begin, end)
 // (§6 step 2): x_idx(k) += w_k xj in the forward transform (Add), -= in the inverse.
 template <bool Add>
-inline void lift(double* x, const double* xj, const std::int32_t* idx, const double* w, std::int64_t begin, std::int64_t end) {
+inline void lift(double* x, const double* xj, const std::int32_t* idx, const double* w, std::int64_t begin,
+                 std::int64_t end) {
   for (std::int64_t k = begin; k < end; ++k) {
     double* xa = x + 3 * static_cast<std::int64_t>(idx[k]);
     if constexpr (Add) {
@@ -218,12 +227,14 @@ void SurfaceWaveletTransform::forward_one(double* x) const {
       xj[2] -= p.s2;
     }
     if (!lifted) continue;
-    for (std::int64_t j = b; j < e; ++j) lift<true>(x, x + 3 * j, upd_idx_.data(), upd_w_.data(), upd_ptr_[j - n0], upd_ptr_[j - n0 + 1]);
+    for (std::int64_t j = b; j < e; ++j)
+      lift<true>(x, x + 3 * j, upd_idx_.data(), upd_w_.data(), upd_ptr_[j - n0], upd_ptr_[j - n0 + 1]);
   }
 }
 
 void SurfaceWaveletTransform::inverse_to_level(double* x, int level) const {
-  if (level < 0 || level > levels_) throw Error(fmt::format("wavelet transform: level {} is outside 0..{}", level, levels_));
+  if (level < 0 || level > levels_)
+    throw Error(fmt::format("wavelet transform: level {} is outside 0..{}", level, levels_));
   inverse_one(x, level);
 }
 
@@ -233,7 +244,8 @@ void SurfaceWaveletTransform::inverse_one(double* x, int max_level) const {
   for (int l = 0; l < std::min(levels_, max_level); ++l) {
     const std::int64_t b = count_[l], e = count_[l + 1];
     if (lifted)
-      for (std::int64_t j = b; j < e; ++j) lift<false>(x, x + 3 * j, upd_idx_.data(), upd_w_.data(), upd_ptr_[j - n0], upd_ptr_[j - n0 + 1]);
+      for (std::int64_t j = b; j < e; ++j)
+        lift<false>(x, x + 3 * j, upd_idx_.data(), upd_w_.data(), upd_ptr_[j - n0], upd_ptr_[j - n0 + 1]);
     for (std::int64_t j = b; j < e; ++j) {
       const Prediction p = predict(x, pred_idx_.data(), pred_w_.data(), pred_ptr_[j - n0], pred_ptr_[j - n0 + 1]);
       double* xj = x + 3 * j;
@@ -255,12 +267,14 @@ void SurfaceWaveletTransform::inverse(double* x, std::int64_t columns, std::int6
 }
 
 void SurfaceWaveletTransform::forward(Eigen::Ref<Eigen::MatrixXd> X) const {
-  if (X.rows() != rows()) throw Error(fmt::format("wavelet transform: {} rows for a domain of {} vertices (3 per vertex)", X.rows(), size()));
+  if (X.rows() != rows())
+    throw Error(fmt::format("wavelet transform: {} rows for a domain of {} vertices (3 per vertex)", X.rows(), size()));
   forward(X.data(), X.cols(), X.outerStride());
 }
 
 void SurfaceWaveletTransform::inverse(Eigen::Ref<Eigen::MatrixXd> X) const {
-  if (X.rows() != rows()) throw Error(fmt::format("wavelet transform: {} rows for a domain of {} vertices (3 per vertex)", X.rows(), size()));
+  if (X.rows() != rows())
+    throw Error(fmt::format("wavelet transform: {} rows for a domain of {} vertices (3 per vertex)", X.rows(), size()));
   inverse(X.data(), X.cols(), X.outerStride());
 }
 

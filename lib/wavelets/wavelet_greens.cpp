@@ -10,13 +10,15 @@
 
 namespace gf {
 
-DomainWavelets::DomainWavelets(const MultiresMesh& mesh, const Support& support, WaveletScheme scheme, LiftingIntegrals integrals)
+DomainWavelets::DomainWavelets(const MultiresMesh& mesh, const Support& support, WaveletScheme scheme,
+                               LiftingIntegrals integrals)
     : free_(mesh, support.free_domain(), scheme, integrals), fixed_(mesh, support.fixed_domain(), scheme, integrals) {}
 
 namespace {
 void require_rows(const DomainWavelets& W, Eigen::Index rows) {
   if (rows != W.rows())
-    throw Error(fmt::format("wavelet transform: {} rows, but the domains have {} vertices (3 rows each)", rows, W.rows() / 3));
+    throw Error(
+        fmt::format("wavelet transform: {} rows, but the domains have {} vertices (3 rows each)", rows, W.rows() / 3));
 }
 }  // namespace
 
@@ -34,8 +36,8 @@ void DomainWavelets::inverse(Eigen::Ref<Eigen::MatrixXd> X) const {
 
 Eigen::MatrixXd domain_reference_maxima(const Eigen::Ref<const Eigen::MatrixXd>& xi, std::int64_t num_free) {
   if (xi.rows() % 3 != 0 || xi.cols() % 3 != 0 || num_free < 0 || 3 * num_free > xi.rows())
-    throw Error(fmt::format("reference maxima: a {} x {} matrix with {} free vertices is not a GF in domain order", xi.rows(),
-                            xi.cols(), num_free));
+    throw Error(fmt::format("reference maxima: a {} x {} matrix with {} free vertices is not a GF in domain order",
+                            xi.rows(), xi.cols(), num_free));
   const Eigen::Index c = xi.cols() / 3, nf = 3 * num_free, nx = xi.rows() - nf;
   Eigen::MatrixXd m(c, 2);
   for (Eigen::Index j = 0; j < c; ++j) {
@@ -99,7 +101,8 @@ SparseBlockColumns merge_domains(const SparseBlockColumns& free, const SparseBlo
   return all;
 }
 
-void split_domains(const SparseBlockColumns& all, std::int64_t num_free, SparseBlockColumns& free, SparseBlockColumns& fixed) {
+void split_domains(const SparseBlockColumns& all, std::int64_t num_free, SparseBlockColumns& free,
+                   SparseBlockColumns& fixed) {
   free = SparseBlockColumns{};
   fixed = SparseBlockColumns{};
   free.block_rows = num_free;
@@ -127,7 +130,8 @@ void dequantise_greens(const QuantisedGreens& Q, SparseGreens& S) {
 
 double BlockFigures::compression() const {
   if (dense_blocks == 0) return std::numeric_limits<double>::quiet_NaN();  // no such block
-  return kept_blocks ? static_cast<double>(dense_blocks) / static_cast<double>(kept_blocks) : std::numeric_limits<double>::infinity();
+  return kept_blocks ? static_cast<double>(dense_blocks) / static_cast<double>(kept_blocks)
+                     : std::numeric_limits<double>::infinity();
 }
 
 std::vector<bool> free_columns(const std::vector<std::int32_t>& column_vertices, const Support& support) {
@@ -138,7 +142,8 @@ std::vector<bool> free_columns(const std::vector<std::int32_t>& column_vertices,
 
 namespace {
 void check_columns(const SparseGreens& S, const std::vector<bool>& free_column) {
-  if (S.free.block_cols() != static_cast<std::int64_t>(free_column.size()) || S.fixed.block_cols() != S.free.block_cols())
+  if (S.free.block_cols() != static_cast<std::int64_t>(free_column.size()) ||
+      S.fixed.block_cols() != S.free.block_cols())
     throw Error(fmt::format("figures: {} / {} sparse block columns for {} GF block columns", S.free.block_cols(),
                             S.fixed.block_cols(), free_column.size()));
 }
@@ -154,7 +159,8 @@ void count_block(const SurfaceWaveletTransform& W, const SparseBlockColumns& S, 
   for (std::int64_t j = 0; j < S.block_cols(); ++j) {
     if (!free_column[static_cast<std::size_t>(j)]) continue;
     ++columns;
-    for (std::int64_t k = S.col_ptr[j]; k < S.col_ptr[j + 1]; ++k) ++f.kept_per_level[static_cast<std::size_t>(W.level(S.row[k]))];
+    for (std::int64_t k = S.col_ptr[j]; k < S.col_ptr[j + 1]; ++k)
+      ++f.kept_per_level[static_cast<std::size_t>(W.level(S.row[k]))];
   }
   f.kept_blocks = 0;
   for (int l = 0; l <= L; ++l) {
@@ -166,8 +172,9 @@ void count_block(const SurfaceWaveletTransform& W, const SparseBlockColumns& S, 
 
 // Errors of one domain's rows (eq. 70-71), accumulated in the order of rms_error / max_error on
 // the dense submatrix of the free columns, so both give the same bits.
-void block_errors(const SurfaceWaveletTransform& W, const SparseBlockColumns& S, const Eigen::Ref<const Eigen::MatrixXd>& xi_rows,
-                  const std::vector<bool>& free_column, BlockFigures& f) {
+void block_errors(const SurfaceWaveletTransform& W, const SparseBlockColumns& S,
+                  const Eigen::Ref<const Eigen::MatrixXd>& xi_rows, const std::vector<bool>& free_column,
+                  BlockFigures& f) {
   double num = 0, den = 0, worst = 0;
   Eigen::MatrixXd col;
   for (std::int64_t j = 0; j < S.block_cols(); ++j) {
@@ -207,12 +214,13 @@ GreensFigures count_figures(const DomainWavelets& W, const SparseGreens& S, cons
   return g;
 }
 
-GreensFigures compare_with_dense(const DomainWavelets& W, const SparseGreens& S, const Eigen::Ref<const Eigen::MatrixXd>& xi,
-                                 const std::vector<bool>& free_column) {
+GreensFigures compare_with_dense(const DomainWavelets& W, const SparseGreens& S,
+                                 const Eigen::Ref<const Eigen::MatrixXd>& xi, const std::vector<bool>& free_column) {
   GreensFigures g = count_figures(W, S, free_column);
   require_rows(W, xi.rows());
   if (xi.cols() != 3 * S.free.block_cols())
-    throw Error(fmt::format("figures: the dense GF has {} columns, the sparse one {}", xi.cols(), 3 * S.free.block_cols()));
+    throw Error(
+        fmt::format("figures: the dense GF has {} columns, the sparse one {}", xi.cols(), 3 * S.free.block_cols()));
   const Eigen::Index nf = 3 * W.num_free();
   block_errors(W.free(), S.free, xi.topRows(nf), free_column, g.free_free);
   block_errors(W.fixed(), S.fixed, xi.bottomRows(xi.rows() - nf), free_column, g.fixed_rows);
@@ -220,11 +228,13 @@ GreensFigures compare_with_dense(const DomainWavelets& W, const SparseGreens& S,
   return g;
 }
 
-std::vector<SweepRow> sweep_thresholds(const MultiresMesh& mesh, const Support& support, const Eigen::Ref<const Eigen::MatrixXd>& xi,
+std::vector<SweepRow> sweep_thresholds(const MultiresMesh& mesh, const Support& support,
+                                       const Eigen::Ref<const Eigen::MatrixXd>& xi,
                                        const std::vector<std::int32_t>& column_vertices,
                                        const std::vector<WaveletScheme>& schemes, const std::vector<double>& epsilons) {
   for (double e : epsilons)
-    if (!(e >= 0) || !std::isfinite(e)) throw UsageError(fmt::format("--epsilon values must be finite numbers >= 0, not {}", e));
+    if (!(e >= 0) || !std::isfinite(e))
+      throw UsageError(fmt::format("--epsilon values must be finite numbers >= 0, not {}", e));
   const std::vector<bool> fc = free_columns(column_vertices, support);
   const Eigen::MatrixXd ref = domain_reference_maxima(xi, support.num_free());
   std::vector<SweepRow> rows;

@@ -26,14 +26,16 @@ Eigen::Matrix3d SparseBlockColumns::block(std::int64_t k) const {
 
 Eigen::MatrixXd SparseBlockColumns::column_dense(std::int64_t j) const {
   Eigen::MatrixXd X = Eigen::MatrixXd::Zero(3 * block_rows, 3);
-  for (std::int64_t k = col_ptr[j]; k < col_ptr[j + 1]; ++k) X.middleRows<3>(3 * static_cast<Eigen::Index>(row[k])) = block(k);
+  for (std::int64_t k = col_ptr[j]; k < col_ptr[j + 1]; ++k)
+    X.middleRows<3>(3 * static_cast<Eigen::Index>(row[k])) = block(k);
   return X;
 }
 
 Eigen::MatrixXd SparseBlockColumns::to_dense() const {
   Eigen::MatrixXd X = Eigen::MatrixXd::Zero(3 * block_rows, 3 * block_cols());
   for (std::int64_t j = 0; j < block_cols(); ++j)
-    for (std::int64_t k = col_ptr[j]; k < col_ptr[j + 1]; ++k) X.block<3, 3>(3 * static_cast<Eigen::Index>(row[k]), 3 * j) = block(k);
+    for (std::int64_t k = col_ptr[j]; k < col_ptr[j + 1]; ++k)
+      X.block<3, 3>(3 * static_cast<Eigen::Index>(row[k]), 3 * j) = block(k);
   return X;
 }
 
@@ -49,19 +51,21 @@ std::vector<double> level_epsilons(int levels, double eps) {
 }
 
 double block_norm_max(const Eigen::Ref<const Eigen::MatrixXd>& column) {
-  if (column.rows() % 3 != 0 || column.cols() != 3) throw Error(fmt::format("block_norm_max: a {} x {} matrix is not a block column", column.rows(), column.cols()));
+  if (column.rows() % 3 != 0 || column.cols() != 3)
+    throw Error(fmt::format("block_norm_max: a {} x {} matrix is not a block column", column.rows(), column.cols()));
   double m = 0;
   for (Eigen::Index i = 0; i < column.rows(); i += 3) m = std::max(m, column.middleRows<3>(i).norm());
   return m;
 }
 
-std::int64_t threshold_append(const SurfaceWaveletTransform& W, const Eigen::Ref<const Eigen::MatrixXd>& Xt, double reference_max,
-                              double eps, SparseBlockColumns& out, ThresholdStats* stats) {
+std::int64_t threshold_append(const SurfaceWaveletTransform& W, const Eigen::Ref<const Eigen::MatrixXd>& Xt,
+                              double reference_max, double eps, SparseBlockColumns& out, ThresholdStats* stats) {
   if (Xt.cols() != 3) throw Error(fmt::format("threshold: a block column has 3 columns, not {}", Xt.cols()));
   require_block_shape("threshold", Xt.rows(), Xt.cols(), W.size());
   if (out.col_ptr.empty()) out.col_ptr.push_back(0);
   if (out.block_cols() == 0) out.block_rows = W.size();
-  if (out.block_rows != W.size()) throw Error(fmt::format("threshold: appending a {}-row column to {} block rows", W.size(), out.block_rows));
+  if (out.block_rows != W.size())
+    throw Error(fmt::format("threshold: appending a {}-row column to {} block rows", W.size(), out.block_rows));
   if (!(eps >= 0)) throw UsageError(fmt::format("threshold: epsilon must be >= 0, not {}", eps));
   const int L = W.levels();
   if (stats && static_cast<int>(stats->kept.size()) != L + 1) stats->resize(L);
@@ -87,8 +91,8 @@ std::int64_t threshold_append(const SurfaceWaveletTransform& W, const Eigen::Ref
   return kept;
 }
 
-SparseBlockColumns threshold_columns(const SurfaceWaveletTransform& W, const Eigen::Ref<const Eigen::MatrixXd>& Xi, double eps,
-                                     ThresholdStats* stats) {
+SparseBlockColumns threshold_columns(const SurfaceWaveletTransform& W, const Eigen::Ref<const Eigen::MatrixXd>& Xi,
+                                     double eps, ThresholdStats* stats) {
   require_block_shape("threshold", Xi.rows(), Xi.cols(), W.size());
   SparseBlockColumns S;
   S.block_rows = W.size();
@@ -104,7 +108,8 @@ SparseBlockColumns threshold_columns(const SurfaceWaveletTransform& W, const Eig
 }
 
 Eigen::MatrixXd reconstruct(const SurfaceWaveletTransform& W, const SparseBlockColumns& S) {
-  if (S.block_rows != W.size()) throw Error(fmt::format("reconstruct: {} block rows for a domain of {} vertices", S.block_rows, W.size()));
+  if (S.block_rows != W.size())
+    throw Error(fmt::format("reconstruct: {} block rows for a domain of {} vertices", S.block_rows, W.size()));
   Eigen::MatrixXd X = S.to_dense();
   W.inverse(X);
   return X;
@@ -163,7 +168,8 @@ QuantisedBlockColumns quantise(const SparseBlockColumns& S, int bits) {
   Q.scale.resize(static_cast<std::size_t>(S.block_cols()));
   const int qmax = Q.qmax();
   for (std::int64_t j = 0; j < S.block_cols(); ++j) {
-    const std::size_t b = static_cast<std::size_t>(9 * S.col_ptr[j]), e = static_cast<std::size_t>(9 * S.col_ptr[j + 1]);
+    const std::size_t b = static_cast<std::size_t>(9 * S.col_ptr[j]),
+                      e = static_cast<std::size_t>(9 * S.col_ptr[j + 1]);
     float s = 0;  // the largest |entry|: a float, so the stored scale is exact
     for (std::size_t k = b; k < e; ++k) s = std::max(s, std::abs(S.blocks[k]));
     Q.scale[j] = s;
@@ -185,13 +191,15 @@ SparseBlockColumns dequantise(const QuantisedBlockColumns& Q) {
   const int qmax = Q.qmax();
   for (std::int64_t j = 0; j < Q.block_cols(); ++j) {
     const double step = static_cast<double>(Q.scale[j]) / qmax;
-    for (std::size_t k = static_cast<std::size_t>(9 * Q.col_ptr[j]); k < static_cast<std::size_t>(9 * Q.col_ptr[j + 1]); ++k)
+    for (std::size_t k = static_cast<std::size_t>(9 * Q.col_ptr[j]); k < static_cast<std::size_t>(9 * Q.col_ptr[j + 1]);
+         ++k)
       S.blocks[k] = static_cast<float>(Q.values[k] * step);
   }
   return S;
 }
 
-ReconstructionError error_of(const Eigen::Ref<const Eigen::MatrixXd>& Xi, const Eigen::Ref<const Eigen::MatrixXd>& Xi_hat) {
+ReconstructionError error_of(const Eigen::Ref<const Eigen::MatrixXd>& Xi,
+                             const Eigen::Ref<const Eigen::MatrixXd>& Xi_hat) {
   return {rms_error(Xi, Xi_hat), max_error(Xi, Xi_hat)};
 }
 

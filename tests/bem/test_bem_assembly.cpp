@@ -8,10 +8,10 @@
 #include <map>
 #include <memory>
 
+#include "bem_fixtures.h"
 #include "gf/bem/bem_assembly.h"
 #include "gf/core/error.h"
 #include "gf/mesh/shapes.h"
-#include "bem_fixtures.h"
 
 using namespace gf;
 using namespace gf::test_bem;
@@ -66,7 +66,8 @@ TEST(BemAssembly, RotationsAreAnnihilatedToQuadratureAccuracy) {
   for (int level : {2, 3}) {
     const Assembled& a = assembled(level);
     const int n = a.mesh.num_vertices();
-    for (const Eigen::Vector3d& w : {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 0), Eigen::Vector3d(0.2, -0.4, 1)}) {
+    for (const Eigen::Vector3d& w :
+         {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 0), Eigen::Vector3d(0.2, -0.4, 1)}) {
       Eigen::VectorXd u(3 * n);
       for (int j = 0; j < n; ++j) u.segment<3>(3 * j) = w.cross(Eigen::Vector3d(a.mesh.V.row(j)));
       const double r = cancellation_residual(a.m.H, u);

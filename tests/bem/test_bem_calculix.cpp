@@ -83,7 +83,8 @@ TEST(CalculixValidation, SixNodeFaceLoadsAreConsistent) {
       const double l1 = u, l2 = (1 - u) * v, l0 = 1 - l1 - l2;
       const double weight = 0.25 * w[i] * w[j] * (1 - u) * 2 * area;  // reference triangle area 1/2
       const double sh = s[0] * l0 + s[1] * l1 + s[2] * l2;
-      const double N[6] = {l0 * (2 * l0 - 1), l1 * (2 * l1 - 1), l2 * (2 * l2 - 1), 4 * l0 * l1, 4 * l1 * l2, 4 * l2 * l0};
+      const double N[6] = {l0 * (2 * l0 - 1), l1 * (2 * l1 - 1), l2 * (2 * l2 - 1),
+                           4 * l0 * l1,       4 * l1 * l2,       4 * l2 * l0};
       for (int k = 0; k < 6; ++k) exact[static_cast<std::size_t>(k)] += weight * N[k] * sh;
     }
   const FaceLoads l = six_node_face_loads(area, s[0], s[1], s[2]);
@@ -155,7 +156,8 @@ TEST(CalculixValidation, ExtrapolatedLimitsAgreeWithCalculix) {
     // Each sequence's finest three levels.
     const std::size_t m = bem.size(), n = golden.size();
     const Richardson rb = richardson(bem[m - 3].*q.bem_field, bem[m - 2].*q.bem_field, bem[m - 1].*q.bem_field);
-    const Richardson rf = richardson(golden[n - 3].*q.fem_field, golden[n - 2].*q.fem_field, golden[n - 1].*q.fem_field);
+    const Richardson rf =
+        richardson(golden[n - 3].*q.fem_field, golden[n - 2].*q.fem_field, golden[n - 1].*q.fem_field);
     // Earlier triples, when a sequence has more than three levels (stability of order and limit).
     for (std::size_t k = 0; k + 3 < m; ++k) {
       const Richardson e = richardson(bem[k].*q.bem_field, bem[k + 1].*q.bem_field, bem[k + 2].*q.bem_field);
@@ -198,26 +200,30 @@ TEST(CalculixValidation, CalculixReproducesTheGoldenFile) {
   const char* m = std::getenv("GF_CALCULIX_MAX_REFINEMENT");
   const int asked = m && *m ? std::atoi(m) : 2;
   const int max_r = !full ? 1 : write ? asked : std::min(asked, golden.back().refinements);
-  std::printf("rerunning CalculiX at refinements 0-%d (GF_RUN_CALCULIX=1: up to 2, "
-              "GF_CALCULIX_MAX_REFINEMENT=3: also 3)\n", max_r);
+  std::printf(
+      "rerunning CalculiX at refinements 0-%d (GF_RUN_CALCULIX=1: up to 2, "
+      "GF_CALCULIX_MAX_REFINEMENT=3: also 3)\n",
+      max_r);
   std::vector<GoldenRow> rows;
   for (int r = 0; r <= max_r; ++r) {
     const CapMesh c = cap_mesh(r);
     const FemResult f = solve_calculix(c, test::scratch("calculix_r" + std::to_string(r)));
-    GoldenRow row{r, c.mesh.num_vertices(), f.tets, f.nodes, f.obs.top_uz, f.obs.mean_uz, f.obs.load,
-                  f.tetgen_seconds + f.ccx_seconds};
-    std::printf("CalculiX, %d surface vertices: %d tets, %d nodes (%d clamped): top u_z %.6f, mean u_z %.6f; "
-                "tetgen %.1f s, ccx %.1f s\n",
-                row.surface_vertices, f.tets, f.nodes, f.clamped_nodes, row.top_uz, row.mean_uz, f.tetgen_seconds,
-                f.ccx_seconds);
+    GoldenRow row{r,          c.mesh.num_vertices(),           f.tets, f.nodes, f.obs.top_uz, f.obs.mean_uz,
+                  f.obs.load, f.tetgen_seconds + f.ccx_seconds};
+    std::printf(
+        "CalculiX, %d surface vertices: %d tets, %d nodes (%d clamped): top u_z %.6f, mean u_z %.6f; "
+        "tetgen %.1f s, ccx %.1f s\n",
+        row.surface_vertices, f.tets, f.nodes, f.clamped_nodes, row.top_uz, row.mean_uz, f.tetgen_seconds,
+        f.ccx_seconds);
     rows.push_back(row);
     if (write) continue;
     const GoldenRow* g = nullptr;
     for (const GoldenRow& x : golden)
       if (x.refinements == r) g = &x;
     ASSERT_NE(g, nullptr) << "refinement " << r << " missing from the golden file";
-    const std::string hint = " (a different tetgen or ccx version changes the mesh or the solve: regenerate on "
-                             "purpose, docs/validation.md)";
+    const std::string hint =
+        " (a different tetgen or ccx version changes the mesh or the solve: regenerate on "
+        "purpose, docs/validation.md)";
     EXPECT_EQ(row.tets, g->tets) << hint;
     EXPECT_EQ(row.nodes, g->nodes) << hint;
     EXPECT_NEAR(row.top_uz, g->top_uz, 1e-6 * std::abs(g->top_uz)) << hint;
@@ -228,10 +234,12 @@ TEST(CalculixValidation, CalculixReproducesTheGoldenFile) {
     std::string version = test::run("ccx -v 2>&1 | grep -o 'Version [0-9.]*' | head -1").out;
     while (!version.empty() && (version.back() == '\n' || version.back() == ' ')) version.pop_back();
     const std::string comment =
-        std::string("# CalculiX reference for tests/bem/test_bem_calculix.cpp (docs/validation.md \"BEM vs CalculiX\").\n"
-        "# Problem: tests/support/calculix_support.h. Regenerate with GF_RUN_CALCULIX=1 GF_WRITE_CALCULIX_GOLDEN=1\n"
-        "# build/bin/test_bem_calculix --gtest_filter='*Golden*'. tetgen 1.5.0 -pYq1.4a<V>Q, C3D10 (midside nodes\n"
-        "# at edge midpoints), *STATIC SOLVER=ITERATIVE CHOLESKY, 1 thread; ") +
+        std::string(
+            "# CalculiX reference for tests/bem/test_bem_calculix.cpp (docs/validation.md \"BEM vs CalculiX\").\n"
+            "# Problem: tests/support/calculix_support.h. Regenerate with GF_RUN_CALCULIX=1 "
+            "GF_WRITE_CALCULIX_GOLDEN=1\n"
+            "# build/bin/test_bem_calculix --gtest_filter='*Golden*'. tetgen 1.5.0 -pYq1.4a<V>Q, C3D10 (midside nodes\n"
+            "# at edge midpoints), *STATIC SOLVER=ITERATIVE CHOLESKY, 1 thread; ") +
         "ccx " + (version.empty() ? std::string("version unknown") : version) + ".\n" +
         "# seconds = tetgen + ccx wall time on the machine that wrote the file.\n";
     test::write_text(golden_path(), golden_text(rows, comment));

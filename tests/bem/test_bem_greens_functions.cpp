@@ -10,12 +10,12 @@
 
 #include <Eigen/SparseCore>
 
+#include "bem_fixtures.h"
 #include "gf/bem/bem_assembly.h"
+#include "gf/bem/bem_greens_functions.h"
 #include "gf/core/dense_lu.h"
 #include "gf/core/error.h"
-#include "gf/bem/bem_greens_functions.h"
 #include "gf/mesh/shapes.h"
-#include "bem_fixtures.h"
 
 using namespace gf;
 using namespace gf::test_bem;
@@ -48,11 +48,11 @@ const Clamped& clamped(int level) {
       request.specified.block<3, 1>(3 * j, 0) =
           c->fixed[j] ? c->kelvin.u.segment<3>(3 * j) : c->kelvin.p.segment<3>(3 * j);  // E = 1: p / E = p
     c->gf = compute_greens_functions(c->mesh, c->fixed, unit_material, request);
-    std::printf("clamped sphere, %d vertices (%lld fixed): assembly %.2f s, LU %.2f s, solve %.2f s, "
-                "cond_1(A) ~ %.3g\n",
-                c->mesh.num_vertices(), static_cast<long long>(dofs_where(c->fixed, true).size() / 3),
-                c->gf.timings.assembly_seconds, c->gf.timings.factor_seconds, c->gf.timings.solve_seconds,
-                1.0 / c->gf.rcond_1);
+    std::printf(
+        "clamped sphere, %d vertices (%lld fixed): assembly %.2f s, LU %.2f s, solve %.2f s, "
+        "cond_1(A) ~ %.3g\n",
+        c->mesh.num_vertices(), static_cast<long long>(dofs_where(c->fixed, true).size() / 3),
+        c->gf.timings.assembly_seconds, c->gf.timings.factor_seconds, c->gf.timings.solve_seconds, 1.0 / c->gf.rcond_1);
     slot = std::move(c);
   }
   return *slot;
@@ -319,8 +319,8 @@ TEST(BodyForce, MixedBallProblemMatchesTheExactSolution) {
       const std::vector<Eigen::Index> free = dofs_where(cl.fixed, false), fixed = dofs_where(cl.fixed, true);
       const double u_err = select(v, free).norm() / select(cl.gf.body_force.col(c), free).norm();
       const double p_err = (select(v, fixed) - select(p_exact, fixed)).norm() / select(p_exact, fixed).norm();
-      std::printf("mixed ball under body force %d, %d vertices: free u %.3e (of B's), cap traction %.3e\n", c, n,
-                  u_err, p_err);
+      std::printf("mixed ball under body force %d, %d vertices: free u %.3e (of B's), cap traction %.3e\n", c, n, u_err,
+                  p_err);
       EXPECT_LT(u_err, level == 2 ? 4.6e-3 : 1.4e-3);
       EXPECT_LT(p_err, level == 2 ? 0.14 : 0.033);
     }
@@ -353,9 +353,10 @@ TEST(BodyForce, SphereUnderItsOwnWeightSagsAndIsCarriedBySupport) {
   double volume = 0;
   for (int f = 0; f < c.mesh.num_faces(); ++f)
     volume += c.mesh.V.row(c.mesh.F(f, 0)).dot(c.mesh.V.row(c.mesh.F(f, 1)).cross(c.mesh.V.row(c.mesh.F(f, 2)))) / 6;
-  std::printf("sphere under own weight, 642 vertices: top u_z %.4e, mean free u_z %.4e, reaction (%.4f %.4f %.4f), "
-              "volume %.4f\n",
-              gravity[3 * top + 2], mean_uz, reaction[0], reaction[1], reaction[2], volume);
+  std::printf(
+      "sphere under own weight, 642 vertices: top u_z %.4e, mean free u_z %.4e, reaction (%.4f %.4f %.4f), "
+      "volume %.4f\n",
+      gravity[3 * top + 2], mean_uz, reaction[0], reaction[1], reaction[2], volume);
   EXPECT_LT((reaction - volume * Eigen::Vector3d::UnitZ()).norm(), 0.01 * volume);
 }
 

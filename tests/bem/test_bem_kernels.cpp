@@ -71,7 +71,11 @@ TEST(BemQuadrature, GaussLegendreIsExactToDegree2nMinus1) {
 TEST(BemQuadrature, SevenPointRuleIsExactToDegree5) {
   // ∫_T λ0^a λ1^b λ2^c dA / area = 2 a! b! c! / (a + b + c + 2)!
   const TriangleRule& r = seven_point_rule();
-  auto fact = [](int v) { double f = 1; for (int i = 2; i <= v; ++i) f *= i; return f; };
+  auto fact = [](int v) {
+    double f = 1;
+    for (int i = 2; i <= v; ++i) f *= i;
+    return f;
+  };
   for (int a = 0; a <= 5; ++a)
     for (int b = 0; a + b <= 5; ++b)
       for (int c = 0; a + b + c <= 5; ++c) {
@@ -96,7 +100,8 @@ TEST(BemQuadrature, DuffyIntegratesTheWeakSingularityOfU) {
   const double c = (10 - 12 * m.poisson_ratio) / (16 * KelvinKernel::pi * m.shear_modulus() * (1 - m.poisson_ratio));
   for (double b : {1.0, 0.05, 20.0}) {
     const double a = 1.0;
-    const BemTriangle tri = make_bem_triangle(Eigen::Vector3d::Zero(), Eigen::Vector3d(a, 0, 0), Eigen::Vector3d(a, b, 0));
+    const BemTriangle tri =
+        make_bem_triangle(Eigen::Vector3d::Zero(), Eigen::Vector3d(a, 0, 0), Eigen::Vector3d(a, b, 0));
     TriangleIntegrals ti;
     quad.singular(k, tri, 0, ti);
     const double trace = (ti.u[0] + ti.u[1] + ti.u[2]).trace();
@@ -111,7 +116,8 @@ TEST(BemQuadrature, DuffyIntegratesTheWeakSingularityOfU) {
 TEST(BemQuadrature, SingularTractionOnAFlatTriangleIsAntisymmetricInPlane) {
   const KelvinKernel k(Material{1.0, 0.3});
   const TriangleQuadrature quad;
-  const BemTriangle tri = make_bem_triangle(Eigen::Vector3d::Zero(), Eigen::Vector3d(1, 0.1, 0), Eigen::Vector3d(0.2, 0.9, 0));
+  const BemTriangle tri =
+      make_bem_triangle(Eigen::Vector3d::Zero(), Eigen::Vector3d(1, 0.1, 0), Eigen::Vector3d(0.2, 0.9, 0));
   TriangleIntegrals ti;
   quad.singular(k, tri, 0, ti);
   EXPECT_EQ(ti.t[0].norm(), 0.0);  // the principal-value corner is never formed
@@ -126,7 +132,8 @@ TEST(BemQuadrature, SingularTractionOnAFlatTriangleIsAntisymmetricInPlane) {
 // 7-point rule is visibly wrong. Tolerance: the spec expects ~6e-6 from the near rule.
 TEST(BemQuadrature, NearSubdivisionConverges) {
   const KelvinKernel k(Material{1.0, 0.3});
-  const BemTriangle tri = make_bem_triangle(Eigen::Vector3d::Zero(), Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0.4, 0.9, 0));
+  const BemTriangle tri =
+      make_bem_triangle(Eigen::Vector3d::Zero(), Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0.4, 0.9, 0));
   const Eigen::Vector3d x(0.5, 0.3, 0.2);
   BemQuadrature ref_opts;
   ref_opts.near_factor = 1e9;  // always split, down to the depth cap: uniform 4^7 pieces

@@ -14,11 +14,11 @@
 
 #include <Eigen/Geometry>
 
+#include "bem_fixtures.h"
+#include "gf/bem/bem_greens_functions.h"
 #include "gf/bem/bem_reference_solver.h"
 #include "gf/core/error.h"
-#include "gf/bem/bem_greens_functions.h"
 #include "gf/mesh/shapes.h"
-#include "bem_fixtures.h"
 
 using namespace gf;
 
@@ -31,7 +31,7 @@ struct Model {
   TriMesh mesh;
   std::vector<std::uint8_t> fixed;
   std::vector<std::int32_t> free_by_height;  // free vertices, highest first
-  GreensFunctions gfs;                        // free columns and B
+  GreensFunctions gfs;                       // free columns and B
   std::unique_ptr<BemReferenceSolver> solver;
 };
 
@@ -262,10 +262,9 @@ TEST(BemReferenceSolver, NormalDisplacementSolutionSolvesThePureTypeProblems) {
   }
   auto all = [](int) { return true; };
   const BoundarySolution d = m.solver->solve(as_disp), t = m.solver->solve(as_trac);
-  const double errs[] = {relative_error(d.displacement, sol.displacement, all),
-                         relative_error(d.traction, sol.traction, all),
-                         relative_error(t.displacement, sol.displacement, all),
-                         relative_error(t.traction, sol.traction, all)};
+  const double errs[] = {
+      relative_error(d.displacement, sol.displacement, all), relative_error(d.traction, sol.traction, all),
+      relative_error(t.displacement, sol.displacement, all), relative_error(t.traction, sol.traction, all)};
   RecordProperty("relative_error", sci(*std::max_element(std::begin(errs), std::end(errs))));
   for (double e : errs) EXPECT_LT(e, 1e-10);
 }
@@ -315,7 +314,8 @@ TEST(BemReferenceSolver, RefusesBadConditions) {
   expect_error(with([](BoundaryConditions& bc) { bc.type[3] = static_cast<NodeCondition>(7); }),
                "vertex 3 has an unknown condition type 7");
   // Normals: checked (unit length) only where used.
-  const int top = static_cast<int>(std::max_element(mesh.V.col(2).data(), mesh.V.col(2).data() + 42) - mesh.V.col(2).data());
+  const int top =
+      static_cast<int>(std::max_element(mesh.V.col(2).data(), mesh.V.col(2).data() + 42) - mesh.V.col(2).data());
   expect_error(with([&](BoundaryConditions& bc) {
                  bc.type[top] = NodeCondition::normal_displacement;
                  bc.normal.row(top) = Eigen::RowVector3d(0, 0, 1.01);
@@ -323,9 +323,7 @@ TEST(BemReferenceSolver, RefusesBadConditions) {
                "expected a unit vector");
   EXPECT_NO_THROW(with([&](BoundaryConditions& bc) { bc.normal.row(top) = Eigen::RowVector3d(0, 0, 2); })());
   // Rigid motions left free.
-  expect_error(with([](BoundaryConditions& bc) {
-                 std::fill(bc.type.begin(), bc.type.end(), NodeCondition::traction);
-               }),
+  expect_error(with([](BoundaryConditions& bc) { std::fill(bc.type.begin(), bc.type.end(), NodeCondition::traction); }),
                "no vertex has a displacement or normal_displacement condition");
   auto only = [&](std::vector<int> vertices) {
     return with([vertices](BoundaryConditions& bc) {

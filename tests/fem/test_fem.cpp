@@ -19,9 +19,9 @@
 #include "gf/fem/fem_greens_functions.h"
 #include "gf/fem/fem_materials.h"
 #include "gf/fem/fem_reference_solver.h"
+#include "gf/fem/tet_mesh.h"
 #include "gf/mesh/multires_mesh.h"
 #include "gf/mesh/shapes.h"
-#include "gf/fem/tet_mesh.h"
 
 using namespace gf;
 using namespace gf::test_fem;
@@ -64,10 +64,10 @@ TEST(FemTetMesh, KeepsTheSurfaceAndFillsTheVolume) {
   // The tetrahedra fill the polyhedron exactly: their volumes sum to its enclosed volume.
   EXPECT_NEAR(q.total_volume, enclosed_volume(s.surface), 1e-12 * q.total_volume);
   EXPECT_GT(q.min_volume, 0);
-  EXPECT_LE(q.max_volume, 0.01 * (1 + 1e-12));  // TetGen's -a bound
+  EXPECT_LE(q.max_volume, 0.01 * (1 + 1e-12));            // TetGen's -a bound
   EXPECT_GT(m.num_corner_nodes, m.num_surface_vertices);  // interior Steiner points
-  std::printf("162-vertex sphere: %d tetrahedra, %d nodes; radius-edge <= %.3f, min dihedral %.2f deg\n",
-              m.num_tets(), m.num_nodes(), q.max_radius_edge_ratio, q.min_dihedral_degrees);
+  std::printf("162-vertex sphere: %d tetrahedra, %d nodes; radius-edge <= %.3f, min dihedral %.2f deg\n", m.num_tets(),
+              m.num_nodes(), q.max_radius_edge_ratio, q.min_dihedral_degrees);
   // Boundary faces (used by one tetrahedron) are exactly the surface triangles.
   std::map<std::array<int, 3>, int> count;
   const int face_of[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
@@ -99,11 +99,17 @@ TEST(FemTetMesh, QuadraticNodesAreEdgeMidpoints) {
   const int edge[6][2] = {{0, 1}, {1, 2}, {2, 0}, {0, 3}, {1, 3}, {2, 3}};
   for (int e = 0; e < q.num_tets(); ++e)
     for (int k = 0; k < 6; ++k)
-      ASSERT_LT((q.nodes.row(q.tets(e, 4 + k)) - 0.5 * (q.nodes.row(q.tets(e, edge[k][0])) + q.nodes.row(q.tets(e, edge[k][1])))).norm(), 1e-15);
+      ASSERT_LT((q.nodes.row(q.tets(e, 4 + k)) -
+                 0.5 * (q.nodes.row(q.tets(e, edge[k][0])) + q.nodes.row(q.tets(e, edge[k][1]))))
+                    .norm(),
+                1e-15);
   for (int f = 0; f < q.surface_faces.rows(); ++f)
     for (int k = 0; k < 3; ++k) {
       const int mid = q.surface_face_mid[static_cast<std::size_t>(f)][static_cast<std::size_t>(k)];
-      EXPECT_LT((q.nodes.row(mid) - 0.5 * (q.nodes.row(q.surface_faces(f, k)) + q.nodes.row(q.surface_faces(f, (k + 1) % 3)))).norm(), 1e-15);
+      EXPECT_LT(
+          (q.nodes.row(mid) - 0.5 * (q.nodes.row(q.surface_faces(f, k)) + q.nodes.row(q.surface_faces(f, (k + 1) % 3))))
+              .norm(),
+          1e-15);
     }
 }
 
@@ -161,9 +167,11 @@ TEST(FemAssembly, PatchTestLinearFieldsAreExact) {
   for (const TetMesh* m : {&linear_mesh(), &quadratic_mesh()})
     for (const FemMaterial& mat : {isotropic_material(5.0, 0.35), ortho}) {
       const Matrix6d D = mat.elasticity();
-      const Eigen::SparseMatrix<double> K = assemble_stiffness(*m, {D}, std::vector<int>(static_cast<std::size_t>(m->num_tets()), 0));
+      const Eigen::SparseMatrix<double> K =
+          assemble_stiffness(*m, {D}, std::vector<int>(static_cast<std::size_t>(m->num_tets()), 0));
       Eigen::VectorXd u(3 * m->num_nodes());
-      for (int a = 0; a < m->num_nodes(); ++a) u.segment<3>(3 * a) = G * m->nodes.row(a).transpose() + Eigen::Vector3d(0.1, -0.2, 0.3);
+      for (int a = 0; a < m->num_nodes(); ++a)
+        u.segment<3>(3 * a) = G * m->nodes.row(a).transpose() + Eigen::Vector3d(0.1, -0.2, 0.3);
       const Eigen::Matrix3d eps = 0.5 * (G + G.transpose());
       Eigen::Matrix<double, 6, 1> ev;
       ev << eps(0, 0), eps(1, 1), eps(2, 2), 2 * eps(1, 2), 2 * eps(2, 0), 2 * eps(0, 1);
@@ -178,7 +186,8 @@ TEST(FemAssembly, PatchTestLinearFieldsAreExact) {
                               p2 = m->nodes.row(m->surface_faces(t, 2));
         const Eigen::Vector3d an = 0.5 * (p1 - p0).cross(p2 - p0);  // area times unit normal
         for (int k = 0; k < 3; ++k) {
-          const int a = m->order == 1 ? m->surface_faces(t, k) : m->surface_face_mid[static_cast<std::size_t>(t)][static_cast<std::size_t>(k)];
+          const int a = m->order == 1 ? m->surface_faces(t, k)
+                                      : m->surface_face_mid[static_cast<std::size_t>(t)][static_cast<std::size_t>(k)];
           f.segment<3>(3 * a) += sigma * an / 3.0;
         }
       }
@@ -199,7 +208,8 @@ TEST(FemAssembly, ConsistentLoadsSumToAreasAndVolume) {
     EXPECT_LT(Eigen::MatrixXd(Eigen::SparseMatrix<double>(T.transpose() * S) - M).cwiseAbs().maxCoeff(), 1e-15);
     // The hats sum to one on the surface (partition of unity in the node basis).
     const Eigen::VectorXd tsum = T * Eigen::VectorXd::Ones(T.cols());
-    for (int a = 0; a < m->num_nodes(); ++a) ASSERT_NEAR(tsum[a], a < m->num_surface_vertices || (m->order == 2 && tsum[a] != 0) ? 1.0 : 0.0, 1e-15);
+    for (int a = 0; a < m->num_nodes(); ++a)
+      ASSERT_NEAR(tsum[a], a < m->num_surface_vertices || (m->order == 2 && tsum[a] != 0) ? 1.0 : 0.0, 1e-15);
     EXPECT_NEAR(body_load_vector(*m).sum(), enclosed_volume(s.surface), 1e-13);
   }
 }
@@ -211,7 +221,7 @@ namespace {
 const Material reference{1.0, 0.3};
 
 FemGreensFunctions gfs_on(const TetMesh& m, const std::vector<std::uint8_t>& fixed, const Material& mat = reference,
-                         GreensColumns columns = GreensColumns::free_nodes, const FemGreensOptions& opt = {}) {
+                          GreensColumns columns = GreensColumns::free_nodes, const FemGreensOptions& opt = {}) {
   GreensRequest r;
   r.columns = columns;
   return compute_fem_greens_functions(m, fixed, mat, r, opt);
@@ -261,12 +271,14 @@ TEST(FemGreensFunctions, SupportReactionsBalanceTheLoads) {
     double worst_force = 0, worst_moment = 0, worst_hat_total = 0;
     for (Eigen::Index c = 0; c < g.gfs.xi.cols() + 3; ++c) {
       const bool body = c >= g.gfs.xi.cols();
-      const Eigen::VectorXd col = body ? Eigen::VectorXd(g.gfs.body_force.col(c - g.gfs.xi.cols())) : Eigen::VectorXd(g.gfs.xi.col(c));
+      const Eigen::VectorXd col =
+          body ? Eigen::VectorXd(g.gfs.body_force.col(c - g.gfs.xi.cols())) : Eigen::VectorXd(g.gfs.xi.col(c));
       Eigen::MatrixXd p = Eigen::MatrixXd::Zero(n, 3);
       for (int i = 0; i < n; ++i)
         if (s.fixed[static_cast<std::size_t>(i)]) p.row(i) = col.segment<3>(3 * i).transpose();
       const Eigen::MatrixXd rp = Mff * p;
-      Eigen::Vector3d force = Eigen::Vector3d::Zero(), moment = Eigen::Vector3d::Zero(), hat_total = Eigen::Vector3d::Zero();
+      Eigen::Vector3d force = Eigen::Vector3d::Zero(), moment = Eigen::Vector3d::Zero(),
+                      hat_total = Eigen::Vector3d::Zero();
       for (int i = 0; i < n; ++i) {
         const Eigen::Vector3d ri = rp.row(i).transpose();
         force += ri;
@@ -276,7 +288,8 @@ TEST(FemGreensFunctions, SupportReactionsBalanceTheLoads) {
       Eigen::Vector3d load_force, load_moment = Eigen::Vector3d::Zero();
       if (body) {
         load_force = volume * Eigen::Vector3d::Unit(c - g.gfs.xi.cols());
-        load_moment = volume * Eigen::Vector3d::Zero();  // the centroid of a sphere: moment about 0 vanishes only approximately
+        load_moment =
+            volume * Eigen::Vector3d::Zero();  // the centroid of a sphere: moment about 0 vanishes only approximately
       } else {
         const int j = g.gfs.column_nodes[static_cast<std::size_t>(c / 3)];
         load_force = area[j] * Eigen::Vector3d::Unit(c % 3);
@@ -287,8 +300,9 @@ TEST(FemGreensFunctions, SupportReactionsBalanceTheLoads) {
       worst_force = std::max(worst_force, (force + load_force).norm() / load_force.norm());
       worst_hat_total = std::max(worst_hat_total, (hat_total + load_force).norm() / load_force.norm());
     }
-    std::printf("order %d: worst force imbalance %.2e, moment imbalance %.2e; hat-field total differs by up to %.1f%%\n",
-                m->order, worst_force, worst_moment, 100 * worst_hat_total);
+    std::printf(
+        "order %d: worst force imbalance %.2e, moment imbalance %.2e; hat-field total differs by up to %.1f%%\n",
+        m->order, worst_force, worst_moment, 100 * worst_hat_total);
     EXPECT_LT(worst_force, 1e-10);
     EXPECT_LT(worst_moment, 1e-10);
   }
@@ -302,7 +316,8 @@ TEST(FemGreensFunctions, EScalingAndUniformRegions) {
   const FemGreensFunctions g1 = gfs_on(m, s.fixed);
   const FemGreensFunctions g7 = gfs_on(m, s.fixed, Material{7.0, 0.3});
   EXPECT_LT((g1.gfs.xi - g7.gfs.xi).cwiseAbs().maxCoeff(), 1e-12 * g1.gfs.xi.cwiseAbs().maxCoeff());
-  EXPECT_LT((g1.gfs.body_force - g7.gfs.body_force).cwiseAbs().maxCoeff(), 1e-12 * g1.gfs.body_force.cwiseAbs().maxCoeff());
+  EXPECT_LT((g1.gfs.body_force - g7.gfs.body_force).cwiseAbs().maxCoeff(),
+            1e-12 * g1.gfs.body_force.cwiseAbs().maxCoeff());
   FemGreensOptions opt;
   opt.materials.regions.push_back(parse_material_rule("all=4,0.3", "test"));
   const FemGreensFunctions g4 = gfs_on(m, s.fixed, reference, GreensColumns::free_nodes, opt);
@@ -328,7 +343,8 @@ TEST(FemGreensFunctions, StiffCoreStiffensTheBody) {
   for (std::size_t c = 0; c < 3 * soft.gfs.column_nodes.size(); ++c) {
     const Eigen::Index row = 3 * soft.gfs.column_nodes[c / 3] + static_cast<Eigen::Index>(c % 3);
     ASSERT_GT(soft.gfs.xi(row, static_cast<Eigen::Index>(c)), 0);
-    const double ratio = hard.gfs.xi(row, static_cast<Eigen::Index>(c)) / soft.gfs.xi(row, static_cast<Eigen::Index>(c));
+    const double ratio =
+        hard.gfs.xi(row, static_cast<Eigen::Index>(c)) / soft.gfs.xi(row, static_cast<Eigen::Index>(c));
     EXPECT_LT(ratio, 1.0 + 1e-12);
     ratio_max = std::max(ratio_max, ratio);
   }
@@ -354,7 +370,8 @@ TEST(FemGreensFunctions, ResponsesAreCombinationsOfAllColumns) {
   for (int i = 0; i < s.surface.num_vertices(); ++i)
     if (s.fixed[static_cast<std::size_t>(i)]) sum += g.gfs.xi.col(3 * i + 1);
   for (int i = 0; i < s.surface.num_vertices(); ++i) {
-    const Eigen::Vector3d expect = s.fixed[static_cast<std::size_t>(i)] ? Eigen::Vector3d(0, 0, 0) : Eigen::Vector3d(0, 1, 0);
+    const Eigen::Vector3d expect =
+        s.fixed[static_cast<std::size_t>(i)] ? Eigen::Vector3d(0, 0, 0) : Eigen::Vector3d(0, 1, 0);
     EXPECT_LT((sum.segment<3>(3 * i) - expect).norm(), 1e-10) << "vertex " << i;
   }
 }
@@ -366,8 +383,10 @@ namespace {
 BoundaryConditions rbvp_conditions(const Sphere& s, const Eigen::MatrixXd& traction, const Eigen::Vector3d& body) {
   BoundaryConditions bc = BoundaryConditions::traction_free(s.surface.num_vertices());
   for (int i = 0; i < s.surface.num_vertices(); ++i)
-    if (s.fixed[static_cast<std::size_t>(i)]) bc.type[static_cast<std::size_t>(i)] = NodeCondition::displacement;
-    else bc.value.row(i) = traction.row(i);
+    if (s.fixed[static_cast<std::size_t>(i)])
+      bc.type[static_cast<std::size_t>(i)] = NodeCondition::displacement;
+    else
+      bc.value.row(i) = traction.row(i);
   bc.body_force = body;
   return bc;
 }
@@ -394,7 +413,8 @@ TEST(FemReferenceSolver, EqualsTheGreensFunctionColumnsForTheReferenceProblem) {
     const BoundarySolution sol = solver.solve(rbvp_conditions(s, p, b));
     // GF: specified tractions / E (scaled) at the free columns.
     Eigen::VectorXd vbar(3 * g.gfs.column_nodes.size());
-    for (std::size_t c = 0; c < g.gfs.column_nodes.size(); ++c) vbar.segment<3>(3 * static_cast<Eigen::Index>(c)) = p.row(g.gfs.column_nodes[c]).transpose() / mat.youngs_modulus;
+    for (std::size_t c = 0; c < g.gfs.column_nodes.size(); ++c)
+      vbar.segment<3>(3 * static_cast<Eigen::Index>(c)) = p.row(g.gfs.column_nodes[c]).transpose() / mat.youngs_modulus;
     const Eigen::VectorXd v = g.gfs.xi * vbar + g.gfs.body_force * (b / mat.youngs_modulus);
     double err_u = 0, err_p = 0, max_u = 0, max_p = 0;
     for (int i = 0; i < n; ++i) {
@@ -432,7 +452,8 @@ TEST(FemReferenceSolver, NormalDisplacementConditionsAreConsistent) {
     const int n = s.surface.num_vertices();
     BoundaryConditions bc = rbvp_conditions(s, Eigen::MatrixXd::Zero(n, 3), Eigen::Vector3d(0, 0.1, -0.5));
     for (int i = 0; i < n; ++i)  // a traction elsewhere, so the patch is not the only load
-      if (bc.type[static_cast<std::size_t>(i)] == NodeCondition::traction && s.surface.V(i, 0) > 0.5) bc.value(i, 0) = -0.2;
+      if (bc.type[static_cast<std::size_t>(i)] == NodeCondition::traction && s.surface.V(i, 0) > 0.5)
+        bc.value(i, 0) = -0.2;
     const Eigen::Vector3d nv = Eigen::Vector3d(0.2, 0, 1).normalized();
     std::vector<int> contact;
     for (int i = 0; i < n; ++i)
@@ -506,15 +527,20 @@ TEST(FemMaterials, BadValuesAndRulesGetClearMessages) {
     }
     return std::string("no usage error");
   };
-  EXPECT_NE(usage([] { parse_material_rule("sphere:0,0,0,0.5=-1,0.3", "--material-rule"); }).find("Young"), std::string::npos);
+  EXPECT_NE(usage([] { parse_material_rule("sphere:0,0,0,0.5=-1,0.3", "--material-rule"); }).find("Young"),
+            std::string::npos);
   EXPECT_NE(usage([] { parse_material_rule("z>0=10,0.5", "--material-rule"); }).find("Poisson"), std::string::npos);
   EXPECT_NE(usage([] { parse_material_rule("z>0", "--material-rule"); }).find("REGION=E,NU"), std::string::npos);
-  EXPECT_NE(usage([] { parse_material_rule("cube:1=1,0.3", "--material-rule"); }).find("unknown region 'cube:1'"), std::string::npos);
-  EXPECT_NE(usage([] { parse_material_rule("sphere:0,0,0=1,0.3", "--material-rule"); }).find("needs 4 numbers"), std::string::npos);
+  EXPECT_NE(usage([] { parse_material_rule("cube:1=1,0.3", "--material-rule"); }).find("unknown region 'cube:1'"),
+            std::string::npos);
+  EXPECT_NE(usage([] { parse_material_rule("sphere:0,0,0=1,0.3", "--material-rule"); }).find("needs 4 numbers"),
+            std::string::npos);
   EXPECT_NE(usage([] { parse_material_rule("all=1,x", "--material-rule"); }).find("'x'"), std::string::npos);
-  EXPECT_NE(usage([] { parse_orthotropic("1,1,1,0.9,0.9,0.9,1,1,1", "--orthotropic"); }).find("not positive definite"), std::string::npos);
+  EXPECT_NE(usage([] { parse_orthotropic("1,1,1,0.9,0.9,0.9,1,1,1", "--orthotropic"); }).find("not positive definite"),
+            std::string::npos);
   EXPECT_NE(usage([] { parse_orthotropic("1,1,1,0.3,0.3", "--orthotropic"); }).find("9 numbers"), std::string::npos);
-  EXPECT_NE(usage([] { parse_orthotropic("1,0,1,0.3,0.3,0.3,1,1,1", "--orthotropic"); }).find("> 0"), std::string::npos);
+  EXPECT_NE(usage([] { parse_orthotropic("1,0,1,0.3,0.3,0.3,1,1,1", "--orthotropic"); }).find("> 0"),
+            std::string::npos);
   // Regions: later rules win; "<=" belongs to the region.
   MaterialLayout layout;
   layout.regions.push_back(parse_material_rule("z<=0.5=2,0.3", "r"));

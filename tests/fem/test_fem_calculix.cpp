@@ -13,9 +13,9 @@
 #include "calculix_support.h"
 #include "fem_calculix.h"
 #include "fem_fixtures.h"
+#include "gf/bem/bem_greens_functions.h"
 #include "gf/fem/fem_assembly.h"
 #include "gf/fem/fem_greens_functions.h"
-#include "gf/bem/bem_greens_functions.h"
 
 using namespace gf;
 using namespace gf::test_fem;
@@ -39,7 +39,8 @@ Eigen::MatrixXd face_loads(const TetMesh& m, const Eigen::MatrixXd& p) {
         const test_ccx::FaceLoads l = test_ccx::six_node_face_loads(A, p(v[0], c), p(v[1], c), p(v[2], c));
         for (int k = 0; k < 3; ++k) {
           f(v[k], c) += l.corner[static_cast<std::size_t>(k)];
-          f(m.surface_face_mid[static_cast<std::size_t>(t)][static_cast<std::size_t>(k)], c) += l.mid[static_cast<std::size_t>(k)];
+          f(m.surface_face_mid[static_cast<std::size_t>(t)][static_cast<std::size_t>(k)], c) +=
+              l.mid[static_cast<std::size_t>(k)];
         }
       }
     }
@@ -85,7 +86,8 @@ void compare_with_calculix(const Case& cs) {
   const std::vector<int> em = element_materials(m, layout);
   const std::vector<std::uint8_t> constrained = fem_constrained_nodes(m, s.fixed);
   const Eigen::MatrixXd loads = face_loads(m, p);
-  const CcxResult cx = run_ccx(m, materials, em, constrained, loads, gravity, test::scratch(std::string("ccx_") + cs.name));
+  const CcxResult cx =
+      run_ccx(m, materials, em, constrained, loads, gravity, test::scratch(std::string("ccx_") + cs.name));
 
   // Displacements at the free vertices.
   double du = 0, umax = 0;
@@ -118,10 +120,12 @@ void compare_with_calculix(const Case& cs) {
       total_mp += mp.row(i).transpose();
     }
   std::printf("%s: %d tets, %d nodes, materials:", cs.name, m.num_tets(), m.num_nodes());
-  for (std::size_t k = 0; k < g.stats.tets_per_material.size(); ++k) std::printf(" %lld", static_cast<long long>(g.stats.tets_per_material[k]));
-  std::printf("; vs ccx (%.1f s): displacement %.2e, support reaction %.2e (relative to max)\n", cx.seconds, du / umax, dr / rmax);
-  std::printf("  total support force: ccx (%.6f %.6f %.6f), gf (%.6f %.6f %.6f)\n", total_rf[0], total_rf[1], total_rf[2],
-              total_mp[0], total_mp[1], total_mp[2]);
+  for (std::size_t k = 0; k < g.stats.tets_per_material.size(); ++k)
+    std::printf(" %lld", static_cast<long long>(g.stats.tets_per_material[k]));
+  std::printf("; vs ccx (%.1f s): displacement %.2e, support reaction %.2e (relative to max)\n", cx.seconds, du / umax,
+              dr / rmax);
+  std::printf("  total support force: ccx (%.6f %.6f %.6f), gf (%.6f %.6f %.6f)\n", total_rf[0], total_rf[1],
+              total_rf[2], total_mp[0], total_mp[1], total_mp[2]);
   EXPECT_LT(du, 1e-6 * umax) << cs.name;
   EXPECT_LT(dr, 1e-6 * rmax) << cs.name;
 }
@@ -141,8 +145,10 @@ TEST(FemVsCalculix, QuadraticTetrahedraHomogeneous) {
 // A stiff core, a soft layer and an orthotropic cap: three materials beside the base.
 TEST(FemVsCalculix, QuadraticTetrahedraInhomogeneousAndOrthotropic) {
   if (!have_ccx()) GTEST_SKIP() << "ccx not installed";
-  compare_with_calculix({"quadratic_inhomogeneous", 2,
-                         {"sphere:0,0,0.1,0.5=40,0.25", "z<-0.3=0.5,0.45", "z>0.6=ortho:6,2,1,0.2,0.3,0.25,1.2,0.8,0.6"}});
+  compare_with_calculix(
+      {"quadratic_inhomogeneous",
+       2,
+       {"sphere:0,0,0.1,0.5=40,0.25", "z<-0.3=0.5,0.45", "z>0.6=ortho:6,2,1,0.2,0.3,0.25,1.2,0.8,0.6"}});
 }
 
 TEST(FemVsCalculix, LinearTetrahedraInhomogeneous) {
@@ -176,7 +182,8 @@ CapFem solve_cap_fem(const test_ccx::CapMesh& c, int order) {
   for (int j = 0; j < n; ++j) uz[j] = c.fixed[static_cast<std::size_t>(j)] ? 0.0 : g.gfs.responses(3 * j + 2, 0);
   CapFem out;
   out.top_uz = uz[c.top];
-  out.mean_uz = test_ccx::surface_inner(c.mesh, c.density, uz) / test_ccx::surface_inner(c.mesh, c.density, Eigen::VectorXd::Ones(n));
+  out.mean_uz = test_ccx::surface_inner(c.mesh, c.density, uz) /
+                test_ccx::surface_inner(c.mesh, c.density, Eigen::VectorXd::Ones(n));
   out.tets = m.num_tets();
   out.nodes = m.num_nodes();
   return out;
@@ -192,16 +199,18 @@ TEST(FemVsBem, QuadraticFemReproducesCalculixAndApproachesTheBem) {
     const test_ccx::Observables b = test_ccx::solve_bem(c);
     const test_ccx::GoldenRow& gold = golden[static_cast<std::size_t>(r)];
     ASSERT_EQ(gold.refinements, r);
-    std::printf("%d vertices: quadratic FEM %d tets, top u_z %.6f (ccx %.6f), mean %.6f | linear FEM top %.6f mean %.6f | "
-                "BEM top %.6f mean %.6f\n", c.mesh.num_vertices(), q.tets, q.top_uz, gold.top_uz, q.mean_uz, l.top_uz,
-                l.mean_uz, b.top_uz, b.mean_uz);
+    std::printf(
+        "%d vertices: quadratic FEM %d tets, top u_z %.6f (ccx %.6f), mean %.6f | linear FEM top %.6f mean %.6f | "
+        "BEM top %.6f mean %.6f\n",
+        c.mesh.num_vertices(), q.tets, q.top_uz, gold.top_uz, q.mean_uz, l.top_uz, l.mean_uz, b.top_uz, b.mean_uz);
     if (q.tets == gold.tets) {  // libtet and the tetgen program made the same mesh
       EXPECT_EQ(q.nodes, gold.nodes);
       EXPECT_NEAR(q.top_uz, gold.top_uz, 2e-4 * std::abs(gold.top_uz));
     } else {
       std::printf("  (libtet made %d tets, the golden tetgen run %d: not the same mesh)\n", q.tets, gold.tets);
     }
-    const double dt = std::abs(q.top_uz - b.top_uz) / std::abs(b.top_uz), dm = std::abs(q.mean_uz - b.mean_uz) / std::abs(b.mean_uz);
+    const double dt = std::abs(q.top_uz - b.top_uz) / std::abs(b.top_uz),
+                 dm = std::abs(q.mean_uz - b.mean_uz) / std::abs(b.mean_uz);
     std::printf("  FEM-BEM difference: top %.2f%%, mean %.2f%%\n", 100 * dt, 100 * dm);
     EXPECT_LT(dt, previous_top);
     EXPECT_LT(dm, previous_mean);
@@ -231,15 +240,21 @@ TEST(FemVsBem, ExtrapolatedLimitsAgree) {
   const std::size_t g = golden.size();
   for (int q = 0; q < 2; ++q) {
     const char* name = q == 0 ? "top u_z" : "mean u_z";
-    auto L = [&](int r) { return q == 0 ? lin[static_cast<std::size_t>(r)].top_uz : lin[static_cast<std::size_t>(r)].mean_uz; };
-    auto B = [&](int r) { return q == 0 ? bem[static_cast<std::size_t>(r)].top_uz : bem[static_cast<std::size_t>(r)].mean_uz; };
+    auto L = [&](int r) {
+      return q == 0 ? lin[static_cast<std::size_t>(r)].top_uz : lin[static_cast<std::size_t>(r)].mean_uz;
+    };
+    auto B = [&](int r) {
+      return q == 0 ? bem[static_cast<std::size_t>(r)].top_uz : bem[static_cast<std::size_t>(r)].mean_uz;
+    };
     auto Q = [&](std::size_t r) { return q == 0 ? golden[r].top_uz : golden[r].mean_uz; };
     const test_ccx::Richardson rl = test_ccx::richardson(L(0), L(1), L(2)), rb = test_ccx::richardson(B(0), B(1), B(2));
     const test_ccx::Richardson rq = test_ccx::richardson(Q(g - 3), Q(g - 2), Q(g - 1));
-    std::printf("%s: linear FEM order %.3f limit %.6f | BEM order %.3f limit %.6f | quadratic FEM (ccx) order %.3f "
-                "limit %.6f | linear-BEM %.2f%%, quadratic-BEM %.2f%%\n", name, rl.order, rl.limit, rb.order, rb.limit,
-                rq.order, rq.limit, 100 * std::abs(rl.limit - rb.limit) / std::abs(rb.limit),
-                100 * std::abs(rq.limit - rb.limit) / std::abs(rb.limit));
+    std::printf(
+        "%s: linear FEM order %.3f limit %.6f | BEM order %.3f limit %.6f | quadratic FEM (ccx) order %.3f "
+        "limit %.6f | linear-BEM %.2f%%, quadratic-BEM %.2f%%\n",
+        name, rl.order, rl.limit, rb.order, rb.limit, rq.order, rq.limit,
+        100 * std::abs(rl.limit - rb.limit) / std::abs(rb.limit),
+        100 * std::abs(rq.limit - rb.limit) / std::abs(rb.limit));
     EXPECT_LT(std::abs(rq.limit - rb.limit), 0.01 * std::abs(rb.limit)) << name;
     EXPECT_LT(std::abs(rl.limit - rb.limit), 0.01 * std::abs(rb.limit)) << name;
   }

@@ -5,8 +5,8 @@
 
 #include "formats/greens_file.h"
 #include "formats/mesh_file.h"
-#include "gf/mesh/closed_manifold.h"
 #include "gf/fem/fem_greens_functions.h"
+#include "gf/mesh/closed_manifold.h"
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/mesh_io.h"
 #include "gf/mesh/shapes.h"
@@ -34,7 +34,8 @@ TEST(GfPrecomputeFem, WritesTheSameKindOfFileAsTheBem) {
   EXPECT_EQ(g.xi.rows(), 3 * n);
   EXPECT_EQ(g.xi.cols(), 3 * g.num_free);
   EXPECT_EQ(g.body_force.cols(), 3);
-  for (const char* key : {"\"tetrahedra\":", "\"max_radius_edge_ratio\":", "\"volume\":", "\"materials\":", "pYzQq1.5a0.02"})
+  for (const char* key :
+       {"\"tetrahedra\":", "\"max_radius_edge_ratio\":", "\"volume\":", "\"materials\":", "pYzQq1.5a0.02"})
     EXPECT_NE(g.discretisation.find(key), std::string::npos) << key << " in " << g.discretisation;
   EXPECT_NE(test::read_text(scratch("fem.json")).find("\"factor_nonzeros\":"), std::string::npos);
   // The file holds what the library computes, rows in domain order (the free-free block first).
@@ -58,7 +59,10 @@ TEST(GfPrecomputeFem, WritesTheSameKindOfFileAsTheBem) {
 
 TEST(GfPrecomputeFem, LaterToolsRunUnchanged) {
   const std::string g = scratch("q.greens.h5"), w = scratch("q.wavelet.h5"), s = scratch("q.sparse.h5");
-  ASSERT_EQ(run(pre + " " + mesh_file() + " --method fem --tet-order 2 --material-rule 'sphere:0,0,0,0.4=20,0.3' -q -o " + g).exit_code, 0);
+  ASSERT_EQ(
+      run(pre + " " + mesh_file() + " --method fem --tet-order 2 --material-rule 'sphere:0,0,0,0.4=20,0.3' -q -o " + g)
+          .exit_code,
+      0);
   const formats::GreensFile gf = formats::read_greens_file(g, false);
   EXPECT_EQ(gf.method, "fem-quadratic-tet");
   EXPECT_NE(gf.discretisation.find("sphere:0,0,0,0.4: isotropic E=20 nu=0.3"), std::string::npos) << gf.discretisation;
@@ -78,7 +82,8 @@ TEST(GfPrecomputeFem, BadInputGetsAClearErrorAndNoOutput) {
   expect_failure(mesh_file() + " --method fem --material-rule 'z>0=10,0.7' -o " + out, 2, "Poisson", out);
   expect_failure(mesh_file() + " --method fem --material-rule 'z>0=-10,0.3' -o " + out, 2, "Young", out);
   expect_failure(mesh_file() + " --method fem --material-rule 'cylinder:1=1,0.3' -o " + out, 2, "unknown region", out);
-  expect_failure(mesh_file() + " --method fem --orthotropic 1,1,1,0.9,0.9,0.9,1,1,1 -o " + out, 2, "not positive definite", out);
+  expect_failure(mesh_file() + " --method fem --orthotropic 1,1,1,0.9,0.9,0.9,1,1,1 -o " + out, 2,
+                 "not positive definite", out);
   expect_failure(mesh_file() + " --method fem --max-memory 1M -o " + out, 1, "allowed", out);
   // A self-intersecting surface (a torus whose tube crosses its axis; written through the library,
   // gf-subdivide checks topology, not embedding).
@@ -91,5 +96,6 @@ TEST(GfPrecomputeFem, BadInputGetsAClearErrorAndNoOutput) {
     m.support = select_support(m.mesh, {"z<-0.3"}, "crossed");
     formats::write_mesh_file(crossed, m, {});
   }
-  expect_failure(crossed + " --method fem -o " + out, 1, "TetGen cannot tetrahedralise the surface: a self-intersection", out);
+  expect_failure(crossed + " --method fem -o " + out, 1,
+                 "TetGen cannot tetrahedralise the surface: a self-intersection", out);
 }

@@ -88,7 +88,8 @@ TEST(Formats, ReaderRefusesOtherFormatsAndVersions) {
     w.write_provenance(p);
     w.commit();
   }
-  expect_error_containing([&] { formats::read_mesh_file(path); }, "is a 'gf-other' file, but a 'gf-mesh' file is needed");
+  expect_error_containing([&] { formats::read_mesh_file(path); },
+                          "is a 'gf-other' file, but a 'gf-mesh' file is needed");
   {
     h5::Writer w(path);
     h5::Provenance p = sample_provenance();

@@ -42,12 +42,14 @@ TEST(Golden, OutputsMatchTheCommittedFiles) {
     std::istringstream ss(args);
     std::string tok, quoted;
     while (ss >> tok) quoted += (tok.front() == '\'' ? tok : "'" + tok + "'") + " ";
-    const auto r = gf::test::run("cd '" + gf::test::source_path("") + "' && " + gf::test::tool(g.tool) + " " + quoted + " -q");
+    const auto r =
+        gf::test::run("cd '" + gf::test::source_path("") + "' && " + gf::test::tool(g.tool) + " " + quoted + " -q");
     ASSERT_EQ(r.exit_code, 0) << g.file << ": " << r.err;
     const auto d = gf::h5::diff_files(gf::test::source_path("tests/golden/" + g.file), out);
     std::string all;
     for (const auto& line : d.differences) all += line + "\n";
     EXPECT_TRUE(d.same()) << g.file << " differs from the golden file (regenerate on purpose with "
-                          << "tests/golden/regenerate.sh):\n" << all;
+                          << "tests/golden/regenerate.sh):\n"
+                          << all;
   }
 }

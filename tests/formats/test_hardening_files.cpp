@@ -49,7 +49,8 @@ const Files& files() {
     out.sparse_q8 = scratch("h.q8.sparse.h5");
     out.frames = scratch("h.frames.h5");
     out.scenario = scratch("h.scenario.txt");
-    gf::test::write_text(out.scenario, "displace 5 0 0 -0.05\nsolve\nprobe sphere 0 0.2 1.1 0.3\nsolve\nrelease 5\nsolve\n");
+    gf::test::write_text(out.scenario,
+                         "displace 5 0 0 -0.05\nsolve\nprobe sphere 0 0.2 1.1 0.3\nsolve\nrelease 5\nsolve\n");
     const std::string ico = gf::test::source_path("examples/icosahedron.obj");
     for (const std::string& cmd :
          {tool("gf-subdivide") + " " + ico + " --levels 1 --fix lowest:0.3 -q -o " + out.mesh,
@@ -57,7 +58,8 @@ const Files& files() {
           tool("gf-wavelet") + " " + out.greens + " -q -o " + out.wavelet,
           tool("gf-threshold") + " " + out.wavelet + " -e 0.05 -q -o " + out.sparse,
           tool("gf-threshold") + " " + out.wavelet + " -e 0.05 --quantize 8 -q -o " + out.sparse_q8,
-          tool("gf-simulate") + " " + out.greens + " --scenario " + out.scenario + " --no-timings -q -o " + out.frames}) {
+          tool("gf-simulate") + " " + out.greens + " --scenario " + out.scenario + " --no-timings -q -o " +
+              out.frames}) {
       const auto r = run(cmd);
       if (r.exit_code != 0) throw std::runtime_error(cmd + ": " + r.err);
     }
@@ -107,8 +109,8 @@ std::string distinctive(const std::string& file, const std::string& dataset) {
 struct Case {
   const char* kind;
   std::string file;
-  std::string needle;         // bytes of a stored value to damage
-  std::string consumer;       // command line with OUT for the output file
+  std::string needle;    // bytes of a stored value to damage
+  std::string consumer;  // command line with OUT for the output file
 };
 
 }  // namespace
@@ -123,12 +125,14 @@ TEST(Hardening, AFlippedByteInEachFileKindIsAChecksumErrorAndTheConsumerWritesNo
       {"gf-greens", f.greens, distinctive<double>(f.greens, "/greens/xi"), tool("gf-wavelet") + " IN -q -o OUT"},
       {"gf-greens (simulated)", f.greens, distinctive<double>(f.greens, "/greens/xi"),
        tool("gf-simulate") + " IN --scenario " + f.scenario + " -q -o OUT"},
-      {"gf-wavelet-greens", f.wavelet, distinctive<double>(f.wavelet, "/greens/xi"), tool("gf-threshold") + " IN -e 0.1 -q -o OUT"},
+      {"gf-wavelet-greens", f.wavelet, distinctive<double>(f.wavelet, "/greens/xi"),
+       tool("gf-threshold") + " IN -e 0.1 -q -o OUT"},
       {"gf-sparse-greens", f.sparse, distinctive<float>(f.sparse, "/sparse/blocks"),
        tool("gf-simulate") + " IN --scenario " + f.scenario + " -q -o OUT"},
       {"gf-sparse-greens (quantised)", f.sparse_q8, bytes_of(h5::Reader(f.sparse_q8).read<float>("/sparse/scale")[0]),
        tool("gf-simulate") + " IN --scenario " + f.scenario + " -q -o OUT"},
-      {"gf-frames", f.frames, distinctive<double>(f.frames, "/frames/000001/displacement"), tool("gf-diff") + " " + f.frames + " IN"},
+      {"gf-frames", f.frames, distinctive<double>(f.frames, "/frames/000001/displacement"),
+       tool("gf-diff") + " " + f.frames + " IN"},
   };
   int k = 0;
   for (const Case& c : cases) {
@@ -153,7 +157,7 @@ TEST(Hardening, AFlippedByteInEachFileKindIsAChecksumErrorAndTheConsumerWritesNo
 namespace {
 struct SweepFigures {
   int flips = 0, refused = 0, harmless = 0;
-  int unused_detected = 0;  // in an object the reader does not use: read fine, gf-diff refuses the file
+  int unused_detected = 0;          // in an object the reader does not use: read fine, gf-diff refuses the file
   std::vector<std::size_t> silent;  // offsets whose flip gave a different file that reads fine
 };
 
@@ -180,8 +184,10 @@ SweepFigures sweep(const std::string& file, std::size_t stride, const std::funct
       continue;
     }
     try {
-      if (h5::diff_files(file, damaged, exact).same()) ++s.harmless;
-      else s.silent.push_back(at);
+      if (h5::diff_files(file, damaged, exact).same())
+        ++s.harmless;
+      else
+        s.silent.push_back(at);
     } catch (const gf::Error&) {
       ++s.unused_detected;
     }
@@ -216,10 +222,11 @@ TEST(Hardening, NoSingleByteFlipAnywhereInAFileGoesUnnoticed) {
     EXPECT_TRUE(s.silent.empty()) << k.name << ": " << s.silent.size() << " of " << s.flips
                                   << " flips changed the content unnoticed, at offsets " << offsets_text(s.silent);
     EXPECT_GT(s.refused, s.flips / 2) << k.name;
-    std::printf("[ figures  ] %s: %d flips (every %zu-th byte of %zu): %d refused by the reader, %d by gf-diff (unused "
-                "objects), %d harmless, %zu unnoticed\n",
-                k.name, s.flips, k.stride, static_cast<std::size_t>(fs::file_size(k.file)), s.refused, s.unused_detected, s.harmless,
-                s.silent.size());
+    std::printf(
+        "[ figures  ] %s: %d flips (every %zu-th byte of %zu): %d refused by the reader, %d by gf-diff (unused "
+        "objects), %d harmless, %zu unnoticed\n",
+        k.name, s.flips, k.stride, static_cast<std::size_t>(fs::file_size(k.file)), s.refused, s.unused_detected,
+        s.harmless, s.silent.size());
   }
 }
 
@@ -238,7 +245,8 @@ struct SmallDisk {
   // Leaves `free_bytes` (a multiple of the 4 KiB page) free by writing a filler file.
   void fill_leaving(std::size_t free_bytes) {
     const auto info = fs::space(dir);
-    if (info.available > free_bytes) gf::test::write_text(dir + "/filler", std::string(info.available - free_bytes, 'x'));
+    if (info.available > free_bytes)
+      gf::test::write_text(dir + "/filler", std::string(info.available - free_bytes, 'x'));
   }
 };
 }  // namespace
@@ -263,12 +271,13 @@ TEST(Hardening, AFullDiskIsAClearErrorAndLeavesNoPartialOutput) {
     if (r.exit_code != 0) throw std::runtime_error(cmd + ": " + r.err);
     return static_cast<std::size_t>(fs::file_size(file));
   };
-  const std::size_t frames_size = size_of(tool("gf-simulate") + " " + f.greens + " --scenario " + f.scenario + " -q -o " +
-                                              scratch("probe.frames.h5"),
-                                          scratch("probe.frames.h5"));
-  const std::size_t obj_size = size_of(tool("gf-subdivide") + " " + ico + " --levels 3 --fix lowest:0.2 -q --export-mesh " +
-                                           scratch("probe.obj") + " -o " + scratch("probe.mesh.h5"),
-                                       scratch("probe.obj"));
+  const std::size_t frames_size = size_of(
+      tool("gf-simulate") + " " + f.greens + " --scenario " + f.scenario + " -q -o " + scratch("probe.frames.h5"),
+      scratch("probe.frames.h5"));
+  const std::size_t obj_size =
+      size_of(tool("gf-subdivide") + " " + ico + " --levels 3 --fix lowest:0.2 -q --export-mesh " +
+                  scratch("probe.obj") + " -o " + scratch("probe.mesh.h5"),
+              scratch("probe.obj"));
   auto pages = [](std::size_t bytes) { return (bytes + 4095) / 4096 * 4096; };
 
   struct Attempt {
@@ -280,13 +289,19 @@ TEST(Hardening, AFullDiskIsAClearErrorAndLeavesNoPartialOutput) {
   const std::string d = disk.dir;
   const std::vector<Attempt> attempts = {
       {"gf-precompute", tool("gf-precompute") + " " + mesh2 + " -q -o " + d + "/m.greens.h5", {d + "/m.greens.h5"}, 0},
-      {"gf-simulate, frames file", tool("gf-simulate") + " " + f.greens + " --scenario " + scratch("many.txt") + " -q -o " + d + "/m.frames.h5",
-       {d + "/m.frames.h5", d + "/m.xdmf"}, 0},
-      {"gf-simulate, its sidecar", tool("gf-simulate") + " " + f.greens + " --scenario " + f.scenario + " -q -o " + d + "/s.frames.h5",
-       {d + "/s.frames.h5", d + "/s.xdmf"}, pages(frames_size)},
-      {"gf-subdivide, the mesh file after --export-mesh", tool("gf-subdivide") + " " + ico + " --levels 3 --fix lowest:0.2 --export-mesh " + d +
-                                                              "/fine.obj -q -o " + d + "/fine.mesh.h5",
-       {d + "/fine.obj", d + "/fine.mesh.h5"}, pages(obj_size) + 4096},
+      {"gf-simulate, frames file",
+       tool("gf-simulate") + " " + f.greens + " --scenario " + scratch("many.txt") + " -q -o " + d + "/m.frames.h5",
+       {d + "/m.frames.h5", d + "/m.xdmf"},
+       0},
+      {"gf-simulate, its sidecar",
+       tool("gf-simulate") + " " + f.greens + " --scenario " + f.scenario + " -q -o " + d + "/s.frames.h5",
+       {d + "/s.frames.h5", d + "/s.xdmf"},
+       pages(frames_size)},
+      {"gf-subdivide, the mesh file after --export-mesh",
+       tool("gf-subdivide") + " " + ico + " --levels 3 --fix lowest:0.2 --export-mesh " + d + "/fine.obj -q -o " + d +
+           "/fine.mesh.h5",
+       {d + "/fine.obj", d + "/fine.mesh.h5"},
+       pages(obj_size) + 4096},
   };
   for (const Attempt& a : attempts) {
     SCOPED_TRACE(a.what);
@@ -311,8 +326,8 @@ TEST(Hardening, AFullStandardOutputIsAClearError) {
       {"gf-subdivide -o -", tool("gf-subdivide") + " " + ico + " --levels 1 --fix lowest:0.3 -q -o - > /dev/full"},
       {"gf-precompute -o -", tool("gf-precompute") + " " + f.mesh + " -q -o - > /dev/full"},
       {"gf-threshold -o -", tool("gf-threshold") + " " + f.wavelet + " -e 0.05 -q -o - > /dev/full"},
-      {"gf-simulate --stream", "printf 'displace 5 0 0 -0.05\\nsolve\\ndisplacements\\nquit\\n' | " + tool("gf-simulate") + " " +
-                                   f.greens + " --stream -q > /dev/full"},
+      {"gf-simulate --stream", "printf 'displace 5 0 0 -0.05\\nsolve\\ndisplacements\\nquit\\n' | " +
+                                   tool("gf-simulate") + " " + f.greens + " --stream -q > /dev/full"},
   };
   for (const auto& [what, cmd] : commands) {
     SCOPED_TRACE(what);

@@ -1,8 +1,8 @@
 // A program outside the project: find_package(gf), link gf::gf, subdivide, write and read a file.
-#include <cstdio>
 #include <formats/mesh_file.h>
 #include <gf/mesh/loop_subdivide.h>
 #include <gf/mesh/shapes.h>
+#include <cstdio>
 
 int main(int argc, char** argv) {
   gf::formats::MeshFile m;

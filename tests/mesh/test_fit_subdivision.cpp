@@ -9,8 +9,8 @@
 #include <CGAL/Polygon_mesh_processing/self_intersections.h>
 #include <CGAL/Surface_mesh.h>
 
-#include "gf/mesh/closed_manifold.h"
 #include "gf/core/error.h"
+#include "gf/mesh/closed_manifold.h"
 #include "gf/mesh/fit_subdivision.h"
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/mesh_io.h"
@@ -36,7 +36,7 @@ TriMesh bumpy(TriMesh mesh, int refinements, double amplitude) {
   return mesh;
 }
 
-TriMesh bumpy_sphere() { return bumpy(make_icosphere(3), 2, 0.05); }          // 10242 vertices
+TriMesh bumpy_sphere() { return bumpy(make_icosphere(3), 2, 0.05); }            // 10242 vertices
 TriMesh bumpy_torus() { return bumpy(make_torus(2.0, 0.7, 64, 24), 1, 0.04); }  // 6144 vertices
 
 bool self_intersects(const MatrixX3d& V, const MatrixX3i& F) {
@@ -103,15 +103,17 @@ void expect_valid_fit(const FitResult& fit, const TriMesh& scan, const FitOption
   // Only held-back vertices may be off the scan, so the mean vertex distance is at most their share
   // of the maximum.
   EXPECT_LE(r.mean_vertex_distance,
-            r.max_vertex_distance * static_cast<double>(r.vertices_held_back) / static_cast<double>(mm.num_vertices()) + 1e-12);
+            r.max_vertex_distance * static_cast<double>(r.vertices_held_back) / static_cast<double>(mm.num_vertices()) +
+                1e-12);
 }
 
 void print(const FitReport& r, int levels) {
-  std::printf("[ fit      ] %s: base %lld, L %d: vertex->scan max %.2e mean %.2e, scan->fit max %.2e mean %.2e "
-              "(of the bbox diagonal), min angle %.2f deg, radius ratio %.3f, held back %lld\n",
-              r.scan_name.c_str(), static_cast<long long>(r.base_vertices), levels, r.max_vertex_distance,
-              r.mean_vertex_distance, r.max_scan_distance, r.mean_scan_distance, r.min_angle_degrees,
-              r.worst_radius_ratio, static_cast<long long>(r.vertices_held_back));
+  std::printf(
+      "[ fit      ] %s: base %lld, L %d: vertex->scan max %.2e mean %.2e, scan->fit max %.2e mean %.2e "
+      "(of the bbox diagonal), min angle %.2f deg, radius ratio %.3f, held back %lld\n",
+      r.scan_name.c_str(), static_cast<long long>(r.base_vertices), levels, r.max_vertex_distance,
+      r.mean_vertex_distance, r.max_scan_distance, r.mean_scan_distance, r.min_angle_degrees, r.worst_radius_ratio,
+      static_cast<long long>(r.vertices_held_back));
 }
 
 }  // namespace
@@ -140,8 +142,8 @@ TEST(FitSubdivision, BumpySphere) {
   print(fit.report, options.levels);
   EXPECT_EQ(fit.report.base_vertices, 50);  // simplification reaches the asked size exactly
   EXPECT_EQ(fit.mesh.num_vertices(), 16 * 48 + 2);
-  EXPECT_LT(fit.report.max_scan_distance, 3e-3);   // measured 2.4e-3
-  EXPECT_LT(fit.report.mean_scan_distance, 1e-3);  // measured 7.3e-4
+  EXPECT_LT(fit.report.max_scan_distance, 3e-3);    // measured 2.4e-3
+  EXPECT_LT(fit.report.mean_scan_distance, 1e-3);   // measured 7.3e-4
   EXPECT_LT(fit.report.max_vertex_distance, 1e-3);  // where held back, still near the scan
   EXPECT_GT(fit.report.min_angle_degrees, 10.0);    // a smooth scan gives a well-shaped fit
 }
@@ -300,4 +302,6 @@ TEST_P(FitSubdivisionSharedModels, FitsWithinItsBounds) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Scans, FitSubdivisionSharedModels, ::testing::ValuesIn(shared_scan_fits),
-                         [](const ::testing::TestParamInfo<SharedScanFit>& fit) { return std::string(fit.param.name); });
+                         [](const ::testing::TestParamInfo<SharedScanFit>& fit) {
+                           return std::string(fit.param.name);
+                         });

@@ -115,7 +115,8 @@ TEST(LoopSubdivide, MatchesCgalLoopSubdivision) {
     const TriMesh base = c.make();
     SM sm;
     std::vector<SM::Vertex_index> vi;
-    for (Eigen::Index i = 0; i < base.V.rows(); ++i) vi.push_back(sm.add_vertex(K::Point_3(base.V(i, 0), base.V(i, 1), base.V(i, 2))));
+    for (Eigen::Index i = 0; i < base.V.rows(); ++i)
+      vi.push_back(sm.add_vertex(K::Point_3(base.V(i, 0), base.V(i, 1), base.V(i, 2))));
     for (Eigen::Index f = 0; f < base.F.rows(); ++f) sm.add_face(vi[base.F(f, 0)], vi[base.F(f, 1)], vi[base.F(f, 2)]);
     const int L = 3;
     CGAL::Subdivision_method_3::Loop_subdivision(sm, CGAL::parameters::number_of_iterations(L));

@@ -2,9 +2,9 @@
 // with a message naming the file and the problem.
 #include <gtest/gtest.h>
 
-#include "gf/mesh/closed_manifold.h"
 #include "gf/core/error.h"
 #include "gf/core/log.h"
+#include "gf/mesh/closed_manifold.h"
 #include "gf/mesh/mesh_io.h"
 #include "gf/mesh/shapes.h"
 
@@ -96,8 +96,9 @@ TEST_F(MeshInput, OffPlyStlRoundTrip) {
 TEST_F(MeshInput, UnusedVerticesAreRemovedKeepingOrder) {
   const std::string text = std::string("v 9 9 9\n") + replace_all(octa_obj, "f ", "f ") + "v 7 7 7\n";
   // Shift face indices by one for the extra leading vertex.
-  std::string shifted = "v 9 9 9\nv 1 0 0\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\nv 7 7 7\n"
-                        "f 2 4 6\nf 4 3 6\nf 3 5 6\nf 5 2 6\nf 4 2 7\nf 3 4 7\nf 5 3 7\nf 2 5 7\n";
+  std::string shifted =
+      "v 9 9 9\nv 1 0 0\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\nv 7 7 7\n"
+      "f 2 4 6\nf 4 3 6\nf 3 5 6\nf 5 2 6\nf 4 2 7\nf 3 4 7\nf 5 3 7\nf 2 5 7\n";
   const TriMesh m = load(shifted, "unused.obj");
   const TriMesh ref = load(octa_obj, "octa.obj");
   EXPECT_EQ(m.num_vertices(), 6);
@@ -107,7 +108,8 @@ TEST_F(MeshInput, UnusedVerticesAreRemovedKeepingOrder) {
 
 TEST_F(MeshInput, InwardWindingIsTurnedOutward) {
   std::string inward;
-  for (const std::string line : {"f 1 5 3", "f 3 5 2", "f 2 5 4", "f 4 5 1", "f 3 6 1", "f 2 6 3", "f 4 6 2", "f 1 6 4"})
+  for (const std::string line :
+       {"f 1 5 3", "f 3 5 2", "f 2 5 4", "f 4 5 1", "f 3 6 1", "f 2 6 3", "f 4 6 2", "f 1 6 4"})
     inward += line + "\n";
   const TriMesh m = load("v 1 0 0\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\n" + inward, "inward.obj");
   EXPECT_GT(signed_volume(m), 0);
@@ -186,12 +188,15 @@ TEST_F(MeshInput, PlyIsCheckedBeforeCgalReadsIt) {
   expect_refused(binary_tetra(false, "float", 2000000000u), "huge.ply", "longer than the file");
   expect_refused(binary_tetra(true, "float", 4), "long.ply", "longer than the file");
   expect_refused(binary_tetra(false, "uint", 3), "uintz.ply", "vertex coordinate 'z' must be float or double");
-  expect_refused("ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n"
-                 "property list uchar int vertex_indices\nend_header\n0 0 0\n999999999 1 2 3\n",
-                 "ascii.ply", "longer than the file");
-  expect_refused("ply\nformat ascii 1.0\nproperty float x\nend_header\n", "noelement.ply", "a property before any element");
+  expect_refused(
+      "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n"
+      "property list uchar int vertex_indices\nend_header\n0 0 0\n999999999 1 2 3\n",
+      "ascii.ply", "longer than the file");
+  expect_refused("ply\nformat ascii 1.0\nproperty float x\nend_header\n", "noelement.ply",
+                 "a property before any element");
   // CGAL reads the format from line 2 only: a binary file that says 'ascii' later is refused.
-  expect_refused("ply\nformat binary_little_endian 1.0\nformat ascii 1.0\nelement vertex 0\nend_header\n", "twoformats.ply",
+  expect_refused("ply\nformat binary_little_endian 1.0\nformat ascii 1.0\nelement vertex 0\nend_header\n",
+                 "twoformats.ply", "the format line is line 2");
+  expect_refused("ply\ncomment first\nformat ascii 1.0\nelement vertex 0\nend_header\n", "late.ply",
                  "the format line is line 2");
-  expect_refused("ply\ncomment first\nformat ascii 1.0\nelement vertex 0\nend_header\n", "late.ply", "the format line is line 2");
 }

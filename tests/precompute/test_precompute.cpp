@@ -6,6 +6,7 @@
 #include <cmath>
 #include <string>
 
+#include "error_message.h"
 #include "formats/greens_file.h"
 #include "formats/mesh_file.h"
 #include "gf/bem/bem_greens_functions.h"
@@ -17,7 +18,6 @@
 #include "gf/mesh/support.h"
 #include "gf/precompute/discretisation.h"
 #include "gf/precompute/precompute.h"
-#include "error_message.h"
 #include "test_support.h"
 
 using namespace gf;
@@ -95,22 +95,31 @@ TEST(Discretisation, TellsAHomogeneousIsotropicSolidFromOthers) {
   EXPECT_TRUE(is_homogeneous_isotropic(read_fem_discretisation(fem_record, "fem"), 1.0, 0.3));
   EXPECT_FALSE(is_homogeneous_isotropic(read_fem_discretisation(fem_record, "fem"), 2.0, 0.3)) << "another modulus";
   EXPECT_FALSE(is_homogeneous_isotropic(read_fem_discretisation(fem_layered_record, "fem"), 1.0, 0.3)) << "a region";
-  EXPECT_FALSE(is_homogeneous_isotropic(read_fem_discretisation(fem_orthotropic_record, "fem"), 1.0, 0.3)) << "orthotropic";
+  EXPECT_FALSE(is_homogeneous_isotropic(read_fem_discretisation(fem_orthotropic_record, "fem"), 1.0, 0.3))
+      << "orthotropic";
 }
 
 TEST(Discretisation, RefusesRecordsItCannotRead) {
-  EXPECT_NE(test::error_message([] { read_fem_discretisation("{}", "model.h5"); }).find("model.h5: the discretisation record has no 'elements'"),
+  EXPECT_NE(test::error_message([] {
+              read_fem_discretisation("{}", "model.h5");
+            }).find("model.h5: the discretisation record has no 'elements'"),
             std::string::npos);
   EXPECT_NE(test::error_message([] { read_fem_discretisation("", "m"); }).find("is not JSON"), std::string::npos);
-  EXPECT_NE(test::error_message([] { read_fem_discretisation("[1, 2]", "m"); }).find("not a JSON object"), std::string::npos);
-  EXPECT_NE(test::error_message([] { read_fem_discretisation(bem_record, "m"); }).find("not tetrahedra"), std::string::npos);
-  EXPECT_NE(test::error_message([] { read_bem_discretisation(fem_record, "m"); }).find("not the BEM's"), std::string::npos);
+  EXPECT_NE(test::error_message([] { read_fem_discretisation("[1, 2]", "m"); }).find("not a JSON object"),
+            std::string::npos);
+  EXPECT_NE(test::error_message([] { read_fem_discretisation(bem_record, "m"); }).find("not tetrahedra"),
+            std::string::npos);
+  EXPECT_NE(test::error_message([] { read_bem_discretisation(fem_record, "m"); }).find("not the BEM's"),
+            std::string::npos);
   std::string no_bound = fem_record;
   no_bound.replace(no_bound.find("\"max_volume_bound\""), 18, "\"other_key\"");
-  EXPECT_NE(test::error_message([&] { read_fem_discretisation(no_bound, "m"); }).find("has no 'max_volume_bound'"), std::string::npos);
+  EXPECT_NE(test::error_message([&] { read_fem_discretisation(no_bound, "m"); }).find("has no 'max_volume_bound'"),
+            std::string::npos);
   std::string text_count = fem_record;
   text_count.replace(text_count.find("\"tetrahedra\": 470"), 17, "\"tetrahedra\": \"470\"");
-  EXPECT_NE(test::error_message([&] { read_fem_discretisation(text_count, "m"); }).find("'tetrahedra' is not an integer"), std::string::npos);
+  EXPECT_NE(
+      test::error_message([&] { read_fem_discretisation(text_count, "m"); }).find("'tetrahedra' is not an integer"),
+      std::string::npos);
   // Non-finite numbers are written as null and read back as NaN.
   std::string null_quality = fem_record;
   null_quality.replace(null_quality.find("1.4766865269636285"), 18, "null");
@@ -122,7 +131,8 @@ TEST(Precompute, BemIsTheLibrarySolveInDomainOrderWithItsRecord) {
   PrecomputeOptions options;
   options.material = Material{2.0, 0.25};
   const PrecomputeResult r = precompute(m, options);
-  const GreensFunctions direct = compute_greens_functions(m.mesh.finest_mesh(), m.support->fixed, Material{2.0, 0.25}, GreensRequest{});
+  const GreensFunctions direct =
+      compute_greens_functions(m.mesh.finest_mesh(), m.support->fixed, Material{2.0, 0.25}, GreensRequest{});
   Eigen::MatrixXd expect = direct.xi;
   formats::permute_rows_to(r.greens.row_vertices, expect);
   EXPECT_EQ((r.greens.xi - expect).cwiseAbs().maxCoeff(), 0.0);
@@ -132,7 +142,8 @@ TEST(Precompute, BemIsTheLibrarySolveInDomainOrderWithItsRecord) {
   EXPECT_FALSE(r.fem);
   EXPECT_GT(r.planned_bytes, 3 * 42 * 8);
   const std::string t = precompute_timings_json(r);
-  for (const char* key : {"\"vertices\": 42", "\"gf_columns\":", "\"predicted_bytes\":"}) EXPECT_NE(t.find(key), std::string::npos) << t;
+  for (const char* key : {"\"vertices\": 42", "\"gf_columns\":", "\"predicted_bytes\":"})
+    EXPECT_NE(t.find(key), std::string::npos) << t;
   EXPECT_EQ(t.find("\"method\""), std::string::npos) << "BEM timings name no method";
 }
 
@@ -172,15 +183,22 @@ TEST(Precompute, FemRecordsItsMeshAndReadsBack) {
 TEST(Precompute, RefusesBeforeComputing) {
   PrecomputeOptions options;
   options.name = "ico.mesh.h5";
-  EXPECT_NE(test::error_message([&] { precompute(sphere_mesh_file(false), options); }).find("ico.mesh.h5: the mesh has no support"),
+  EXPECT_NE(test::error_message([&] {
+              precompute(sphere_mesh_file(false), options);
+            }).find("ico.mesh.h5: the mesh has no support"),
             std::string::npos);
   options.max_memory_bytes = 1 << 20;
   options.max_memory_name = "--max-memory";
-  EXPECT_NE(test::error_message([&] { precompute(sphere_mesh_file(), options); }).find("but only 1.05 MB is allowed by --max-memory"),
+  EXPECT_NE(test::error_message([&] {
+              precompute(sphere_mesh_file(), options);
+            }).find("but only 1.05 MB is allowed by --max-memory"),
             std::string::npos);
   options.max_memory_bytes.reset();
   options.level = 2;
-  EXPECT_NE(test::error_message([&] { precompute(sphere_mesh_file(), options); }).find("level 2: ico.mesh.h5 has levels 0..1"), std::string::npos);
+  EXPECT_NE(test::error_message([&] {
+              precompute(sphere_mesh_file(), options);
+            }).find("level 2: ico.mesh.h5 has levels 0..1"),
+            std::string::npos);
   options.level = 0;
   options.columns = GreensColumns::all_nodes;
   EXPECT_THROW(precompute(sphere_mesh_file(), options), UsageError);
@@ -199,5 +217,6 @@ TEST(Precompute, ReadsSpecifiedFieldsOfTheRightShape) {
   const SpecifiedFields f = read_specified_fields(path, 42);
   EXPECT_EQ(f.fields, spec);
   EXPECT_EQ(f.sha256.size(), 64u);
-  EXPECT_NE(test::error_message([&] { read_specified_fields(path, 12); }).find("/specified must have shape (k, 36)"), std::string::npos);
+  EXPECT_NE(test::error_message([&] { read_specified_fields(path, 12); }).find("/specified must have shape (k, 36)"),
+            std::string::npos);
 }

@@ -61,7 +61,8 @@ std::set<std::int32_t> contact_set(const ContactSolver& contact) {
 
 // The free vertices (with a GF column, not user-constrained) that `inside` selects.
 template <class Inside>
-std::set<std::int32_t> free_vertices_where(const GreensOperator& op, const std::vector<std::int32_t>& user_index, Inside inside) {
+std::set<std::int32_t> free_vertices_where(const GreensOperator& op, const std::vector<std::int32_t>& user_index,
+                                           Inside inside) {
   std::set<std::int32_t> out;
   for (std::int64_t v = 0; v < op.num_vertices(); ++v) {
     const std::int32_t vi = static_cast<std::int32_t>(v);
@@ -163,7 +164,8 @@ TEST(ContactSolver, ActiveSetAgainstAPlane) {
   ContactSolver contact(op);
   StandInBody body(contact, op->num_vertices());
   std::vector<std::int32_t> user_index(static_cast<std::size_t>(op->num_vertices()), -1);
-  const std::set<std::int32_t> above_low = free_vertices_where(*op, user_index, [&](const Eigen::Vector3d& X) { return X(2) > low; });
+  const std::set<std::int32_t> above_low =
+      free_vertices_where(*op, user_index, [&](const Eigen::Vector3d& X) { return X(2) > low; });
   ASSERT_GE(above_low.size(), 3u);
   user_index[static_cast<std::size_t>(*above_low.begin())] = 0;  // the user holds one of them
   contact.set_obstacle(plane_at(low));
@@ -180,7 +182,8 @@ TEST(ContactSolver, ActiveSetAgainstAPlane) {
   EXPECT_NEAR(contact.max_penetration(body.displacement), op->mesh().V(held, 2) - low, 1e-15);
   for (double value : contact.values()) EXPECT_GT(value, 0);
 
-  const std::set<std::int32_t> above_high = free_vertices_where(*op, user_index, [&](const Eigen::Vector3d& X) { return X(2) > high; });
+  const std::set<std::int32_t> above_high =
+      free_vertices_where(*op, user_index, [&](const Eigen::Vector3d& X) { return X(2) > high; });
   ASSERT_LT(above_high.size(), expected.size());
   contact.set_obstacle(plane_at(high));  // the same kind: the set is kept as the warm start
   EXPECT_EQ(contact_set(contact), expected);
@@ -210,11 +213,13 @@ TEST(ContactSolver, ActiveSetAgainstASphere) {
   sphere.center = Eigen::Vector3d(0.05, 0, top_height(*op) + 0.55);
   sphere.radius = 0.7;
   contact.set_obstacle(sphere);
-  const ContactSolver::ActiveSetReport r = contact.run_active_set([&] { body.solve(); }, body.displacement, body.traction, user_index);
+  const ContactSolver::ActiveSetReport r =
+      contact.run_active_set([&] { body.solve(); }, body.displacement, body.traction, user_index);
   EXPECT_TRUE(r.converged);
   const double tolerance = 1e-9 * contact.model_size();
-  const std::set<std::int32_t> inside = free_vertices_where(
-      *op, user_index, [&](const Eigen::Vector3d& X) { return (X - sphere.center).norm() < sphere.radius - tolerance; });
+  const std::set<std::int32_t> inside = free_vertices_where(*op, user_index, [&](const Eigen::Vector3d& X) {
+    return (X - sphere.center).norm() < sphere.radius - tolerance;
+  });
   ASSERT_FALSE(inside.empty());
   EXPECT_EQ(contact_set(contact), inside);
   EXPECT_LT(contact.max_penetration(body.displacement), 1e-12);

@@ -17,11 +17,11 @@
 #include "gf/core/error.h"
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/shapes.h"
+#include "gf/models/hierarchical_model.h"
 #include "gf/runtime/capacitance_matrix.h"
 #include "gf/runtime/degradation_policy.h"
 #include "gf/runtime/greens_operator.h"
 #include "gf/wavelets/hierarchical_greens.h"
-#include "gf/models/hierarchical_model.h"
 #include "sphere_models.h"
 
 using namespace gf;
@@ -45,7 +45,8 @@ struct State {
   std::vector<Constraint> contact;
   CapacitanceMatrix capacitance;
   Eigen::MatrixXd normals;
-  explicit State(const GreensOperator& op) : user_index(static_cast<std::size_t>(op.num_vertices()), -1), capacitance(op) {
+  explicit State(const GreensOperator& op)
+      : user_index(static_cast<std::size_t>(op.num_vertices()), -1), capacitance(op) {
     normals = op.mesh().V.rowwise().normalized();
   }
   void displace(std::int32_t v, const Eigen::Vector3d& u, int level) {
@@ -93,8 +94,8 @@ TEST(DegradationPolicy, PredictsTheCapacitanceChangeAndTheSolve) {
   EXPECT_EQ(policy.flops_per_us(), 1000);
   EXPECT_EQ(policy.block_read_flops(), 18);
   const double n = static_cast<double>(s.user.size()), m = 3 * n;
-  const double from_nothing =
-      std::min(n * (CapacitanceMatrix::update_flops(m, 3) + 2 * n * 18), CapacitanceMatrix::factor_flops(m) + n * n * 18);
+  const double from_nothing = std::min(n * (CapacitanceMatrix::update_flops(m, 3) + 2 * n * 18),
+                                       CapacitanceMatrix::factor_flops(m) + n * n * 18);
   EXPECT_DOUBLE_EQ(policy.predict_flops(s.user, s.inputs()), from_nothing + 2 * m * m + 18 * n);
   // The set factorised: only the solve is left.
   std::vector<Constraint> set;
@@ -110,8 +111,8 @@ TEST(DegradationPolicy, PredictsTheCapacitanceChangeAndTheSolve) {
   ASSERT_LT(s.user_index[static_cast<std::size_t>(extra.c.vertex)], 0);
   more.push_back(extra);
   const double m1 = m + 3, n1 = n + 1;
-  const double one_more =
-      std::min(CapacitanceMatrix::update_flops(m1, 3) + 2 * n1 * 18, CapacitanceMatrix::factor_flops(m1) + n1 * n1 * 18);
+  const double one_more = std::min(CapacitanceMatrix::update_flops(m1, 3) + 2 * n1 * 18,
+                                   CapacitanceMatrix::factor_flops(m1) + n1 * n1 * 18);
   EXPECT_DOUBLE_EQ(policy.predict_flops(more, s.inputs()), one_more + 2 * m1 * m1 + 18 * n1);
   // Contact constraints add to the solve's size (here one normal-only: one scalar more).
   Constraint contact;
@@ -181,7 +182,8 @@ TEST(DegradationPolicy, GradedCoarsensTheFewestInDistanceOrder) {
     EXPECT_LE(plan.predicted_us, budget_us);
     std::vector<char> kept(s.user.size(), 0);
     for (const UserConstraint& uc : plan.users)
-      if (uc.c.level == op->top_level()) kept[static_cast<std::size_t>(s.user_index[static_cast<std::size_t>(uc.c.vertex)])] = 1;
+      if (uc.c.level == op->top_level())
+        kept[static_cast<std::size_t>(s.user_index[static_cast<std::size_t>(uc.c.vertex)])] = 1;
     // Coarsened (the user constraints not kept fine) against kept, by distance to the centroid.
     double coarsened_extreme = outskirts ? INFINITY : -INFINITY, kept_extreme = outskirts ? -INFINITY : INFINITY;
     std::size_t last = s.user.size(), count = 0;
@@ -199,8 +201,10 @@ TEST(DegradationPolicy, GradedCoarsensTheFewestInDistanceOrder) {
     }
     ASSERT_GT(count, 0u) << static_cast<int>(mode);
     ASSERT_LT(count, s.user.size()) << static_cast<int>(mode);
-    if (outskirts) EXPECT_GE(coarsened_extreme, kept_extreme);
-    else EXPECT_LE(coarsened_extreme, kept_extreme);
+    if (outskirts)
+      EXPECT_GE(coarsened_extreme, kept_extreme);
+    else
+      EXPECT_LE(coarsened_extreme, kept_extreme);
     // Minimal: the same coarsening without the last one it took is over the budget.
     std::vector<char> mask(s.user.size(), 0);
     for (std::size_t i = 0; i < s.user.size(); ++i) mask[i] = !kept[i] && i != last;
@@ -219,7 +223,8 @@ TEST(DegradationPolicy, MergingKeepsTheUsersOwnValue) {
   std::map<std::int32_t, std::vector<std::int32_t>> children;
   for (std::int64_t w = mesh.level_count[static_cast<std::size_t>(top - 1)]; w < mesh.num_vertices(); ++w) {
     const std::int32_t a = mesh.stencil(w).a;
-    if (!op->is_fixed(static_cast<std::int32_t>(w)) && !op->is_fixed(a)) children[a].push_back(static_cast<std::int32_t>(w));
+    if (!op->is_fixed(static_cast<std::int32_t>(w)) && !op->is_fixed(a))
+      children[a].push_back(static_cast<std::int32_t>(w));
   }
   std::int32_t parent = -1;
   for (const auto& [v, ws] : children)

@@ -13,9 +13,9 @@
 #include "gf/core/error.h"
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/shapes.h"
+#include "gf/models/compressed_models.h"
 #include "gf/runtime/field_accumulator.h"
 #include "gf/runtime/greens_operator.h"
-#include "gf/models/compressed_models.h"
 #include "sphere_models.h"
 
 using namespace gf;
@@ -33,7 +33,8 @@ const Model& small_model() {  // the icosphere at level 2 (162 vertices), its lo
     Model out;
     out.greens = test::sphere_model(2, {3.0, 0.28}).greens;
     out.dense = std::make_shared<DenseGreensOperator>(out.greens);
-    out.wavelet = std::make_shared<WaveletGreensOperator>(wavelet_transform_model(*out.greens, {.scheme = WaveletScheme::lifted_linear}));
+    out.wavelet = std::make_shared<WaveletGreensOperator>(
+        wavelet_transform_model(*out.greens, {.scheme = WaveletScheme::lifted_linear}));
     return out;
   }();
   return m;
@@ -56,7 +57,9 @@ Eigen::MatrixXd all_of(FieldAccumulator& acc, const GreensOperator& op) {
   return out;
 }
 
-double relative(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) { return (a - b).norm() / std::max(b.norm(), 1e-300); }
+double relative(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
+  return (a - b).norm() / std::max(b.norm(), 1e-300);
+}
 
 // A term set that changes from step to step: some weights kept, some changed, some dropped, new
 // ones, and a repeated column now and then.
@@ -66,8 +69,9 @@ std::vector<FieldTerm> random_terms(const GreensOperator& op, std::mt19937& rng,
   std::vector<FieldTerm> next;
   for (const FieldTerm& t : previous) {
     const double r = 0.5 * (u(rng) + 1);
-    if (r < 0.2) continue;                                                   // dropped
-    next.push_back(r < 0.5 ? FieldTerm{t.vertex, t.level, Eigen::Vector3d(u(rng), u(rng), u(rng))} : t);  // changed or kept
+    if (r < 0.2) continue;  // dropped
+    next.push_back(r < 0.5 ? FieldTerm{t.vertex, t.level, Eigen::Vector3d(u(rng), u(rng), u(rng))}
+                           : t);  // changed or kept
   }
   const int fresh = 1 + static_cast<int>(rng() % 6);
   for (int i = 0; i < fresh; ++i)
@@ -96,9 +100,13 @@ void check_against_plain_sum(const GreensOperator& op, std::shared_ptr<const Gre
 
 }  // namespace
 
-TEST(FieldAccumulator, EqualsAPlainSumOnDenseStorage) { check_against_plain_sum(*small_model().dense, small_model().dense); }
+TEST(FieldAccumulator, EqualsAPlainSumOnDenseStorage) {
+  check_against_plain_sum(*small_model().dense, small_model().dense);
+}
 
-TEST(FieldAccumulator, EqualsAPlainSumOnWaveletStorage) { check_against_plain_sum(*small_model().wavelet, small_model().wavelet); }
+TEST(FieldAccumulator, EqualsAPlainSumOnWaveletStorage) {
+  check_against_plain_sum(*small_model().wavelet, small_model().wavelet);
+}
 
 // Unchanged terms cost nothing; a changed weight, a dropped term, a new one and a new body force
 // cost one addition each.

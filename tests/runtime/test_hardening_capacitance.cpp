@@ -21,16 +21,16 @@
 #include "formats/hdf5_file.h"
 #include "formats/sparse_greens_file.h"
 #include "formats/wavelet_greens_file.h"
-#include "gf/runtime/capacitance_matrix.h"
-#include "gf/mesh/closed_manifold.h"
-#include "gf/core/error.h"
 #include "gf/bem/bem_greens_functions.h"
-#include "gf/runtime/greens_operator.h"
+#include "gf/core/error.h"
+#include "gf/mesh/closed_manifold.h"
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/shapes.h"
-#include "gf/runtime/simulator.h"
-#include "gf/models/compressed_models.h"
 #include "gf/mesh/support.h"
+#include "gf/models/compressed_models.h"
+#include "gf/runtime/capacitance_matrix.h"
+#include "gf/runtime/greens_operator.h"
+#include "gf/runtime/simulator.h"
 #include "sphere_models.h"
 #include "test_support.h"
 
@@ -63,13 +63,16 @@ const Model& model() {  // the icosahedron at L = 2: 162 vertices
 
 // A copy of the model in which vertex b's GF column block and row block are vertex a's, times
 // (1 + delta * noise): b answers like a, so constraining both is (nearly) one constraint twice.
-std::shared_ptr<formats::GreensFile> duplicate_vertex(const formats::GreensFile& g, std::int32_t a, std::int32_t b, double delta) {
+std::shared_ptr<formats::GreensFile> duplicate_vertex(const formats::GreensFile& g, std::int32_t a, std::int32_t b,
+                                                      double delta) {
   auto out = std::make_shared<formats::GreensFile>(g);
   auto column_of = [&](std::int32_t v) {
-    return static_cast<Eigen::Index>(std::find(g.column_vertices.begin(), g.column_vertices.end(), v) - g.column_vertices.begin());
+    return static_cast<Eigen::Index>(std::find(g.column_vertices.begin(), g.column_vertices.end(), v) -
+                                     g.column_vertices.begin());
   };
   auto row_of = [&](std::int32_t v) {
-    return static_cast<Eigen::Index>(std::find(g.row_vertices.begin(), g.row_vertices.end(), v) - g.row_vertices.begin());
+    return static_cast<Eigen::Index>(std::find(g.row_vertices.begin(), g.row_vertices.end(), v) -
+                                     g.row_vertices.begin());
   };
   const Eigen::Index ca = column_of(a), cb = column_of(b), ra = row_of(a), rb = row_of(b);
   Eigen::MatrixXd& X = out->xi;
@@ -177,13 +180,15 @@ TEST(Hardening, AStreamSessionSurvivesASingularConstraintSet) {
   prov.writer = "test_hardening_capacitance";
   formats::write_greens_file(path, *duplicate_vertex(*m.greens, a, b, 0.0), prov);
   const std::string in = scratch("dup_stream.txt");
-  gf::test::write_text(in, fmt::format("displace {} 0 0 -0.01\nsolve\ndisplace {} 0 0 -0.01\nsolve\ndisplacement {}\nrelease {}\nsolve\n"
-                                       "displacement {}\nquit\n",
-                                       a, b, a, b, a));
+  gf::test::write_text(
+      in, fmt::format("displace {} 0 0 -0.01\nsolve\ndisplace {} 0 0 -0.01\nsolve\ndisplacement {}\nrelease {}\nsolve\n"
+                      "displacement {}\nquit\n",
+                      a, b, a, b, a));
   const auto r = run(tool("gf-simulate") + " " + path + " --stream -q < " + in);
   EXPECT_EQ(r.exit_code, 0) << r.err;
   std::vector<std::string> lines;
-  for (std::size_t p = 0, e; (e = r.out.find('\n', p)) != std::string::npos; p = e + 1) lines.push_back(r.out.substr(p, e - p));
+  for (std::size_t p = 0, e; (e = r.out.find('\n', p)) != std::string::npos; p = e + 1)
+    lines.push_back(r.out.substr(p, e - p));
   ASSERT_EQ(lines.size(), 9u) << r.out;
   EXPECT_EQ(lines[0], "ok");
   EXPECT_EQ(lines[1].rfind("ok force ", 0), 0u);

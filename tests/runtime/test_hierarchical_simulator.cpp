@@ -3,24 +3,24 @@
 // every constrained level-l vertex k carries the traction field g φ[l,k] with g unknown.
 #include <gtest/gtest.h>
 
-#include <memory>
 #include <cstdio>
+#include <memory>
 #include <random>
 
 #include "formats/greens_file.h"
 #include "formats/hier_greens_file.h"
 #include "gf/bem/bem_assembly.h"
-#include "gf/studies/degradation_study.h"
+#include "gf/bem/bem_greens_functions.h"
 #include "gf/core/dense_lu.h"
 #include "gf/core/error.h"
-#include "gf/bem/bem_greens_functions.h"
-#include "gf/runtime/greens_operator.h"
-#include "gf/wavelets/hierarchical_greens.h"
-#include "gf/models/hierarchical_model.h"
-#include "gf/runtime/level_blend.h"
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/shapes.h"
+#include "gf/models/hierarchical_model.h"
+#include "gf/runtime/greens_operator.h"
+#include "gf/runtime/level_blend.h"
 #include "gf/runtime/simulator.h"
+#include "gf/studies/degradation_study.h"
+#include "gf/wavelets/hierarchical_greens.h"
 #include "sphere_models.h"
 
 using namespace gf;
@@ -46,8 +46,8 @@ const Model& model() {
 
 // Every level of the model's hierarchy stored dense (float64, unthresholded), built once.
 std::shared_ptr<const DenseGreensOperator> dense_hierarchy() {
-  static const auto op = std::make_shared<const DenseGreensOperator>(build_hierarchical_model(
-      model().greens, "ico", {.filter = HierarchicalFilter::linear, .dense = true}));
+  static const auto op = std::make_shared<const DenseGreensOperator>(
+      build_hierarchical_model(model().greens, "ico", {.filter = HierarchicalFilter::linear, .dense = true}));
   return op;
 }
 
@@ -112,14 +112,17 @@ void direct_solve(const Model& m, HierarchicalFilter filter, const std::vector<H
   for (std::size_t j = 0; j < unknown.size(); ++j) {
     const Eigen::Vector3d xj = x.segment<3>(3 * static_cast<Eigen::Index>(j));
     const auto [kind, idx] = unknown[j];
-    if (kind == 'u') u.row(idx) = xj.transpose();
-    else if (kind == 'p') p.row(idx) = xj.transpose();
+    if (kind == 'u')
+      u.row(idx) = xj.transpose();
+    else if (kind == 'p')
+      p.row(idx) = xj.transpose();
     else {
       const HierConstraint& c = cs[static_cast<std::size_t>(idx)];
       u.row(c.vertex) = c.u.transpose();
       const Eigen::SparseMatrix<double> B = H.basis(c.level);
       const std::int64_t k = std::lower_bound(free.begin(), free.end(), c.vertex) - free.begin();
-      for (Eigen::SparseMatrix<double>::InnerIterator it(B, k); it; ++it) p.row(free[it.row()]) += it.value() * xj.transpose();
+      for (Eigen::SparseMatrix<double>::InnerIterator it(B, k); it; ++it)
+        p.row(free[it.row()]) += it.value() * xj.transpose();
     }
   }
 }
@@ -142,7 +145,8 @@ TEST(HierarchicalSimulator, MixedLevelsEqualADirectSolveOfTheHierarchicalProblem
       int taken = 0;
       for (std::int64_t v = level ? lc[level - 1] : 0; v < lc[level] && taken < 2; ++v)
         if (!m.mesh.support->fixed[v] && V(v, 2) > 0.2) {
-          cs.push_back({static_cast<std::int32_t>(v), level, Eigen::Vector3d(0.01 * level, -0.02, -0.03 + 0.005 * taken)});
+          cs.push_back(
+              {static_cast<std::int32_t>(v), level, Eigen::Vector3d(0.01 * level, -0.02, -0.03 + 0.005 * taken)});
           ++taken;
         }
     }
@@ -166,7 +170,8 @@ TEST(HierarchicalSimulator, MixedLevelsEqualADirectSolveOfTheHierarchicalProblem
     Eigen::Vector3d reaction = Eigen::Vector3d::Zero();
     const Eigen::MatrixXd P = sim.tractions();
     for (std::int64_t v = 0; v < P.rows(); ++v)
-      if (!m.mesh.support->fixed[v]) reaction += m.greens.nodal_area[v] * (P.row(v).transpose() - (v == loaded ? load : Eigen::Vector3d::Zero()));
+      if (!m.mesh.support->fixed[v])
+        reaction += m.greens.nodal_area[v] * (P.row(v).transpose() - (v == loaded ? load : Eigen::Vector3d::Zero()));
     EXPECT_LT((r.force - reaction).norm(), 1e-9 * r.force.norm()) << to_string(filter);
   }
 }
@@ -215,9 +220,11 @@ TEST(HierarchicalSimulator, DegradesToACoarserLevelUnderABudget) {
   // Coarse constraints hold the coarse vertices; the force and the field stay close.
   const double force_jump = (rd.force - rf.force).norm() / rf.force.norm();
   const double field_jump = (degraded.displacements() - fine.displacements()).norm() / fine.displacements().norm();
-  std::printf("degradation: %lld -> %lld constraints, level %d, force jump %.3g, field jump %.3g, predicted %.1f us (budget %.1f)\n",
-              static_cast<long long>(rf.constraints), static_cast<long long>(rd.constraints), rd.level, force_jump, field_jump, rd.predicted_us,
-              budget);
+  std::printf(
+      "degradation: %lld -> %lld constraints, level %d, force jump %.3g, field jump %.3g, predicted %.1f us (budget "
+      "%.1f)\n",
+      static_cast<long long>(rf.constraints), static_cast<long long>(rd.constraints), rd.level, force_jump, field_jump,
+      rd.predicted_us, budget);
   EXPECT_LT(field_jump, 0.5);
   // No budget again: back to the finest level, exactly the finest solution.
   degraded.set_budget(0);
@@ -267,19 +274,25 @@ TEST(HierarchicalSimulator, GradedDegradationCoarsensPartOfTheSet) {
     int fine_n = 0, coarse_n = 0;
     for (const Constraint& c : s->constrained()) {
       const double rr = (V.row(c.vertex).transpose() - centre).norm();
-      if (c.level == 3) fine_r += rr, ++fine_n;
-      else coarse_r += rr, ++coarse_n;
+      if (c.level == 3)
+        fine_r += rr, ++fine_n;
+      else
+        coarse_r += rr, ++coarse_n;
     }
     ASSERT_GT(fine_n, 0);
     ASSERT_GT(coarse_n, 0);
-    if (s == &graded) EXPECT_LT(coarse_r / coarse_n, fine_r / fine_n);
-    else EXPECT_GT(coarse_r / coarse_n, fine_r / fine_n);
+    if (s == &graded)
+      EXPECT_LT(coarse_r / coarse_n, fine_r / fine_n);
+    else
+      EXPECT_GT(coarse_r / coarse_n, fine_r / fine_n);
     // It solves the set it chose: the constrained vertices sit where prescribed.
-    for (const Constraint& c : s->constrained()) EXPECT_LT((s->displacement(c.vertex) - Eigen::Vector3d(0, 0, -0.02)).norm(), 1e-10);
+    for (const Constraint& c : s->constrained())
+      EXPECT_LT((s->displacement(c.vertex) - Eigen::Vector3d(0, 0, -0.02)).norm(), 1e-10);
     const double e = (s->displacements() - fine.displacements()).norm() / fine_norm;
     std::printf("%s: %lld of %lld constraints coarsened (uniform %lld of %lld); field error %.3g (uniform %.3g)\n",
-                s == &graded ? "graded" : "graded-outskirts", static_cast<long long>(r.coarsened), static_cast<long long>(r.constraints),
-                static_cast<long long>(ru.coarsened), static_cast<long long>(ru.constraints), e, eu);
+                s == &graded ? "graded" : "graded-outskirts", static_cast<long long>(r.coarsened),
+                static_cast<long long>(r.constraints), static_cast<long long>(ru.coarsened),
+                static_cast<long long>(ru.constraints), e, eu);
     EXPECT_LT(e, eu);
   }
 }
@@ -305,14 +318,16 @@ TEST(HierarchicalSimulator, GradedDegradationPopsLessThanTheUniformSwitch) {
   o.degradation = Degradation::graded;
   const PressedPatchStudy graded = study_pressed_patch(op, o);
   for (const auto* s : {&plain, &graded})
-    std::printf("pressed patch: switches %d, max pop u %.4f f %.4f, max error u %.4f f %.4f, levels %d..%d\n", s->level_switches, s->max_pop_u,
-                s->max_pop_f, s->max_error_u, s->max_error_f, s->frames.front().level, s->frames.back().level);
+    std::printf("pressed patch: switches %d, max pop u %.4f f %.4f, max error u %.4f f %.4f, levels %d..%d\n",
+                s->level_switches, s->max_pop_u, s->max_pop_f, s->max_error_u, s->max_error_f, s->frames.front().level,
+                s->frames.back().level);
   ASSERT_GT(plain.level_switches, 0);
   ASSERT_TRUE(plain.frames.back().degraded);
   ASSERT_TRUE(graded.frames.back().degraded);
   EXPECT_GT(plain.max_pop_u, 0.05);
   EXPECT_LT(graded.max_pop_u, 0.5 * plain.max_pop_u);
-  EXPECT_LT(graded.max_error_u, 0.75 * plain.max_error_u);  // measured 0.55x: the rim it keeps fine is where most error is
+  EXPECT_LT(graded.max_error_u,
+            0.75 * plain.max_error_u);  // measured 0.55x: the rim it keeps fine is where most error is
   EXPECT_LT(graded.max_pop_f, 0.5 * plain.max_pop_f);
 }
 
@@ -338,7 +353,8 @@ TEST(HierarchicalSimulator, BlendingSpreadsTheJumpOfALevelSwitch) {
       const SolveReport r = sim.solve();
       Eigen::MatrixXd x = sim.displacements();
       Eigen::Vector3d force = r.force;
-      blend.apply(t > 0 && level_switched(previous, r), x, force, [&](const Eigen::MatrixXd& field) { return sim.reproduce(field); });
+      blend.apply(t > 0 && level_switched(previous, r), x, force,
+                  [&](const Eigen::MatrixXd& field) { return sim.reproduce(field); });
       previous = r;
       u.push_back(x);
       f.push_back(force);
@@ -353,7 +369,9 @@ TEST(HierarchicalSimulator, BlendingSpreadsTheJumpOfALevelSwitch) {
   auto pop = [&](const std::vector<Eigen::MatrixXd>& u, int t) {
     return ((u[t] - u[t - 1]) - (uf[t] - uf[t - 1])).rowwise().norm().maxCoeff() / scale;
   };
-  auto fpop = [&](const std::vector<Eigen::Vector3d>& f, int t) { return ((f[t] - f[t - 1]) - (ff[t] - ff[t - 1])).norm() / fscale; };
+  auto fpop = [&](const std::vector<Eigen::Vector3d>& f, int t) {
+    return ((f[t] - f[t - 1]) - (ff[t] - ff[t - 1])).norm() / fscale;
+  };
   double plain_max = 0, blend_max = 0, plain_fmax = 0, blend_fmax = 0;
   for (int t = 1; t < frames; ++t) {
     plain_max = std::max(plain_max, pop(up, t));
@@ -361,8 +379,8 @@ TEST(HierarchicalSimulator, BlendingSpreadsTheJumpOfALevelSwitch) {
     plain_fmax = std::max(plain_fmax, fpop(fp, t));
     blend_fmax = std::max(blend_fmax, fpop(fb, t));
   }
-  std::printf("level switch at frame %d: max pop u %.4f plain, %.4f blended over %d frames; force %.4f, %.4f\n", drop, plain_max, blend_max, K,
-              plain_fmax, blend_fmax);
+  std::printf("level switch at frame %d: max pop u %.4f plain, %.4f blended over %d frames; force %.4f, %.4f\n", drop,
+              plain_max, blend_max, K, plain_fmax, blend_fmax);
   EXPECT_GT(plain_max, 0.02);
   // The jump is spread over K + 1 frames: each frame's pop is about 1/(K+1) of it.
   EXPECT_LT(blend_max, 0.35 * plain_max);
@@ -387,7 +405,8 @@ TEST(HierarchicalSimulator, FactorisationCostFallsPerCoarserLevel) {
 // a budget the refusal stands.
 TEST(HierarchicalSimulator, DegradationCoarsensASingularSet) {
   const Model& m = model();
-  const formats::HierGreensFile h = build_hierarchical_model(m.greens, "ico", {.filter = HierarchicalFilter::linear, .epsilon = 2.0});
+  const formats::HierGreensFile h =
+      build_hierarchical_model(m.greens, "ico", {.filter = HierarchicalFilter::linear, .epsilon = 2.0});
   auto op = std::make_shared<WaveletGreensOperator>(h);
   const std::vector<std::int32_t> patch = top_patch();
   SimulatorOptions so;
@@ -402,5 +421,6 @@ TEST(HierarchicalSimulator, DegradationCoarsensASingularSet) {
   EXPECT_TRUE(r.ill_conditioned);
   EXPECT_LT(r.level, 3);
   EXPECT_TRUE(degrading.displacements().allFinite());
-  for (const Constraint& c : degrading.constrained()) EXPECT_LT((degrading.displacement(c.vertex) - Eigen::Vector3d(0, 0, -0.02)).norm(), 1e-9);
+  for (const Constraint& c : degrading.constrained())
+    EXPECT_LT((degrading.displacement(c.vertex) - Eigen::Vector3d(0, 0, -0.02)).norm(), 1e-9);
 }

@@ -4,23 +4,23 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <memory>
 #include <numeric>
-#include <cstdio>
 #include <random>
 
 #include "formats/greens_file.h"
 #include "formats/sparse_greens_file.h"
 #include "formats/wavelet_greens_file.h"
-#include "gf/bem/bem_reference_solver.h"
-#include "gf/runtime/capacitance_matrix.h"
-#include "gf/core/error.h"
 #include "gf/bem/bem_greens_functions.h"
-#include "gf/runtime/greens_operator.h"
+#include "gf/bem/bem_reference_solver.h"
+#include "gf/core/error.h"
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/shapes.h"
-#include "gf/runtime/simulator.h"
 #include "gf/models/compressed_models.h"
+#include "gf/runtime/capacitance_matrix.h"
+#include "gf/runtime/greens_operator.h"
+#include "gf/runtime/simulator.h"
 #include "sphere_models.h"
 
 using namespace gf;
@@ -54,7 +54,9 @@ const Model& medium_model() {  // 642 vertices
   return m;
 }
 
-double relative(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) { return (a - b).norm() / std::max(b.norm(), 1e-300); }
+double relative(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
+  return (a - b).norm() / std::max(b.norm(), 1e-300);
+}
 
 // A random problem: `s` constrained vertices (about a third normal-only), tractions on 5 others, gravity.
 void random_problem(Simulator& sim, int s, std::uint32_t seed) {
@@ -67,8 +69,10 @@ void random_problem(Simulator& sim, int s, std::uint32_t seed) {
   sim.clear();
   for (int i = 0; i < s; ++i) {
     const std::int32_t v = free[static_cast<std::size_t>(i)];
-    if (i % 3 == 2) sim.constrain_normal(v, 0.01 * size * u(rng), Eigen::Vector3d(u(rng), u(rng), u(rng) + 2).normalized());
-    else sim.displace(v, 0.01 * size * Eigen::Vector3d(u(rng), u(rng), u(rng)));
+    if (i % 3 == 2)
+      sim.constrain_normal(v, 0.01 * size * u(rng), Eigen::Vector3d(u(rng), u(rng), u(rng) + 2).normalized());
+    else
+      sim.displace(v, 0.01 * size * Eigen::Vector3d(u(rng), u(rng), u(rng)));
   }
   for (int i = s; i < s + 5 && i < static_cast<int>(free.size()); ++i)
     sim.set_traction(free[static_cast<std::size_t>(i)], 0.05 * Eigen::Vector3d(u(rng), u(rng), u(rng)));
@@ -97,7 +101,8 @@ TEST(Simulator, DenseEqualsTheReferenceSolve) {
 TEST(Simulator, FastSummationUnthresholdedEqualsTheReferenceSolve) {
   const Model& m = small_model();
   Simulator direct(m.dense, m.reference);
-  for (WaveletScheme scheme : {WaveletScheme::linear, WaveletScheme::lifted_linear, WaveletScheme::butterfly, WaveletScheme::lifted_butterfly}) {
+  for (WaveletScheme scheme : {WaveletScheme::linear, WaveletScheme::lifted_linear, WaveletScheme::butterfly,
+                               WaveletScheme::lifted_butterfly}) {
     const formats::WaveletGreensFile w = wavelet_transform_model(*m.greens, {.scheme = scheme});
     Simulator fast(std::make_shared<WaveletGreensOperator>(w));
     for (int s : {1, 9, 40}) {
@@ -112,7 +117,8 @@ TEST(Simulator, FastSummationUnthresholdedEqualsTheReferenceSolve) {
       Simulator again(std::make_shared<WaveletGreensOperator>(w));
       random_problem(again, s, 7 * s);
       again.solve();
-      for (std::int32_t v : {0, 17, 100, 161}) EXPECT_LT((again.displacement(v) - all.row(v).transpose()).norm(), 1e-12 * all.norm());
+      for (std::int32_t v : {0, 17, 100, 161})
+        EXPECT_LT((again.displacement(v) - all.row(v).transpose()).norm(), 1e-12 * all.norm());
     }
   }
 }
@@ -246,7 +252,8 @@ TEST(Simulator, ThresholdedErrorTracksTheGreensFunctionError) {
     const GreensFigures fig = compare_with_dense(formats::domain_wavelets(s), s.sparse, m.greens->xi,
                                                  free_columns(m.greens->column_vertices, *m.mesh.support));
     const double rms = fig.free_free.rms_error;
-    std::printf("eps=%g solution error %.4g, GF rms error %.4g, compression %.3g\n", eps, err, rms, fig.free_free.compression());
+    std::printf("eps=%g solution error %.4g, GF rms error %.4g, compression %.3g\n", eps, err, rms,
+                fig.free_free.compression());
     EXPECT_LT(err, 3 * rms + 1e-6) << eps;
     EXPECT_GT(err, previous) << eps;
     previous = err;

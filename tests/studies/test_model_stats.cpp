@@ -5,6 +5,7 @@
 
 #include <string>
 
+#include "error_message.h"
 #include "formats/greens_file.h"
 #include "formats/mesh_file.h"
 #include "formats/sparse_greens_file.h"
@@ -14,10 +15,9 @@
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/shapes.h"
 #include "gf/mesh/support.h"
+#include "gf/models/compressed_models.h"
 #include "gf/precompute/precompute.h"
 #include "gf/studies/model_stats.h"
-#include "gf/models/compressed_models.h"
-#include "error_message.h"
 #include "test_support.h"
 
 using namespace gf;
@@ -31,7 +31,8 @@ struct Files {
 // A 162-vertex Loop sphere standing on its lower half: its mesh, dense, wavelet and sparse files.
 const Files& files() {
   static const Files f = [] {
-    Files out{test::scratch("s.mesh.h5"), test::scratch("s.greens.h5"), test::scratch("s.wavelet.h5"), test::scratch("s.sparse.h5")};
+    Files out{test::scratch("s.mesh.h5"), test::scratch("s.greens.h5"), test::scratch("s.wavelet.h5"),
+              test::scratch("s.sparse.h5")};
     formats::MeshFile m;
     const TriMesh base = make_icosahedron();
     m.topology = check_closed_manifold(base, "ico");
@@ -88,18 +89,22 @@ TEST(ModelStats, ErrorsAgainstTheDenseGfsOfEitherFile) {
 }
 
 TEST(ModelStats, Refusals) {
-  EXPECT_NE(test::error_message([] { collect_stats(h5::Reader(files().greens), files().greens); })
-                .find("is a 'gf-greens' file, but --against needs a 'gf-sparse-greens' file or a 'gf-hier-greens' file"),
+  EXPECT_NE(test::error_message([] {
+              collect_stats(h5::Reader(files().greens), files().greens);
+            }).find("is a 'gf-greens' file, but --against needs a 'gf-sparse-greens' file or a 'gf-hier-greens' file"),
             std::string::npos);
-  EXPECT_NE(test::error_message([] { collect_stats(h5::Reader(files().sparse), files().mesh); }).find("is a 'gf-mesh' file"), std::string::npos);
-  EXPECT_NE(test::error_message([] { sweep_greens_file(h5::Reader(files().mesh), {WaveletScheme::linear}, {0.1}); })
-                .find("is a 'gf-mesh' file, but a 'gf-greens' file is needed"),
+  EXPECT_NE(
+      test::error_message([] { collect_stats(h5::Reader(files().sparse), files().mesh); }).find("is a 'gf-mesh' file"),
+      std::string::npos);
+  EXPECT_NE(test::error_message([] {
+              sweep_greens_file(h5::Reader(files().mesh), {WaveletScheme::linear}, {0.1});
+            }).find("is a 'gf-mesh' file, but a 'gf-greens' file is needed"),
             std::string::npos);
 }
 
 TEST(ModelStats, SweepsEverySchemeAtEveryEpsilon) {
-  const std::vector<SweepRow> rows =
-      sweep_greens_file(h5::Reader(files().greens), {WaveletScheme::linear, WaveletScheme::lifted_butterfly}, {0.01, 0.2});
+  const std::vector<SweepRow> rows = sweep_greens_file(
+      h5::Reader(files().greens), {WaveletScheme::linear, WaveletScheme::lifted_butterfly}, {0.01, 0.2});
   ASSERT_EQ(rows.size(), 4u);
   EXPECT_EQ(sweep_csv(rows).find("scheme,epsilon,"), 0u);
 }

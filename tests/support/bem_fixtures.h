@@ -65,7 +65,8 @@ inline MatrixX3d mean_face_normals(const TriMesh& mesh) {
   MatrixX3d an = MatrixX3d::Zero(mesh.num_vertices(), 3);
   Eigen::VectorXd area = Eigen::VectorXd::Zero(mesh.num_vertices());
   for (int f = 0; f < mesh.num_faces(); ++f) {
-    const Eigen::RowVector3d p0 = mesh.V.row(mesh.F(f, 0)), p1 = mesh.V.row(mesh.F(f, 1)), p2 = mesh.V.row(mesh.F(f, 2));
+    const Eigen::RowVector3d p0 = mesh.V.row(mesh.F(f, 0)), p1 = mesh.V.row(mesh.F(f, 1)),
+                             p2 = mesh.V.row(mesh.F(f, 2));
     const Eigen::RowVector3d c = 0.5 * (p1 - p0).cross(p2 - p0);
     for (int k = 0; k < 3; ++k) {
       an.row(mesh.F(f, k)) += c;

@@ -48,8 +48,8 @@
 
 #include "gf/bem/bem_greens_functions.h"
 #include "gf/core/material.h"
-#include "gf/mesh/shapes.h"
 #include "gf/core/tri_mesh.h"
+#include "gf/mesh/shapes.h"
 #include "test_support.h"
 
 namespace gf::test_ccx {
@@ -205,9 +205,7 @@ inline FaceLoads six_node_face_loads(double area, double sa, double sb, double s
   return l;
 }
 
-inline bool have_program(const std::string& name) {
-  return test::run("command -v " + name).exit_code == 0;
-}
+inline bool have_program(const std::string& name) { return test::run("command -v " + name).exit_code == 0; }
 inline bool have_calculix() { return have_program("ccx") && have_program("tetgen"); }
 
 // Maximum tetrahedron volume for tetgen (-a) at refinement r: that of a regular tetrahedron with
@@ -269,7 +267,8 @@ inline FemResult solve_calculix(const CapMesh& c, const std::string& dir,
     s << n << " 3 0 0\n";
     for (int j = 0; j < n; ++j) s << j + 1 << ' ' << m.V(j, 0) << ' ' << m.V(j, 1) << ' ' << m.V(j, 2) << '\n';
     s << m.num_faces() << " 0\n";
-    for (int f = 0; f < m.num_faces(); ++f) s << "3 " << m.F(f, 0) + 1 << ' ' << m.F(f, 1) + 1 << ' ' << m.F(f, 2) + 1 << '\n';
+    for (int f = 0; f < m.num_faces(); ++f)
+      s << "3 " << m.F(f, 0) + 1 << ' ' << m.F(f, 1) + 1 << ' ' << m.F(f, 2) + 1 << '\n';
     s << "0\n0\n";
     test::write_text(dir + "/surface.smesh", s.str());
   }
@@ -288,7 +287,8 @@ inline FemResult solve_calculix(const CapMesh& c, const std::string& dir,
   const int nt = static_cast<int>(ele_rows[0][0]);
   const int first = static_cast<int>(node_rows[1][0]);  // index base of the output (1)
   std::vector<Eigen::Vector3d> X(static_cast<std::size_t>(nv));
-  for (int i = 0; i < nv; ++i) X[static_cast<std::size_t>(i)] = {node_rows[i + 1][1], node_rows[i + 1][2], node_rows[i + 1][3]};
+  for (int i = 0; i < nv; ++i)
+    X[static_cast<std::size_t>(i)] = {node_rows[i + 1][1], node_rows[i + 1][2], node_rows[i + 1][3]};
   // The input vertices must come back first, unchanged (tetgen keeps input points in order).
   for (int j = 0; j < n; ++j)
     if ((X[static_cast<std::size_t>(j)] - m.V.row(j).transpose()).norm() > 1e-12)
@@ -315,8 +315,16 @@ inline FemResult solve_calculix(const CapMesh& c, const std::string& dir,
     const auto& p = X;
     const double vol6 = (p[t[1]] - p[t[0]]).cross(p[t[2]] - p[t[0]]).dot(p[t[3]] - p[t[0]]);
     if (vol6 < 0) std::swap(t[1], t[2]);
-    c3d10[static_cast<std::size_t>(e)] = {t[0], t[1], t[2], t[3], mid(t[0], t[1]), mid(t[1], t[2]),
-                                          mid(t[2], t[0]), mid(t[0], t[3]), mid(t[1], t[3]), mid(t[2], t[3])};
+    c3d10[static_cast<std::size_t>(e)] = {t[0],
+                                          t[1],
+                                          t[2],
+                                          t[3],
+                                          mid(t[0], t[1]),
+                                          mid(t[1], t[2]),
+                                          mid(t[2], t[0]),
+                                          mid(t[0], t[3]),
+                                          mid(t[1], t[3]),
+                                          mid(t[2], t[3])};
   }
   // Every surface triangle must be a tetrahedron face (the surface recovered without splits).
   for (int f = 0; f < m.num_faces(); ++f)
@@ -355,7 +363,8 @@ inline FemResult solve_calculix(const CapMesh& c, const std::string& dir,
   {
     std::ostringstream s;
     s.precision(17);
-    s << "** gf validation: clamped polyhedral sphere, traction patch (tests/support/calculix_support.h)\n*NODE, NSET=NALL\n";
+    s << "** gf validation: clamped polyhedral sphere, traction patch (tests/support/calculix_support.h)\n*NODE, "
+         "NSET=NALL\n";
     // ccx reads at most 20 characters per number: 13 significant digits in e-format.
     for (std::size_t i = 0; i < X.size(); ++i) {
       char line[128];
@@ -381,7 +390,8 @@ inline FemResult solve_calculix(const CapMesh& c, const std::string& dir,
       if (f_density[i] != 0 || static_cast<int>(i) == c.top) out_nodes.push_back(static_cast<int>(i));
     for (std::size_t k = 0; k < out_nodes.size(); ++k) s << out_nodes[k] + 1 << ((k + 1) % 8 == 0 ? ",\n" : ", ");
     s << "\n*MATERIAL, NAME=M\n*ELASTIC\n" << material.youngs_modulus << ", " << material.poisson_ratio << '\n';
-    s << "*SOLID SECTION, ELSET=EALL, MATERIAL=M\n*BOUNDARY\nNFIX, 1, 3, 0.\n*STEP\n*STATIC, SOLVER=" << solver << "\n*CLOAD\n";
+    s << "*SOLID SECTION, ELSET=EALL, MATERIAL=M\n*BOUNDARY\nNFIX, 1, 3, 0.\n*STEP\n*STATIC, SOLVER=" << solver
+      << "\n*CLOAD\n";
     for (std::size_t i = 0; i < X.size(); ++i)
       if (f_density[i] != 0) {
         char line[64];
@@ -395,12 +405,13 @@ inline FemResult solve_calculix(const CapMesh& c, const std::string& dir,
   t0 = std::chrono::steady_clock::now();
   const char* threads = std::getenv("GF_CCX_THREADS");
   const std::string nproc = threads && *threads ? threads : "1";
-  const test::RunResult cx = test::run("cd '" + dir + "' && OMP_NUM_THREADS=" + nproc + " CCX_NPROC_EQUATION_SOLVER=" +
-                                       nproc + " ccx -i cap");
+  const test::RunResult cx =
+      test::run("cd '" + dir + "' && OMP_NUM_THREADS=" + nproc + " CCX_NPROC_EQUATION_SOLVER=" + nproc + " ccx -i cap");
   res.ccx_seconds = seconds_since(t0);
   const std::string dat = test::file_exists(dir + "/cap.dat") ? test::read_text(dir + "/cap.dat") : "";
   if (cx.exit_code != 0 || dat.find("displacements") == std::string::npos)
-    throw std::runtime_error("ccx failed (exit " + std::to_string(cx.exit_code) + "):\n" + cx.out.substr(0, 4000) + cx.err);
+    throw std::runtime_error("ccx failed (exit " + std::to_string(cx.exit_code) + "):\n" + cx.out.substr(0, 4000) +
+                             cx.err);
   std::map<int, Eigen::Vector3d> u;
   {
     std::istringstream in(dat.substr(dat.find("displacements")));
@@ -469,7 +480,8 @@ inline std::vector<GoldenRow> read_golden(const std::string& path) {
     std::replace(line.begin(), line.end(), ',', ' ');
     std::istringstream ls(line);
     GoldenRow r;
-    if (!(ls >> r.refinements >> r.surface_vertices >> r.tets >> r.nodes >> r.top_uz >> r.mean_uz >> r.load >> r.seconds))
+    if (!(ls >> r.refinements >> r.surface_vertices >> r.tets >> r.nodes >> r.top_uz >> r.mean_uz >> r.load >>
+          r.seconds))
       throw std::runtime_error("bad golden line: " + line);
     rows.push_back(r);
   }

@@ -70,7 +70,8 @@ inline CcxResult run_ccx(const TetMesh& m, const std::vector<FemMaterial>& mater
   }
   for (std::size_t k = 0; k < materials.size(); ++k) {
     bool any = false;
-    for (int e = 0; e < m.num_tets(); ++e) any = any || element_material[static_cast<std::size_t>(e)] == static_cast<int>(k);
+    for (int e = 0; e < m.num_tets(); ++e)
+      any = any || element_material[static_cast<std::size_t>(e)] == static_cast<int>(k);
     if (!any) continue;
     s << "*ELEMENT, TYPE=" << (m.order == 2 ? "C3D10" : "C3D4") << ", ELSET=E" << k << "\n";
     for (int e = 0; e < m.num_tets(); ++e) {
@@ -86,7 +87,8 @@ inline CcxResult run_ccx(const TetMesh& m, const std::vector<FemMaterial>& mater
   t << "*ELSET, ELSET=EALL\n";
   for (std::size_t k = 0; k < materials.size(); ++k) {
     bool any = false;
-    for (int e = 0; e < m.num_tets(); ++e) any = any || element_material[static_cast<std::size_t>(e)] == static_cast<int>(k);
+    for (int e = 0; e < m.num_tets(); ++e)
+      any = any || element_material[static_cast<std::size_t>(e)] == static_cast<int>(k);
     if (any) t << "E" << k << "\n";
   }
   t << "*NSET, NSET=NFIX\n";
@@ -110,7 +112,8 @@ inline CcxResult run_ccx(const TetMesh& m, const std::vector<FemMaterial>& mater
   }
   for (std::size_t k = 0; k < materials.size(); ++k) {
     bool any = false;
-    for (int e = 0; e < m.num_tets(); ++e) any = any || element_material[static_cast<std::size_t>(e)] == static_cast<int>(k);
+    for (int e = 0; e < m.num_tets(); ++e)
+      any = any || element_material[static_cast<std::size_t>(e)] == static_cast<int>(k);
     if (any) t << "*SOLID SECTION, ELSET=E" << k << ", MATERIAL=M" << k << "\n";
   }
   t << "*BOUNDARY\nNFIX, 1, 3, 0.\n*STEP\n*STATIC, SOLVER=SPOOLES\n*CLOAD\n";
@@ -122,7 +125,8 @@ inline CcxResult run_ccx(const TetMesh& m, const std::vector<FemMaterial>& mater
       }
   if (gravity.norm() > 0) {
     const Eigen::Vector3d d = gravity.normalized();
-    std::snprintf(line, sizeof line, "*DLOAD\nEALL, GRAV, %.13e, %.13e, %.13e, %.13e\n", gravity.norm(), d[0], d[1], d[2]);
+    std::snprintf(line, sizeof line, "*DLOAD\nEALL, GRAV, %.13e, %.13e, %.13e, %.13e\n", gravity.norm(), d[0], d[1],
+                  d[2]);
     t << line;
   }
   t << "*NODE PRINT, NSET=NALL\nU\n*NODE PRINT, NSET=NFIX\nRF\n*END STEP\n";
@@ -133,7 +137,8 @@ inline CcxResult run_ccx(const TetMesh& m, const std::vector<FemMaterial>& mater
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const std::string dat = test::file_exists(dir + "/fem.dat") ? test::read_text(dir + "/fem.dat") : "";
   if (r.exit_code != 0 || dat.find("displacements") == std::string::npos)
-    throw std::runtime_error("ccx failed (exit " + std::to_string(r.exit_code) + "):\n" + r.out.substr(0, 4000) + r.err);
+    throw std::runtime_error("ccx failed (exit " + std::to_string(r.exit_code) + "):\n" + r.out.substr(0, 4000) +
+                             r.err);
   out.u = read_dat_block(dat, "displacements", m.num_nodes());
   out.rf = read_dat_block(dat, "forces", m.num_nodes());
   return out;

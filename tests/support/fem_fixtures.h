@@ -6,10 +6,10 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
-#include "gf/fem/fem_assembly.h"
-#include "gf/mesh/shapes.h"
-#include "gf/fem/tet_mesh.h"
 #include "gf/core/tri_mesh.h"
+#include "gf/fem/fem_assembly.h"
+#include "gf/fem/tet_mesh.h"
+#include "gf/mesh/shapes.h"
 
 namespace gf::test_fem {
 
@@ -22,7 +22,8 @@ inline Sphere sphere(int level, double fix_below = -0.6) {
   Sphere s;
   s.surface = make_icosphere(level);
   s.fixed.resize(static_cast<std::size_t>(s.surface.num_vertices()));
-  for (int i = 0; i < s.surface.num_vertices(); ++i) s.fixed[static_cast<std::size_t>(i)] = s.surface.V(i, 2) < fix_below;
+  for (int i = 0; i < s.surface.num_vertices(); ++i)
+    s.fixed[static_cast<std::size_t>(i)] = s.surface.V(i, 2) < fix_below;
   return s;
 }
 
@@ -36,7 +37,9 @@ inline double enclosed_volume(const TriMesh& m) {
   return v;
 }
 
-inline TriMesh surface_of(const TetMesh& m) { return TriMesh{m.nodes.topRows(m.num_surface_vertices), m.surface_faces}; }
+inline TriMesh surface_of(const TetMesh& m) {
+  return TriMesh{m.nodes.topRows(m.num_surface_vertices), m.surface_faces};
+}
 
 // Relative asymmetry ||A - Aᵀ||_max / ||A||_max.
 inline double asymmetry(const Eigen::MatrixXd& a) {

@@ -36,7 +36,8 @@ inline const std::string& sphere_mesh_file(int levels) {
   if (it != cache.end()) return it->second;
   const std::string obj = scratch("ico.obj"), out = scratch("ico" + std::to_string(levels) + ".mesh.h5");
   if (!file_exists(obj)) write_mesh(obj, make_icosahedron());
-  const auto r = run(tool("gf-subdivide") + " " + obj + " -l " + std::to_string(levels) + " --fix lowest:0.2 -q -o " + out);
+  const auto r =
+      run(tool("gf-subdivide") + " " + obj + " -l " + std::to_string(levels) + " --fix lowest:0.2 -q -o " + out);
   EXPECT_EQ(r.exit_code, 0) << r.err;
   return cache.emplace(levels, out).first->second;
 }
@@ -69,7 +70,8 @@ inline const SphereModel& sphere_model(int levels, Material material = {1.0, 0.3
   m.mesh.mesh = loop_subdivide(base, levels);
   m.mesh.support = select_support(m.mesh.mesh, {"lowest:0.2"}, "ico");
   GreensFunctions gfs = compute_greens_functions(m.mesh.mesh.finest_mesh(), m.mesh.support->fixed, material);
-  m.greens = std::make_shared<formats::GreensFile>(formats::make_greens_file(m.mesh, std::move(gfs), "free", false, "{}"));
+  m.greens =
+      std::make_shared<formats::GreensFile>(formats::make_greens_file(m.mesh, std::move(gfs), "free", false, "{}"));
   return cache.emplace(key, std::move(m)).first->second;
 }
 

@@ -15,8 +15,8 @@
 #include "gf/wavelets/surface_wavelets.h"
 
 namespace gf::test {
-inline const WaveletScheme all_schemes[] = {WaveletScheme::linear, WaveletScheme::lifted_linear, WaveletScheme::butterfly,
-                                     WaveletScheme::lifted_butterfly};
+inline const WaveletScheme all_schemes[] = {WaveletScheme::linear, WaveletScheme::lifted_linear,
+                                            WaveletScheme::butterfly, WaveletScheme::lifted_butterfly};
 
 struct NamedMesh {
   std::string name;
@@ -49,7 +49,8 @@ struct Domain {
   std::vector<std::int32_t> v;
 };
 
-inline std::vector<std::int32_t> ball_complement(const MultiresMesh& mm, const std::vector<Eigen::Vector3d>& centres, double r, bool inside) {
+inline std::vector<std::int32_t> ball_complement(const MultiresMesh& mm, const std::vector<Eigen::Vector3d>& centres,
+                                                 double r, bool inside) {
   std::vector<std::int32_t> d;
   for (std::int32_t i = 0; i < mm.num_vertices(); ++i) {
     bool in = false;
@@ -76,7 +77,8 @@ inline std::vector<Domain> domains(const MultiresMesh& mm) {
   out.push_back({"holes", ball_complement(mm, {mm.V.row(0), mm.V.row(n / 2), mm.V.row(n - 1)}, 0.12 * diag, false)});
   // A patch around base vertex 0 that reaches no other base vertex.
   double nearest = 1e300;
-  for (std::int32_t i = 1; i < mm.num_base_vertices(); ++i) nearest = std::min(nearest, (mm.V.row(i) - mm.V.row(0)).norm());
+  for (std::int32_t i = 1; i < mm.num_base_vertices(); ++i)
+    nearest = std::min(nearest, (mm.V.row(i) - mm.V.row(0)).norm());
   out.push_back({"single base vertex", ball_complement(mm, {mm.V.row(0)}, 0.7 * nearest, true)});
   // A patch around a finest vertex that holds no base vertex: level 0 (and maybe more) is empty.
   const Eigen::Vector3d c = mm.V.row(n - 1);

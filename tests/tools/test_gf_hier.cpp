@@ -15,14 +15,14 @@
 #include "formats/hier_greens_file.h"
 #include "formats/sparse_greens_file.h"
 #include "gf/core/error.h"
-#include "gf/wavelets/hierarchical_greens.h"
-#include "gf/models/hierarchical_model.h"
 #include "gf/core/log.h"
-#include "gf/mesh/mesh_io.h"
 #include "gf/core/sha256.h"
+#include "gf/mesh/mesh_io.h"
 #include "gf/mesh/shapes.h"
-#include "test_support.h"
+#include "gf/models/hierarchical_model.h"
+#include "gf/wavelets/hierarchical_greens.h"
 #include "sphere_models.h"
+#include "test_support.h"
 
 using namespace gf;
 using gf::test::run;
@@ -47,7 +47,9 @@ std::string make(const std::string& name, const std::string& args, const std::st
   return out;
 }
 
-double rel_max(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) { return (a - b).cwiseAbs().maxCoeff() / b.cwiseAbs().maxCoeff(); }
+double rel_max(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
+  return (a - b).cwiseAbs().maxCoeff() / b.cwiseAbs().maxCoeff();
+}
 
 // The first value of "key" in `json` after position `from`.
 double json_number(const std::string& json, const std::string& key, std::size_t from = 0) {
@@ -61,7 +63,8 @@ double json_number(const std::string& json, const std::string& key, std::size_t 
 // Positions of each level's object in gf-stats --json's "hierarchy" levels array.
 std::vector<std::size_t> level_objects(const std::string& json) {
   std::vector<std::size_t> at;
-  for (auto p = json.find("{\"level\": "); p != std::string::npos; p = json.find("{\"level\": ", p + 1)) at.push_back(p);
+  for (auto p = json.find("{\"level\": "); p != std::string::npos; p = json.find("{\"level\": ", p + 1))
+    at.push_back(p);
   return at;
 }
 
@@ -77,13 +80,15 @@ void expect_refusal(const std::string& cmd, int code, const std::string& what, c
 TEST(GfHier, DirectLevelPrecomputationEqualsTheRefinementRelation) {
   const auto dense = formats::read_greens_file(greens_file());
   for (const char* filter : {"linear", "butterfly"}) {
-    const auto h = formats::read_hier_greens_file(make(fmt::format("dense_{}.h5", filter), fmt::format("--dense --filter {}", filter)));
+    const auto h = formats::read_hier_greens_file(
+        make(fmt::format("dense_{}.h5", filter), fmt::format("--dense --filter {}", filter)));
     ASSERT_TRUE(h.dense);
     ASSERT_EQ(h.top_level, 2);
     ASSERT_EQ(h.levels.size(), 3u);
     const HierarchicalBasis H(dense.mesh.mesh, *dense.mesh.support, hierarchical_filter_from_string(filter));
     // The stored levels are the refinement relation applied to the dense file (the same arithmetic).
-    for (int l = 0; l <= 2; ++l) EXPECT_LT(rel_max(h.levels[l].xi, H.coarsen(dense.xi, 2, l)), 1e-15) << filter << " " << l;
+    for (int l = 0; l <= 2; ++l)
+      EXPECT_LT(rel_max(h.levels[l].xi, H.coarsen(dense.xi, 2, l)), 1e-15) << filter << " " << l;
     EXPECT_EQ(h.levels[2].xi, dense.xi) << "the finest level is the input";
     for (int l = 0; l < 2; ++l) {
       const std::string out = scratch(fmt::format("level{}_{}.greens.h5", l, filter));
@@ -97,9 +102,11 @@ TEST(GfHier, DirectLevelPrecomputationEqualsTheRefinementRelation) {
       ASSERT_EQ(g.xi.cols(), 3 * H.count(l));
       // Direct (3 |K(l) ∩ free| right-hand sides) = refinement relation, to round-off.
       EXPECT_LT(rel_max(g.xi, h.levels[l].xi), 1e-9) << filter << " level " << l;
-      EXPECT_LT((g.body_force - dense.body_force).cwiseAbs().maxCoeff(), 1e-12 * dense.body_force.cwiseAbs().maxCoeff());
+      EXPECT_LT((g.body_force - dense.body_force).cwiseAbs().maxCoeff(),
+                1e-12 * dense.body_force.cwiseAbs().maxCoeff());
       // A hierarchy built from the level-l file holds levels 0..l, equal to the full hierarchy's.
-      const auto hl = formats::read_hier_greens_file(make(fmt::format("from_level{}_{}.h5", l, filter), "--dense", out));
+      const auto hl =
+          formats::read_hier_greens_file(make(fmt::format("from_level{}_{}.h5", l, filter), "--dense", out));
       EXPECT_EQ(hl.top_level, l);
       EXPECT_EQ(hl.filter, hierarchical_filter_from_string(filter)) << "the level file's own filter";
       for (int m = 0; m <= l; ++m) EXPECT_LT(rel_max(hl.levels[m].xi, h.levels[m].xi), 1e-9);
@@ -145,7 +152,8 @@ TEST(GfHier, SparseLevelsRoundTripAndEqualGfThresholdAtTheFinestLevel) {
   const auto hd = formats::read_hier_greens_file(make("dense_linear.h5", "--dense --filter linear"));
   for (int l = 0; l <= 2; ++l) EXPECT_LT(rel_max(hw.levels[l].xi, hd.levels[l].xi), 1e-12) << l;
   EXPECT_LT((level_greens_file(hd, 0).body_force - dense.body_force).cwiseAbs().maxCoeff(),
-            1e-12 * dense.body_force.cwiseAbs().maxCoeff()) << "B, untransformed, for the dense levels";
+            1e-12 * dense.body_force.cwiseAbs().maxCoeff())
+      << "B, untransformed, for the dense levels";
   // One level as a gf-sparse-greens file's content.
   const auto one = level_sparse_file(h, 1);
   EXPECT_EQ(one.greens.column_vertices, H.level_vertices(1));
@@ -155,7 +163,8 @@ TEST(GfHier, SparseLevelsRoundTripAndEqualGfThresholdAtTheFinestLevel) {
 
   // Quantised: the dequantised blocks of the file are the in-process ones.
   const auto q = formats::read_hier_greens_file(make("q8.h5", "--epsilon 0.05 --quantize 8"));
-  const auto qd = build_hierarchical_model(dense, "dense", {.filter = HierarchicalFilter::linear, .epsilon = 0.05, .quantize_bits = 8});
+  const auto qd = build_hierarchical_model(dense, "dense",
+                                           {.filter = HierarchicalFilter::linear, .epsilon = 0.05, .quantize_bits = 8});
   for (int l = 0; l <= 2; ++l) {
     EXPECT_TRUE(q.levels[l].sparse.free.blocks == qd.levels[l].sparse.free.blocks) << l;
     EXPECT_EQ(q.levels[l].quantised.free.values, qd.levels[l].quantised.free.values) << l;
@@ -199,7 +208,8 @@ TEST(GfHier, StatsPerLevelEqualDirectComputation) {
     EXPECT_NE(t.out.find("hierarchy: levels 0..2, filter linear"), std::string::npos) << t.out;
   }
   // Dense storage: the errors are those of the stored float64 levels (round-off).
-  const auto r = run(stats + " " + make("dense_linear.h5", "--dense --filter linear") + " --against " + greens_file() + " --json");
+  const auto r =
+      run(stats + " " + make("dense_linear.h5", "--dense --filter linear") + " --against " + greens_file() + " --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   for (std::size_t p : level_objects(r.out)) {
     EXPECT_LT(json_number(r.out, "rms_error", p), 1e-15);
@@ -235,7 +245,8 @@ TEST(GfHier, DeterministicAndPipes) {
 
 TEST(GfHier, BadInputGetsAClearErrorAndNoOutput) {
   const std::string out = scratch("bad.h5");
-  expect_refusal(hier + " " + mesh_file() + " --epsilon 0.1 -o " + out, 1, "gf-hier needs dense Green's functions", out);
+  expect_refusal(hier + " " + mesh_file() + " --epsilon 0.1 -o " + out, 1, "gf-hier needs dense Green's functions",
+                 out);
   expect_refusal(hier + " " + greens_file() + " -o " + out, 2, "--epsilon is required", out);
   expect_refusal(hier + " " + greens_file() + " --dense --epsilon 0.1 -o " + out, 2, "--dense", out);
   expect_refusal(hier + " " + greens_file() + " --epsilon 0.1 --filter cubic -o " + out, 2, "filter", out);
@@ -283,7 +294,8 @@ TEST(GfHier, BadInputGetsAClearErrorAndNoOutput) {
   EXPECT_NE(r.err.find("no /hierarchy group"), std::string::npos) << r.err;
   // --against a different model.
   const std::string other_mesh = scratch("ico2b.mesh.h5"), other = scratch("ico2b.greens.h5");
-  ASSERT_EQ(run(tool("gf-subdivide") + " " + scratch("ico.obj") + " -l 2 --fix lowest:0.3 -q -o " + other_mesh).exit_code, 0);
+  ASSERT_EQ(
+      run(tool("gf-subdivide") + " " + scratch("ico.obj") + " -l 2 --fix lowest:0.3 -q -o " + other_mesh).exit_code, 0);
   ASSERT_EQ(run(pre + " " + other_mesh + " -q -o " + other).exit_code, 0);
   const auto r2 = run(stats + " " + make("sparse_005.h5", "--epsilon 0.05") + " --against " + other);
   EXPECT_EQ(r2.exit_code, 1);

@@ -26,7 +26,7 @@ namespace {
 
 struct Built {
   std::string mesh, greens, wavelet, sparse;
-  std::int32_t top = -1, fixed = -1;  // a free vertex at the top, a fixed one
+  std::int32_t top = -1, fixed = -1;         // a free vertex at the top, a fixed one
   std::vector<std::int32_t> free_by_height;  // free vertices, highest first
 };
 
@@ -49,7 +49,8 @@ const Built& built() {
     const formats::MeshFile m = formats::read_mesh_file(out.mesh);
     for (std::int64_t v = 0; v < m.mesh.num_vertices(); ++v)
       if (!m.support->fixed[v]) out.free_by_height.push_back(static_cast<std::int32_t>(v));
-    std::sort(out.free_by_height.begin(), out.free_by_height.end(), [&](int a, int c) { return m.mesh.V(a, 2) > m.mesh.V(c, 2); });
+    std::sort(out.free_by_height.begin(), out.free_by_height.end(),
+              [&](int a, int c) { return m.mesh.V(a, 2) > m.mesh.V(c, 2); });
     double best = -1e300;
     for (std::int64_t v = 0; v < m.mesh.num_vertices(); ++v) {
       if (m.support->fixed[v]) {
@@ -87,18 +88,26 @@ TEST(GfSimulate, StreamRepliesOneLinePerCommandAndSurvivesErrors) {
   int code = -1;
   const std::string out = stream(b.greens,
                                  "# a comment\n"
-                                 "displace " + t + " 0 0 -0.05\n"
-                                 "\n"
-                                 "solve\n"
-                                 "displacement " + t + "\n"
-                                 "displace " + f + " 0 0 1\n"
-                                 "bogus\n"
-                                 "traction 5 1 x 3\n"
-                                 "displacements\n"
-                                 "release " + t + "\n"
-                                 "solve\n"
-                                 "quit\n"
-                                 "solve\n",
+                                 "displace " +
+                                     t +
+                                     " 0 0 -0.05\n"
+                                     "\n"
+                                     "solve\n"
+                                     "displacement " +
+                                     t +
+                                     "\n"
+                                     "displace " +
+                                     f +
+                                     " 0 0 1\n"
+                                     "bogus\n"
+                                     "traction 5 1 x 3\n"
+                                     "displacements\n"
+                                     "release " +
+                                     t +
+                                     "\n"
+                                     "solve\n"
+                                     "quit\n"
+                                     "solve\n",
                                  &code);
   EXPECT_EQ(code, 0);
   const std::vector<std::string> l = lines_of(out);
@@ -125,10 +134,12 @@ TEST(GfSimulate, ScenarioWritesFramesXdmfAndObj) {
   gf::test::write_text(scen, "gravity 0 0 -0.1\nsolve\ndisplace " + t + " 0 0 -0.02\nsolve\ndisplace " + t +
                                  " 0 0 -0.04\nsolve\nrelease " + t + "\nprobe sphere 0 0 1.0 0.5\nsolve\n");
   const std::string out1 = scratch("poke1.frames.h5"), out2 = scratch("poke2.frames.h5"), objs = scratch("poke_obj");
-  auto r = run(tool("gf-simulate") + " " + b.greens + " --scenario " + scen + " -o " + out1 + " --no-timings --obj-frames " + objs);
+  auto r = run(tool("gf-simulate") + " " + b.greens + " --scenario " + scen + " -o " + out1 +
+               " --no-timings --obj-frames " + objs);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   // Same input, same bytes.
-  const std::string again = tool("gf-simulate") + " " + b.greens + " --scenario " + scen + " -o " + out2 + " --no-timings -q";
+  const std::string again =
+      tool("gf-simulate") + " " + b.greens + " --scenario " + scen + " -o " + out2 + " --no-timings -q";
   r = run(again);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_TRUE(r.err.empty()) << r.err;
@@ -155,14 +166,17 @@ TEST(GfSimulate, WaveletAndReferenceFramesEqualTheDenseFrames) {
   const Built& b = built();
   const std::string t = std::to_string(b.top);
   const std::string scen = scratch("mixed.txt");
-  gf::test::write_text(scen, "displace " + t + " 0.01 0 -0.03\nnormal " + std::to_string(b.free_by_height[5]) + " -0.01\ntraction " +
-                                 std::to_string(b.free_by_height[20]) + " 0 0.1 0\nsolve\n");
+  gf::test::write_text(scen, "displace " + t + " 0.01 0 -0.03\nnormal " + std::to_string(b.free_by_height[5]) +
+                                 " -0.01\ntraction " + std::to_string(b.free_by_height[20]) + " 0 0.1 0\nsolve\n");
   const std::string dense = scratch("mixed_dense.h5"), wave = scratch("mixed_wave.h5"), ref = scratch("mixed_ref.h5");
   const auto rd = run(tool("gf-simulate") + " " + b.greens + " --scenario " + scen + " -o " + dense + " -q");
   ASSERT_EQ(rd.exit_code, 0) << rd.err;
   ASSERT_EQ(run(tool("gf-simulate") + " " + b.wavelet + " --scenario " + scen + " -o " + wave + " -q").exit_code, 0);
-  ASSERT_EQ(run(tool("gf-simulate") + " " + b.greens + " --reference --scenario " + scen + " -o " + ref + " -q").exit_code, 0);
-  const auto d = formats::read_frames_file(dense), w = formats::read_frames_file(wave), x = formats::read_frames_file(ref);
+  ASSERT_EQ(
+      run(tool("gf-simulate") + " " + b.greens + " --reference --scenario " + scen + " -o " + ref + " -q").exit_code,
+      0);
+  const auto d = formats::read_frames_file(dense), w = formats::read_frames_file(wave),
+             x = formats::read_frames_file(ref);
   const Eigen::MatrixXd& u = x.frames[0].displacement;
   EXPECT_LT((d.frames[0].displacement - u).norm() / u.norm(), 1e-9);
   EXPECT_LT((w.frames[0].displacement - u).norm() / u.norm(), 1e-9);
@@ -190,10 +204,12 @@ TEST(GfSimulate, BadInputGivesAClearErrorAndNoOutput) {
   expect_failure(b.greens + " --scenario " + syntax + " -o " + out, "syntax.txt:3: 'displace' takes 4 arguments");
   const std::string fixed = scratch("fixed.txt");
   gf::test::write_text(fixed, "solve\ndisplace " + std::to_string(b.fixed) + " 0 0 0.1\nsolve\n");
-  expect_failure(b.greens + " --scenario " + fixed + " -o " + out, "fixed.txt:2: displace: vertex " + std::to_string(b.fixed) + " is fixed");
+  expect_failure(b.greens + " --scenario " + fixed + " -o " + out,
+                 "fixed.txt:2: displace: vertex " + std::to_string(b.fixed) + " is fixed");
   const std::string range = scratch("range.txt");
   gf::test::write_text(range, "force 99999 0 0 1\n");
-  expect_failure(b.greens + " --scenario " + range + " -o " + out, "range.txt:1: force: vertex 99999 is not in the mesh");
+  expect_failure(b.greens + " --scenario " + range + " -o " + out,
+                 "range.txt:1: force: vertex 99999 is not in the mesh");
   const std::string ok = scratch("ok.txt");
   gf::test::write_text(ok, "solve\n");
   expect_failure(b.mesh + " --scenario " + ok + " -o " + out, "is not a model");
@@ -221,7 +237,8 @@ TEST(GfSimulate, DegradationFlagsAndLevelOfDetail) {
   gf::test::write_text(path, scen);
   const std::string out1 = scratch("degrade1.frames.h5");
   const std::string cmd = tool("gf-simulate") + " " + hier + " --scenario " + path +
-                          " --budget-us 50 --flops-per-us 2000 --degrade graded --blend-frames 3 --no-timings -q -o " + out1;
+                          " --budget-us 50 --flops-per-us 2000 --degrade graded --blend-frames 3 --no-timings -q -o " +
+                          out1;
   r = run(cmd);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string first = sha256_file_hex(out1);
@@ -234,16 +251,20 @@ TEST(GfSimulate, DegradationFlagsAndLevelOfDetail) {
   EXPECT_LT(f.frames.back().level, 2);
   // Level of detail: the OBJ frames drawn from level 0 differ from the full solution's.
   const std::string full = scratch("lod_full"), coarse = scratch("lod_l0");
-  ASSERT_EQ(run(tool("gf-simulate") + " " + b.sparse + " --scenario " + path + " -q -o " + scratch("lod1.frames.h5") + " --obj-frames " + full).exit_code, 0);
-  r = run(tool("gf-simulate") + " " + b.sparse + " --scenario " + path + " -q -o " + scratch("lod2.frames.h5") + " --obj-frames " + coarse +
-          " --detail-level 0");
+  ASSERT_EQ(run(tool("gf-simulate") + " " + b.sparse + " --scenario " + path + " -q -o " + scratch("lod1.frames.h5") +
+                " --obj-frames " + full)
+                .exit_code,
+            0);
+  r = run(tool("gf-simulate") + " " + b.sparse + " --scenario " + path + " -q -o " + scratch("lod2.frames.h5") +
+          " --obj-frames " + coarse + " --detail-level 0");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(gf::test::read_text(full + "/frame_000005.obj"), gf::test::read_text(coarse + "/frame_000005.obj"));
-  r = run(tool("gf-simulate") + " " + b.sparse + " --scenario " + path + " -q -o " + scratch("lod3.frames.h5") + " --obj-frames " + coarse +
-          " --detail-level 9");
+  r = run(tool("gf-simulate") + " " + b.sparse + " --scenario " + path + " -q -o " + scratch("lod3.frames.h5") +
+          " --obj-frames " + coarse + " --detail-level 9");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("--detail-level 9 is outside 0..2"), std::string::npos) << r.err;
-  r = run(tool("gf-simulate") + " " + hier + " --scenario " + path + " -q -o " + scratch("lod4.frames.h5") + " --degrade sideways");
+  r = run(tool("gf-simulate") + " " + hier + " --scenario " + path + " -q -o " + scratch("lod4.frames.h5") +
+          " --degrade sideways");
   EXPECT_EQ(r.exit_code, 2);
 }
 
@@ -252,13 +273,15 @@ TEST(GfSimulate, DegradationFlagsAndLevelOfDetail) {
 TEST(ScenarioRunner, RecordsTheFramesTheToolWrites) {
   const Built& b = built();
   const std::string t = std::to_string(b.top);
-  const std::string text = "# poke\ndisplace " + t + " 0 0 -0.02\nsolve\n\ndisplace " + t + " 0 0 -0.04\nsolve\nquit\nsolve\n";
+  const std::string text =
+      "# poke\ndisplace " + t + " 0 0 -0.02\nsolve\n\ndisplace " + t + " 0 0 -0.04\nsolve\nquit\nsolve\n";
   const std::vector<ScenarioLine> lines = parse_scenario(text, "poke.txt");
   ASSERT_EQ(lines.size(), 6u);
   EXPECT_EQ(lines[0].number, 2);
   EXPECT_EQ(lines[3].number, 6);
   Simulator sim(load_greens_operator(b.greens));
-  const ScenarioRun recorded = run_scenario(sim, lines, {.name = "poke.txt", .tractions = false, .blend_frames = 0, .detail_level = 1});
+  const ScenarioRun recorded =
+      run_scenario(sim, lines, {.name = "poke.txt", .tractions = false, .blend_frames = 0, .detail_level = 1});
   ASSERT_EQ(recorded.frames.size(), 2u) << "quit ends the run";
   EXPECT_EQ(recorded.frames[1].line, 6);
   EXPECT_NEAR(recorded.frames[1].displacement(b.top, 2), -0.04, 1e-15);
@@ -284,20 +307,22 @@ TEST(ScenarioRunner, NamesTheLineOfAnError) {
     EXPECT_EQ(std::string(e.what()).rfind("s.txt:3: 'displace' takes 4 arguments", 0), 0u) << e.what();
   }
   Simulator sim(load_greens_operator(b.greens));
-  const std::vector<ScenarioLine> lines = parse_scenario("solve\ndisplace " + std::to_string(b.fixed) + " 0 0 0.1\n", "f.txt");
+  const std::vector<ScenarioLine> lines =
+      parse_scenario("solve\ndisplace " + std::to_string(b.fixed) + " 0 0 0.1\n", "f.txt");
   try {
     run_scenario(sim, lines, {.name = "f.txt"});
     ADD_FAILURE() << "no error";
   } catch (const Error& e) {
-    EXPECT_EQ(std::string(e.what()).rfind("f.txt:2: displace: vertex " + std::to_string(b.fixed) + " is fixed", 0), 0u) << e.what();
+    EXPECT_EQ(std::string(e.what()).rfind("f.txt:2: displace: vertex " + std::to_string(b.fixed) + " is fixed", 0), 0u)
+        << e.what();
   }
 }
 
 TEST(ScenarioRunner, StreamAnswersEveryLineUntilQuit) {
   const Built& b = built();
   Simulator sim(load_greens_operator(b.greens));
-  std::istringstream in("displace " + std::to_string(b.top) + " 0 0 -0.05\nsolve\nbogus\ndisplacement " + std::to_string(b.top) +
-                        "\nquit\nsolve\n");
+  std::istringstream in("displace " + std::to_string(b.top) + " 0 0 -0.05\nsolve\nbogus\ndisplacement " +
+                        std::to_string(b.top) + "\nquit\nsolve\n");
   std::FILE* out = std::tmpfile();
   ASSERT_NE(out, nullptr);
   EXPECT_EQ(run_stream(sim, in, out), 5) << "the line after quit is not read";

@@ -65,8 +65,14 @@ TEST(GfSubdivide, PipesThroughStdinAndStdout) {
 TEST(GfSubdivide, SameInputSameBytes) {
   const std::string in = write_shape("torus.obj", make_torus(2, 0.6, 10, 6));
   const std::string a = scratch("det_a.h5"), b = scratch("det_b.h5");
-  ASSERT_EQ(run("cd " + test::scratch_dir() + " && " + sub + " torus.obj -l 2 --fix 'x<-1.5' -o det.h5 && mv det.h5 det_a.h5").exit_code, 0);
-  ASSERT_EQ(run("sleep 1; cd " + test::scratch_dir() + " && " + sub + " torus.obj -l 2 --fix 'x<-1.5' -o det.h5 && mv det.h5 det_b.h5").exit_code, 0);
+  ASSERT_EQ(
+      run("cd " + test::scratch_dir() + " && " + sub + " torus.obj -l 2 --fix 'x<-1.5' -o det.h5 && mv det.h5 det_a.h5")
+          .exit_code,
+      0);
+  ASSERT_EQ(run("sleep 1; cd " + test::scratch_dir() + " && " + sub +
+                " torus.obj -l 2 --fix 'x<-1.5' -o det.h5 && mv det.h5 det_b.h5")
+                .exit_code,
+            0);
   EXPECT_EQ(test::read_text(a), test::read_text(b));
   (void)in;
 }
@@ -105,8 +111,9 @@ TEST(GfSubdivide, SupportPredicates) {
   const std::string ico = write_shape("ico_sup.obj", make_icosphere(2));
   const std::string out = scratch("sup.h5");
   test::write_text(scratch("idx.txt"), "# fixed vertices\n0, 1\n2 3\n");
-  for (const std::string& pred : std::vector<std::string>{"'z<-0.5'", "lowest:0.2", "highest:0.1,x", "box:-1,-1,-1,1,1,-0.6",
-                                 "sphere:0,0,-1,0.5", "file:" + scratch("idx.txt")}) {
+  for (const std::string& pred :
+       std::vector<std::string>{"'z<-0.5'", "lowest:0.2", "highest:0.1,x", "box:-1,-1,-1,1,1,-0.6", "sphere:0,0,-1,0.5",
+                                "file:" + scratch("idx.txt")}) {
     const auto r = run(sub + " " + ico + " -l 1 --fix " + pred + " -o " + out);
     ASSERT_EQ(r.exit_code, 0) << pred << r.err;
     const auto m = formats::read_mesh_file(out);
@@ -132,7 +139,8 @@ TEST(GfSubdivide, VersionAndHelp) {
 TEST(GfSubdivide, FitsAScanAndRecordsTheReport) {
   // A bumpy, finely refined sphere stands in for a scan (always available).
   TriMesh scan = make_icosphere(4);
-  for (Eigen::Index i = 0; i < scan.V.rows(); ++i) scan.V.row(i) *= 1.0 + 0.05 * std::sin(3 * scan.V(i, 0)) * std::cos(2 * scan.V(i, 1));
+  for (Eigen::Index i = 0; i < scan.V.rows(); ++i)
+    scan.V.row(i) *= 1.0 + 0.05 * std::sin(3 * scan.V(i, 0)) * std::cos(2 * scan.V(i, 1));
   const std::string in = write_shape("scan.obj", scan), out = scratch("scan_fit.h5");
   const auto r = run(sub + " " + in + " --fit --base-vertices 42 --levels 2 --fix lowest:0.1 -o " + out);
   ASSERT_EQ(r.exit_code, 0) << r.err;

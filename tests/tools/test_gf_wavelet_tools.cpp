@@ -4,12 +4,12 @@
 // computation, quantisation, determinism, refusals.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
-#include <sstream>
 #include <map>
+#include <sstream>
 #include <tuple>
-#include <algorithm>
 
 #include <fmt/core.h>
 
@@ -17,13 +17,13 @@
 #include "formats/sparse_greens_file.h"
 #include "formats/wavelet_greens_file.h"
 #include "gf/core/error.h"
-#include "gf/mesh/mesh_io.h"
-#include "gf/studies/model_stats.h"
 #include "gf/core/sha256.h"
+#include "gf/mesh/mesh_io.h"
 #include "gf/mesh/shapes.h"
+#include "gf/studies/model_stats.h"
 #include "gf/wavelets/wavelet_greens.h"
-#include "test_support.h"
 #include "sphere_models.h"
+#include "test_support.h"
 
 using namespace gf;
 using gf::test::run;
@@ -159,7 +159,8 @@ TEST(GfStats, ErrorsAndCompressionEqualDirectComputation) {
     EXPECT_TRUE(r.err.empty()) << "no messages without need";
 
     // Direct: threshold the free-free block with the library's single-domain functions.
-    const SurfaceWaveletTransform Wf(dense.mesh.mesh, dense.mesh.support->free_domain(), wavelet_scheme_from_string(scheme));
+    const SurfaceWaveletTransform Wf(dense.mesh.mesh, dense.mesh.support->free_domain(),
+                                     wavelet_scheme_from_string(scheme));
     ThresholdStats st;
     const SparseBlockColumns S = threshold_columns(Wf, ff, 0.05, &st);
     const auto sp = formats::read_sparse_greens_file(s);
@@ -182,7 +183,8 @@ TEST(GfStats, ErrorsAndCompressionEqualDirectComputation) {
 }
 
 TEST(GfThreshold, CompressionGrowsWithEpsilonAndLevelZeroIsAlwaysKept) {
-  const auto r = run(stats + " " + greens_file() + " --sweep --epsilons 0,0.01,0.05,0.1,0.2,0.5,1 --schemes lifted-linear,linear");
+  const auto r =
+      run(stats + " " + greens_file() + " --sweep --epsilons 0,0.01,0.05,0.1,0.2,0.5,1 --schemes lifted-linear,linear");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   std::istringstream in(r.out);
   std::string line;
@@ -201,7 +203,8 @@ TEST(GfThreshold, CompressionGrowsWithEpsilonAndLevelZeroIsAlwaysKept) {
   EXPECT_EQ(rows, 14);
   for (const auto& [scheme, v] : by_scheme) {
     EXPECT_EQ(v.front().second, 1.0) << scheme << ": eps 0 keeps everything";
-    for (std::size_t i = 1; i < v.size(); ++i) EXPECT_GE(v[i].second, v[i - 1].second) << scheme << " eps " << v[i].first;
+    for (std::size_t i = 1; i < v.size(); ++i)
+      EXPECT_GE(v[i].second, v[i - 1].second) << scheme << " eps " << v[i].first;
     EXPECT_GT(v.back().second, 3.0) << scheme;
   }
   // Level 0 is never dropped, even at a huge eps: every level-0 row in every column.
@@ -228,8 +231,9 @@ TEST(GfThreshold, QuantisationAddsABoundedErrorAndShrinksTheFile) {
   auto figures = [&](const std::string& s) {
     const auto r = run(stats + " " + s + " --against " + greens_file() + " --json");
     EXPECT_EQ(r.exit_code, 0) << r.err;
-    return std::make_tuple(json_number(r.out, "rms_error"), json_number(r.out, "max_error"), json_number(r.out, "file_bytes"),
-                           json_number(r.out, "kept_blocks"), json_number(r.out, "quantize_bits"));
+    return std::make_tuple(json_number(r.out, "rms_error"), json_number(r.out, "max_error"),
+                           json_number(r.out, "file_bytes"), json_number(r.out, "kept_blocks"),
+                           json_number(r.out, "quantize_bits"));
   };
   const auto [rms32, max32, bytes32, kept32, bits32] = figures(f32);
   const auto [rms16, max16, bytes16, kept16, bits16] = figures(q16);
@@ -296,11 +300,13 @@ TEST(GfStats, SummariesOfEveryKind) {
   for (const std::string& f : {mesh, greens_file(), wavelet_file("linear"), sparse_file("linear", "0.1")}) {
     const auto r = run(stats + " " + f);
     ASSERT_EQ(r.exit_code, 0) << f << ": " << r.err;
-    EXPECT_NE(r.out.find("level  vertices       new      free  new free     fixed new fixed"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("level  vertices       new      free  new free     fixed new fixed"), std::string::npos)
+        << r.out;
     EXPECT_NE(r.out.find("dense free-free GFs:"), std::string::npos) << r.out;
     const auto j = run(stats + " " + f + " --json");
     ASSERT_EQ(j.exit_code, 0) << j.err;
-    for (const char* key : {"rms_error", "max_error", "compression", "kept_blocks", "dense_blocks", "epsilon", "scheme", "file_bytes"})
+    for (const char* key :
+         {"rms_error", "max_error", "compression", "kept_blocks", "dense_blocks", "epsilon", "scheme", "file_bytes"})
       EXPECT_NE(j.out.find("\"" + std::string(key) + "\": "), std::string::npos) << key << " in " << j.out;
     EXPECT_EQ(j.out.back(), '\n');
   }
@@ -319,10 +325,13 @@ TEST(GfWaveletTools, BadInputGetsAClearErrorAndNoOutput) {
   const std::string mesh = scratch("ico2.mesh.h5");
   greens_file();
   // Wrong kinds.
-  expect_refusal(thr + " " + mesh + " --epsilon 0.1 -o " + out, 1, "is a 'gf-mesh' file, but a 'gf-wavelet-greens' file is needed", out);
-  expect_refusal(thr + " " + greens_file() + " --epsilon 0.1 -o " + out, 1, "is a 'gf-greens' file, but a 'gf-wavelet-greens'", out);
+  expect_refusal(thr + " " + mesh + " --epsilon 0.1 -o " + out, 1,
+                 "is a 'gf-mesh' file, but a 'gf-wavelet-greens' file is needed", out);
+  expect_refusal(thr + " " + greens_file() + " --epsilon 0.1 -o " + out, 1,
+                 "is a 'gf-greens' file, but a 'gf-wavelet-greens'", out);
   expect_refusal(wav + " " + mesh + " -o " + out, 1, "is a 'gf-mesh' file, but a 'gf-greens' file is needed", out);
-  expect_refusal(stats + " " + mesh + " --against " + greens_file(), 1, "--against needs a 'gf-sparse-greens' file", out);
+  expect_refusal(stats + " " + mesh + " --against " + greens_file(), 1, "--against needs a 'gf-sparse-greens' file",
+                 out);
   expect_refusal(stats + " " + sparse_file("linear", "0.1") + " --against " + mesh, 1, "is a 'gf-mesh' file", out);
   expect_refusal(stats + " " + mesh + " --sweep", 1, "is a 'gf-mesh' file, but a 'gf-greens' file is needed", out);
   // Bad values.
@@ -346,8 +355,9 @@ TEST(GfWaveletTools, BadInputGetsAClearErrorAndNoOutput) {
   expect_refusal(thr + " " + wcut + " --epsilon 0.1 -o " + out, 1, "truncated.wavelet.h5", out);
   // A dense file of another model.
   const std::string other = "tests/golden/precompute_icosahedron_L1.h5";
-  expect_refusal("cd " + test::source_path("") + " && " + stats + " " + sparse_file("linear", "0.1") + " --against " + other, 1,
-                 "not the Green's functions of", out);
+  expect_refusal(
+      "cd " + test::source_path("") + " && " + stats + " " + sparse_file("linear", "0.1") + " --against " + other, 1,
+      "not the Green's functions of", out);
 }
 
 TEST(WaveletGreensLibrary, MergeSplitAndFiguresAgree) {
@@ -370,7 +380,8 @@ TEST(WaveletGreensLibrary, MergeSplitAndFiguresAgree) {
   const auto fc = free_columns(dense.column_vertices, *dense.mesh.support);
   const GreensFigures g = compare_with_dense(W, S, dense.xi, fc);
   const Eigen::Index nf = 3 * dense.num_free;
-  EXPECT_NEAR(g.fixed_rows.rms_error, rms_error(dense.xi.bottomRows(dense.xi.rows() - nf), hat.bottomRows(hat.rows() - nf)), 1e-14);
+  EXPECT_NEAR(g.fixed_rows.rms_error,
+              rms_error(dense.xi.bottomRows(dense.xi.rows() - nf), hat.bottomRows(hat.rows() - nf)), 1e-14);
   EXPECT_NEAR(g.free_free.rms_error, rms_error(dense.xi.topRows(nf), hat.topRows(nf)), 1e-14);
   EXPECT_THROW(threshold_greens(W, wxi, domain_reference_maxima(dense.xi, dense.num_free), -1), UsageError);
   EXPECT_THROW(quantise_greens(S, 5), UsageError);
@@ -378,5 +389,6 @@ TEST(WaveletGreensLibrary, MergeSplitAndFiguresAgree) {
   ModelStats ms;
   set_mesh_stats(ms, dense.mesh.mesh, &*dense.mesh.support);
   EXPECT_EQ(ms.vertices, 162);
-  EXPECT_DOUBLE_EQ(dense_free_free_float32_bytes(ms), 36.0 * static_cast<double>(dense.num_free) * static_cast<double>(dense.num_free));
+  EXPECT_DOUBLE_EQ(dense_free_free_float32_bytes(ms),
+                   36.0 * static_cast<double>(dense.num_free) * static_cast<double>(dense.num_free));
 }

@@ -2,8 +2,8 @@
 // no temporary file: while computing (nothing written yet) and while writing (the signal lands
 // when the temporary file has appeared), for gf-simulate --scenario (a frames file with its XDMF
 // sidecar) and gf-precompute.
-#include <gtest/gtest.h>
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -37,9 +37,10 @@ const Model& model() {
     out.mesh3 = scratch("s3.mesh.h5");
     out.scenario = scratch("long.txt");
     const std::string ico = gf::test::source_path("examples/icosahedron.obj");
-    for (const std::string& cmd : {tool("gf-subdivide") + " " + ico + " --levels 2 --fix lowest:0.2 -q -o " + out.mesh2,
-                                   tool("gf-precompute") + " " + out.mesh2 + " -q -o " + out.greens2,
-                                   tool("gf-subdivide") + " " + ico + " --levels 3 --fix lowest:0.15 -q -o " + out.mesh3}) {
+    for (const std::string& cmd :
+         {tool("gf-subdivide") + " " + ico + " --levels 2 --fix lowest:0.2 -q -o " + out.mesh2,
+          tool("gf-precompute") + " " + out.mesh2 + " -q -o " + out.greens2,
+          tool("gf-subdivide") + " " + ico + " --levels 3 --fix lowest:0.15 -q -o " + out.mesh3}) {
       const auto r = run(cmd);
       if (r.exit_code != 0) throw std::runtime_error(cmd + ": " + r.err);
     }
@@ -74,7 +75,8 @@ struct Outcome {
 
 // Starts `argv` with stdout/stderr to /dev/null; sends `sig` after `delay` (computing) or as soon
 // as a temporary file appears in `dir` (writing); waits for the process.
-Outcome interrupt(const std::vector<std::string>& argv, const std::string& dir, int sig, When when, double delay = 0.3) {
+Outcome interrupt(const std::vector<std::string>& argv, const std::string& dir, int sig, When when,
+                  double delay = 0.3) {
   const pid_t pid = ::fork();
   if (pid == 0) {
     std::vector<char*> args;
@@ -130,15 +132,19 @@ TEST(Hardening, SigintAndSigtermDuringGfSimulateLeaveNoOutput) {
   int k = 0;
   for (int sig : {SIGINT, SIGTERM}) {
     for (When when : {When::computing, When::writing}) {
-      SCOPED_TRACE(std::string(sig == SIGINT ? "SIGINT" : "SIGTERM") + (when == When::computing ? " computing" : " writing"));
+      SCOPED_TRACE(std::string(sig == SIGINT ? "SIGINT" : "SIGTERM") +
+                   (when == When::computing ? " computing" : " writing"));
       const std::string dir = fresh_dir("sim" + std::to_string(k++));
-      const Outcome o = interrupt({bin("gf-simulate"), m.greens2, "--scenario", m.scenario, "-q", "-o", dir + "/run.frames.h5"}, dir,
-                                  sig, when, 0.2);
-      ASSERT_TRUE(o.signalled) << "the run finished before the signal (" << o.seconds << " s): make the scenario longer";
+      const Outcome o =
+          interrupt({bin("gf-simulate"), m.greens2, "--scenario", m.scenario, "-q", "-o", dir + "/run.frames.h5"}, dir,
+                    sig, when, 0.2);
+      ASSERT_TRUE(o.signalled) << "the run finished before the signal (" << o.seconds
+                               << " s): make the scenario longer";
       if (when == When::writing) {
         EXPECT_TRUE(o.saw_temporary);
       }
-      EXPECT_TRUE(entries(dir).empty()) << entries(dir).size() << " files left, e.g. " << (entries(dir).empty() ? "" : entries(dir)[0]);
+      EXPECT_TRUE(entries(dir).empty()) << entries(dir).size() << " files left, e.g. "
+                                        << (entries(dir).empty() ? "" : entries(dir)[0]);
     }
   }
 }
@@ -149,14 +155,16 @@ TEST(Hardening, SigintAndSigtermDuringGfPrecomputeLeaveNoOutput) {
   for (int sig : {SIGINT, SIGTERM}) {
     SCOPED_TRACE(sig == SIGINT ? "SIGINT" : "SIGTERM");
     const std::string dir = fresh_dir("pre" + std::to_string(k++));
-    const Outcome o = interrupt({bin("gf-precompute"), m.mesh3, "-q", "-o", dir + "/m.greens.h5"}, dir, sig, When::computing, 0.3);
+    const Outcome o =
+        interrupt({bin("gf-precompute"), m.mesh3, "-q", "-o", dir + "/m.greens.h5"}, dir, sig, When::computing, 0.3);
     ASSERT_TRUE(o.signalled) << "gf-precompute finished before the signal (" << o.seconds << " s)";
     EXPECT_TRUE(entries(dir).empty());
   }
   // While writing: the 642-vertex GF file takes a few tens of milliseconds; the signal lands as
   // soon as the temporary file shows.
   const std::string dir = fresh_dir("prew");
-  const Outcome o = interrupt({bin("gf-precompute"), m.mesh3, "-q", "-o", dir + "/m.greens.h5"}, dir, SIGTERM, When::writing);
+  const Outcome o =
+      interrupt({bin("gf-precompute"), m.mesh3, "-q", "-o", dir + "/m.greens.h5"}, dir, SIGTERM, When::writing);
   if (o.signalled) {
     EXPECT_TRUE(o.saw_temporary);
     EXPECT_TRUE(entries(dir).empty());

@@ -65,11 +65,12 @@ class MakefileModels : public ::testing::Test {
 
 TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNothing) {
   const std::string out = scratch("paper-models");
-  const std::string make = "make -C '" GF_SOURCE_DIR "' -f Makefile.models BUILD='" GF_BINARY_DIR "' OUT='" + out +
-                           "' RESULTS='" + out + "/RESULTS.md' PROCEDURAL=icosahedron2 SCAN_MODELS= FAMILIES= "
-                           "FIG17_MODELS=icosahedron2 'FIG17_EPSILONS=0 0.05 0.2' SWEEP_EPSILONS=0,0.01,0.05,0.2 "
-                           "TABLE3_BENCH= HIER=yes HIER_MODELS=icosahedron2 HIER_EPSILONS=0.05 HIER_SCHEMES=lifted-linear "
-                           "'PICTURE=+W320 +H180 +A0.3' ";
+  const std::string make =
+      "make -C '" GF_SOURCE_DIR "' -f Makefile.models BUILD='" GF_BINARY_DIR "' OUT='" + out + "' RESULTS='" + out +
+      "/RESULTS.md' PROCEDURAL=icosahedron2 SCAN_MODELS= FAMILIES= "
+      "FIG17_MODELS=icosahedron2 'FIG17_EPSILONS=0 0.05 0.2' SWEEP_EPSILONS=0,0.01,0.05,0.2 "
+      "TABLE3_BENCH= HIER=yes HIER_MODELS=icosahedron2 HIER_EPSILONS=0.05 HIER_SCHEMES=lifted-linear "
+      "'PICTURE=+W320 +H180 +A0.3' ";
   const auto t0 = std::chrono::steady_clock::now();
   const auto r = run(make + "-j2 paper");
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -77,12 +78,12 @@ TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNo
   RecordProperty("seconds", std::to_string(seconds));
 
   const std::string p = out + "/paper/";
-  for (const std::string f : {"table1.csv", "table2.csv", "table3.csv", "machine.json", "fig14-icosahedron2.csv",
-                              "fig15-icosahedron2.csv", "fig17-icosahedron2.csv", "icosahedron2/sweep.csv",
-                              "icosahedron2/stats.json", "icosahedron2/poke.frames.h5"})
+  for (const std::string f :
+       {"table1.csv", "table2.csv", "table3.csv", "machine.json", "fig14-icosahedron2.csv", "fig15-icosahedron2.csv",
+        "fig17-icosahedron2.csv", "icosahedron2/sweep.csv", "icosahedron2/stats.json", "icosahedron2/poke.frames.h5"})
     EXPECT_TRUE(file_exists(p + f)) << f;
-  for (const std::string f : {"fig14-icosahedron2", "fig15-icosahedron2", "fig17-icosahedron2", "fig18-icosahedron2",
-                              "fig19-icosahedron2"}) {
+  for (const std::string f :
+       {"fig14-icosahedron2", "fig15-icosahedron2", "fig17-icosahedron2", "fig18-icosahedron2", "fig19-icosahedron2"}) {
     EXPECT_TRUE(is_png(p + f + ".png")) << f;
     EXPECT_NE(read_text(p + f + ".svg").find("<svg"), std::string::npos) << f;
   }

@@ -4,19 +4,19 @@
 // exactly predicted at every finer level; partition of unity and the integrals; column counts.
 #include <gtest/gtest.h>
 
-#include <cmath>
 #include <algorithm>
+#include <cmath>
 #include <map>
 
 #include <fmt/core.h>
 
-#include "gf/core/error.h"
 #include "gf/bem/bem_greens_functions.h"
-#include "gf/wavelets/hierarchical_greens.h"
+#include "gf/core/error.h"
 #include "gf/core/log.h"
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/shapes.h"
 #include "gf/mesh/support.h"
+#include "gf/wavelets/hierarchical_greens.h"
 #include "gf/wavelets/surface_wavelets.h"
 
 using namespace gf;
@@ -27,7 +27,7 @@ const HierarchicalFilter filters[] = {HierarchicalFilter::linear, HierarchicalFi
 struct Model {
   MultiresMesh mesh;
   Support support;
-  Eigen::MatrixXd xi;                           // Ξ[L]: free columns, rows in vertex order
+  Eigen::MatrixXd xi;                                     // Ξ[L]: free columns, rows in vertex order
   std::map<std::pair<int, int>, Eigen::MatrixXd> direct;  // (filter, l) -> response to traction_fields(l)
 };
 
@@ -55,10 +55,12 @@ const Model& model(int L) {
     }
   }
   req.specified.resize(3 * m.mesh.num_vertices(), cols);
-  for (std::size_t k = 0; k < fields.size(); ++k) req.specified.middleCols(slots[k].second, fields[k].cols()) = fields[k];
+  for (std::size_t k = 0; k < fields.size(); ++k)
+    req.specified.middleCols(slots[k].second, fields[k].cols()) = fields[k];
   GreensFunctions g = compute_greens_functions(m.mesh.finest_mesh(), m.support.fixed, Material{1.0, 0.3}, req);
   m.xi = std::move(g.xi);
-  for (std::size_t k = 0; k < fields.size(); ++k) m.direct[slots[k].first] = g.responses.middleCols(slots[k].second, fields[k].cols());
+  for (std::size_t k = 0; k < fields.size(); ++k)
+    m.direct[slots[k].first] = g.responses.middleCols(slots[k].second, fields[k].cols());
   return cache.emplace(L, std::move(m)).first->second;
 }
 
@@ -66,7 +68,8 @@ const Model& model(int L) {
 Eigen::MatrixXd times_basis(const Eigen::MatrixXd& xi, const Eigen::SparseMatrix<double>& B) {
   Eigen::MatrixXd out = Eigen::MatrixXd::Zero(xi.rows(), 3 * B.cols());
   for (Eigen::Index k = 0; k < B.outerSize(); ++k)
-    for (Eigen::SparseMatrix<double>::InnerIterator it(B, k); it; ++it) out.middleCols<3>(3 * k) += it.value() * xi.middleCols<3>(3 * it.row());
+    for (Eigen::SparseMatrix<double>::InnerIterator it(B, k); it; ++it)
+      out.middleCols<3>(3 * k) += it.value() * xi.middleCols<3>(3 * it.row());
   return out;
 }
 }  // namespace
@@ -86,7 +89,8 @@ TEST(HierarchicalGreens, DirectResponsesEqualTheRefinementRelation) {
         EXPECT_LT(rel, 1e-9) << "L " << L << ", " << to_string(filters[f]) << ", level " << l;
         EXPECT_GT(direct.cwiseAbs().maxCoeff(), 1e-3) << "non-trivial responses";
         // Level by level equals the product H_{l->L} at once.
-        EXPECT_LT((times_basis(m.xi, H.basis(l)) - refined).cwiseAbs().maxCoeff(), 1e-12 * refined.cwiseAbs().maxCoeff());
+        EXPECT_LT((times_basis(m.xi, H.basis(l)) - refined).cwiseAbs().maxCoeff(),
+                  1e-12 * refined.cwiseAbs().maxCoeff());
       }
     }
   }
@@ -97,7 +101,8 @@ TEST(HierarchicalGreens, BasisInterpolatesAndIsExactlyPredictedAtFinerLevels) {
   for (HierarchicalFilter f : filters) {
     const HierarchicalBasis H(m.mesh, m.support, f);
     EXPECT_EQ(H.domain(), m.support.free_domain());
-    const SurfaceWaveletTransform W(m.mesh, m.support.free_domain(), f == HierarchicalFilter::linear ? WaveletScheme::linear : WaveletScheme::butterfly);
+    const SurfaceWaveletTransform W(m.mesh, m.support.free_domain(),
+                                    f == HierarchicalFilter::linear ? WaveletScheme::linear : WaveletScheme::butterfly);
     for (int l = 0; l <= 3; ++l) {
       const Eigen::SparseMatrix<double> B = H.basis(l);
       ASSERT_EQ(B.rows(), H.size());
@@ -111,7 +116,8 @@ TEST(HierarchicalGreens, BasisInterpolatesAndIsExactlyPredictedAtFinerLevels) {
         Eigen::MatrixXd x(3 * H.size(), 1);
         for (Eigen::Index j = 0; j < H.size(); ++j) x.block<3, 1>(3 * j, 0).setConstant(D(j, k));
         W.forward(x);
-        EXPECT_LT(x.bottomRows(3 * (H.size() - H.count(l))).cwiseAbs().maxCoeff(), 1e-14) << "level " << l << " column " << k;
+        EXPECT_LT(x.bottomRows(3 * (H.size() - H.count(l))).cwiseAbs().maxCoeff(), 1e-14)
+            << "level " << l << " column " << k;
       }
       if (l < 3) {
         const Eigen::SparseMatrix<double>& h = H.refinement(l);
@@ -174,7 +180,9 @@ TEST(HierarchicalGreens, PartitionOfUnityAndIntegrals) {
     const double sum0 = H.integrals(0, a).sum();
     EXPECT_NEAR(sum0, c.dot(af), 1e-13 * area2);
     EXPECT_LT(sum0, area2 - 0.99 * a[orphan]) << "the orphan (and its descendants) lose coverage";
-    EXPECT_EQ(c[H.domain().size() > 0 ? std::find(H.domain().begin(), H.domain().end(), orphan) - H.domain().begin() : 0], 0.0);
+    EXPECT_EQ(
+        c[H.domain().size() > 0 ? std::find(H.domain().begin(), H.domain().end(), orphan) - H.domain().begin() : 0],
+        0.0);
     EXPECT_LT(c.minCoeff(), 1e-15) << "the orphan's own value is 0";
     EXPECT_NEAR(H.integrals(1, a).sum(), area2, 1e-13 * area2) << "no orphans above level 1";
   }

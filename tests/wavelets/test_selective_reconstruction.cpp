@@ -18,17 +18,15 @@
 #include "gf/core/error.h"
 #include "gf/core/log.h"
 #include "gf/mesh/loop_subdivide.h"
-#include "gf/wavelets/selective_reconstruction.h"
-#include "wavelet_fixtures.h"
 #include "gf/mesh/shapes.h"
 #include "gf/mesh/support.h"
+#include "gf/wavelets/selective_reconstruction.h"
+#include "wavelet_fixtures.h"
 
 using namespace gf;
 using namespace gf::test;
 
 namespace {
-
-
 
 std::vector<std::int32_t> shuffled(std::int64_t n, unsigned seed) {
   std::vector<std::int32_t> v(static_cast<std::size_t>(n));
@@ -54,7 +52,8 @@ TEST(SelectiveReconstruction, EqualsTheFullInverseAtEveryVertex) {
         SelectiveReconstruction R(W);
         R.set_coefficients(X);
         double worst = 0;
-        for (std::int32_t j : shuffled(W.size(), 3)) worst = std::max(worst, (R.block(j) - full.middleRows<3>(3 * j)).cwiseAbs().maxCoeff());
+        for (std::int32_t j : shuffled(W.size(), 3))
+          worst = std::max(worst, (R.block(j) - full.middleRows<3>(3 * j)).cwiseAbs().maxCoeff());
         EXPECT_LE(worst, tol) << what << ", random order";
         worst = 0;
         for (std::int64_t j = W.size() - 1; j >= 0; --j) {
@@ -73,12 +72,14 @@ TEST(SelectiveReconstruction, EqualsTheFullInverseAtEveryVertex) {
         F.set_coefficients(raw.data(), 1);
         ASSERT_EQ(F.columns(), 1);
         worst = 0;
-        for (std::int32_t j : shuffled(W.size(), 4)) worst = std::max(worst, (F.value(j) - full.block<3, 1>(3 * j, 1)).cwiseAbs().maxCoeff());
+        for (std::int32_t j : shuffled(W.size(), 4))
+          worst = std::max(worst, (F.value(j) - full.block<3, 1>(3 * j, 1)).cwiseAbs().maxCoeff());
         EXPECT_LE(worst, tol) << what << ", one column";
         // Two columns of a matrix through the stride form.
         F.set_coefficients(X.data() + W.rows(), 2, W.rows());
         worst = 0;
-        for (std::int32_t j : shuffled(W.size(), 5)) worst = std::max(worst, (F.value(j) - full.block(3 * j, 1, 3, 2)).cwiseAbs().maxCoeff());
+        for (std::int32_t j : shuffled(W.size(), 5))
+          worst = std::max(worst, (F.value(j) - full.block(3 * j, 1, 3, 2)).cwiseAbs().maxCoeff());
         EXPECT_LE(worst, tol) << what << ", strided columns";
       }
 }
@@ -92,7 +93,8 @@ TEST(SelectiveReconstruction, SparseThresholdedColumns) {
         const std::int64_t ncols = std::min<std::int64_t>(4, W.size());
         Eigen::MatrixXd X(W.rows(), 3 * ncols);
         for (std::int64_t j = 0; j < ncols; ++j) {
-          const Eigen::Vector3d c = m.mm.V.row(d.v[static_cast<std::size_t>(j * (W.size() - 1) / std::max<std::int64_t>(1, ncols - 1))]);
+          const Eigen::Vector3d c =
+              m.mm.V.row(d.v[static_cast<std::size_t>(j * (W.size() - 1) / std::max<std::int64_t>(1, ncols - 1))]);
           for (std::int64_t i = 0; i < W.size(); ++i) {
             const Eigen::Vector3d r = m.mm.V.row(d.v[static_cast<std::size_t>(i)]).transpose() - c;
             const double q = r.squaredNorm() + 0.01;
@@ -100,7 +102,9 @@ TEST(SelectiveReconstruction, SparseThresholdedColumns) {
           }
         }
         const SparseBlockColumns S = threshold_columns(W, X, 0.02);
-        if (d.name == "all") { EXPECT_LT(S.nnz(), W.size() * ncols) << "something was dropped"; }
+        if (d.name == "all") {
+          EXPECT_LT(S.nnz(), W.size() * ncols) << "something was dropped";
+        }
         const Eigen::MatrixXd full = reconstruct(W, S);
         SelectiveReconstruction R(W);
         for (std::int64_t j = 0; j < ncols; ++j) {
@@ -108,7 +112,8 @@ TEST(SelectiveReconstruction, SparseThresholdedColumns) {
           const auto col = full.middleCols<3>(3 * j);
           const double tol = 1e-12 * std::max(1.0, col.cwiseAbs().maxCoeff());
           double worst = 0;
-          for (std::int32_t i : shuffled(W.size(), static_cast<unsigned>(j))) worst = std::max(worst, (R.block(i) - col.middleRows<3>(3 * i)).cwiseAbs().maxCoeff());
+          for (std::int32_t i : shuffled(W.size(), static_cast<unsigned>(j)))
+            worst = std::max(worst, (R.block(i) - col.middleRows<3>(3 * i)).cwiseAbs().maxCoeff());
           EXPECT_LE(worst, tol) << m.name << ", " << d.name << ", " << to_string(s) << ", column " << j;
         }
       }

@@ -38,7 +38,8 @@ const std::vector<Case>& cases() {
   static const std::vector<Case> c = [] {
     set_verbosity(Verbosity::quiet);
     std::vector<Case> v;
-    for (auto [name, base, L] : {std::tuple{"icosahedron L3", make_icosahedron(), 3}, std::tuple{"double torus L2", make_double_torus(), 2}}) {
+    for (auto [name, base, L] :
+         {std::tuple{"icosahedron L3", make_icosahedron(), 3}, std::tuple{"double torus L2", make_double_torus(), 2}}) {
       MultiresMesh mm = loop_subdivide(base, L);
       const Support s = select_support(mm, {"lowest:0.25"}, name);
       v.push_back({name, std::move(mm), s.free_domain()});
@@ -168,7 +169,9 @@ TEST(Threshold, MatchesTheDefinitionAndIsMonotoneInEpsilon) {
         EXPECT_EQ(e.rms, rms_error(X, Y));
         EXPECT_EQ(e.max, max_error(X, Y));
         EXPECT_NEAR(compression(S), static_cast<double>(W.size() * ncols) / static_cast<double>(S.nnz()), 1e-12);
-        if (eps >= 1e-3 && eps <= 0.1) { EXPECT_GT(compression(S), 1.0) << c.name << ", " << to_string(s) << ", eps " << eps; }
+        if (eps >= 1e-3 && eps <= 0.1) {
+          EXPECT_GT(compression(S), 1.0) << c.name << ", " << to_string(s) << ", eps " << eps;
+        }
         EXPECT_GE(rms_error(X, Y), last_rms - 1e-12) << "fewer blocks, no smaller error (here)";
         last_rms = rms_error(X, Y);
       }
@@ -274,8 +277,12 @@ TEST(Threshold, QuantisedStorage) {
       RecordProperty(std::string(c.name) + " max " + std::to_string(bits) + " bits", std::to_string(e.max));
       // 16 bits adds nothing visible at eps = 1e-2; 8 bits (steps of 1/254 of the largest
       // coefficient) stays within a few times the thresholding error itself.
-      if (bits == 16) { EXPECT_LT(std::abs(e.rms - e0.rms), 1e-3 * e0.rms); }
-      if (bits == 8) { EXPECT_LT(e.rms, 5 * e0.rms + 1e-3); }
+      if (bits == 16) {
+        EXPECT_LT(std::abs(e.rms - e0.rms), 1e-3 * e0.rms);
+      }
+      if (bits == 8) {
+        EXPECT_LT(e.rms, 5 * e0.rms + 1e-3);
+      }
     }
     EXPECT_LT(std::abs(added[0]), std::abs(added[1]) + 1e-12);
     RecordProperty(std::string(c.name) + " rms float32", std::to_string(e0.rms));

@@ -28,12 +28,10 @@ using namespace gf::test;
 
 namespace {
 
-
-
 // §6 transcribed directly, on global vertex numbers and whole-mesh arrays, one level at a time:
 // the independent reference for the precomputed stencils (forward transform of one scalar field).
-Eigen::VectorXd reference_forward(const MultiresMesh& mm, const std::vector<std::int32_t>& domain, WaveletScheme s, LiftingIntegrals li,
-                                  const Eigen::VectorXd& x_local) {
+Eigen::VectorXd reference_forward(const MultiresMesh& mm, const std::vector<std::int32_t>& domain, WaveletScheme s,
+                                  LiftingIntegrals li, const Eigen::VectorXd& x_local) {
   const std::int64_t n = mm.num_vertices();
   const int L = mm.levels;
   std::vector<char> in(static_cast<std::size_t>(n), 0);
@@ -44,8 +42,10 @@ Eigen::VectorXd reference_forward(const MultiresMesh& mm, const std::vector<std:
   for (std::int32_t m : domain) {
     if (m < mm.num_base_vertices()) continue;
     const OddStencil& t = mm.stencil(m);
-    if (uses_butterfly(s) && t.has_butterfly() && D(t.a) && D(t.b) && D(t.c) && D(t.d) && D(t.e) && D(t.f) && D(t.g) && D(t.h)) {
-      pred[m] = {{t.a, 0.5}, {t.b, 0.5}, {t.c, 0.125}, {t.d, 0.125}, {t.e, -0.0625}, {t.f, -0.0625}, {t.g, -0.0625}, {t.h, -0.0625}};
+    if (uses_butterfly(s) && t.has_butterfly() && D(t.a) && D(t.b) && D(t.c) && D(t.d) && D(t.e) && D(t.f) && D(t.g) &&
+        D(t.h)) {
+      pred[m] = {{t.a, 0.5},     {t.b, 0.5},     {t.c, 0.125},   {t.d, 0.125},
+                 {t.e, -0.0625}, {t.f, -0.0625}, {t.g, -0.0625}, {t.h, -0.0625}};
     } else {
       const int k = D(t.a) + D(t.b);
       if (D(t.a)) pred[m].push_back({t.a, 1.0 / k});
@@ -98,9 +98,15 @@ TEST(Wavelets, DomainsCoverTheRequestedCases) {
     for (const Domain& d : ds) {
       ASSERT_FALSE(d.v.empty()) << m.name << ": " << d.name;
       const SurfaceWaveletTransform W(m.mm, d.v, WaveletScheme::linear);
-      if (d.name == "single base vertex") { EXPECT_EQ(W.level_counts()[0], 1) << m.name; }
-      if (d.name == "no base vertex") { EXPECT_EQ(W.level_counts()[0], 0) << m.name; }
-      if (d.name == "finest level only") { EXPECT_EQ(W.level_counts()[m.mm.levels - 1], 0) << m.name; }
+      if (d.name == "single base vertex") {
+        EXPECT_EQ(W.level_counts()[0], 1) << m.name;
+      }
+      if (d.name == "no base vertex") {
+        EXPECT_EQ(W.level_counts()[0], 0) << m.name;
+      }
+      if (d.name == "finest level only") {
+        EXPECT_EQ(W.level_counts()[m.mm.levels - 1], 0) << m.name;
+      }
       if (d.name == "holes" || d.name == "fixed (lowest quarter)" || d.name == "free (above the lowest quarter)") {
         for (int l = 0; l <= m.mm.levels; ++l) {  // a proper subset at every level
           EXPECT_GT(W.new_at_level(l), 0) << m.name << ": " << d.name << " level " << l;
@@ -147,7 +153,8 @@ TEST(Wavelets, MatchesADirectTranscriptionOfTheSpec) {
               yc[j] = Y(3 * j + c, 0);
             }
             const Eigen::VectorXd ref = reference_forward(m.mm, d.v, s, li, xc);
-            EXPECT_LT(rel(yc, ref), 1e-13) << m.name << ", " << d.name << ", " << to_string(s) << ", " << to_string(li) << ", component " << c;
+            EXPECT_LT(rel(yc, ref), 1e-13)
+                << m.name << ", " << d.name << ", " << to_string(s) << ", " << to_string(li) << ", component " << c;
           }
         }
 }
@@ -228,7 +235,8 @@ TEST(Wavelets, GeometricLiftingOnlyApproximatesZeroIntegral) {
     for (WaveletScheme s : {WaveletScheme::lifted_linear, WaveletScheme::lifted_butterfly}) {
       const SurfaceWaveletTransform W(m.mm, domains(m.mm)[0].v, s, LiftingIntegrals::geometric);
       double worst = 0;
-      for (std::int64_t j = W.level_counts()[0]; j < W.size(); ++j) worst = std::max(worst, std::abs(relative_moment(W, a, j)));
+      for (std::int64_t j = W.level_counts()[0]; j < W.size(); ++j)
+        worst = std::max(worst, std::abs(relative_moment(W, a, j)));
       EXPECT_GT(worst, 1e-6) << m.name << ", " << to_string(s);
       EXPECT_LT(worst, 0.35) << m.name << ", " << to_string(s);
       RecordProperty(m.name + " " + to_string(s) + " geometric worst relative moment", std::to_string(worst));
@@ -326,7 +334,9 @@ TEST(Wavelets, StencilsLevelsAndFlops) {
           ASSERT_LT(p.index[i], W.level_counts()[W.level(j) - 1]) << "predict from coarser vertices only";
           wsum += p.weight[i];
         }
-        if (p.size) { ASSERT_NEAR(wsum, 1.0, 1e-15); }
+        if (p.size) {
+          ASSERT_NEAR(wsum, 1.0, 1e-15);
+        }
         for (int i = 0; i < u.size; ++i) ASSERT_GT(u.weight[i], 0);
       }
       EXPECT_EQ(W.flops(), flops);
@@ -336,7 +346,8 @@ TEST(Wavelets, StencilsLevelsAndFlops) {
     std::swap(v[3], v[4]);
     EXPECT_THROW(SurfaceWaveletTransform(mm, v, WaveletScheme::linear), Error);
     EXPECT_THROW(SurfaceWaveletTransform(mm, {0, 0, 1}, WaveletScheme::linear), Error);
-    EXPECT_THROW(SurfaceWaveletTransform(mm, {0, static_cast<std::int32_t>(mm.num_vertices())}, WaveletScheme::linear), Error);
+    EXPECT_THROW(SurfaceWaveletTransform(mm, {0, static_cast<std::int32_t>(mm.num_vertices())}, WaveletScheme::linear),
+                 Error);
   }
 }
 

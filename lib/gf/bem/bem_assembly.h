@@ -23,8 +23,8 @@ namespace gf {
 
 struct BemAssemblyOptions {
   BemQuadrature quadrature;
-  int threads = 0;               // worker threads over collocation rows; 0 = all hardware threads
-  std::string progress_label;    // non-empty: a progress bar on stderr (tools)
+  int threads = 0;             // worker threads over collocation rows; 0 = all hardware threads
+  std::string progress_label;  // non-empty: a progress bar on stderr (tools)
 };
 
 // Throws gf::Error naming `name` unless the mesh can carry the BEM: face indices in range, every
@@ -37,7 +37,8 @@ struct BemMatrices {
   Eigen::MatrixXd H;  // 3n x 3n, dimensionless, diagonal blocks from the rigid-body condition
 };
 // G and H in physical units (for tests and diagnostics: the RBVP path never stores both).
-BemMatrices assemble_bem_matrices(const TriMesh& mesh, const Material& material, const BemAssemblyOptions& options = {});
+BemMatrices assemble_bem_matrices(const TriMesh& mesh, const Material& material,
+                                  const BemAssemblyOptions& options = {});
 
 // The reference boundary value problem A v = R vbar (docs/algorithms.md §2, §4), in E-scaled units:
 // every traction is divided by E, so G is assembled with E = 1 and A, R depend on the geometry
@@ -62,8 +63,8 @@ RbvpSystem assemble_rbvp(const TriMesh& mesh, const std::vector<std::uint8_t>& f
                          const RbvpRequest& request, const BemAssemblyOptions& options = {});
 
 // Bytes of the dense matrices assemble_rbvp allocates (A, r_columns, r_specified, per-thread rows).
-std::int64_t rbvp_assembly_bytes(std::int64_t num_vertices, std::int64_t num_r_column_nodes,
-                                 std::int64_t num_specified, int threads);
+std::int64_t rbvp_assembly_bytes(std::int64_t num_vertices, std::int64_t num_r_column_nodes, std::int64_t num_specified,
+                                 int threads);
 
 // Number of assembly worker threads `threads` resolves to (0 = hardware concurrency, at least 1).
 int resolve_threads(int threads);

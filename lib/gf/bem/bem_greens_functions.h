@@ -27,8 +27,8 @@ struct GreensOptions {
 // `specified` matrix of the wrong height. A support fixing every vertex is allowed (no free
 // columns; B then holds the support tractions of a clamped body).
 GreensFunctions compute_greens_functions(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed,
-                                       const Material& material, const GreensRequest& request = {},
-                                       const GreensOptions& options = {});
+                                         const Material& material, const GreensRequest& request = {},
+                                         const GreensOptions& options = {});
 
 // Memory the computation allocates, predicted before it allocates anything (so a tool can refuse
 // above a limit). The output matrices are the right-hand sides solved in place.
@@ -40,7 +40,7 @@ struct GreensMemory {
   std::int64_t total() const { return system_bytes + rhs_bytes + workspace_bytes + input_bytes; }
 };
 GreensMemory predict_greens_memory(std::int64_t num_vertices, std::int64_t num_fixed, GreensColumns columns,
-                                 std::int64_t num_specified, bool body_force, const GreensOptions& options = {});
+                                   std::int64_t num_specified, bool body_force, const GreensOptions& options = {});
 
 // The particular solution for a constant body force (docs/algorithms.md §4), scaled units (b / E):
 //   σp = -(b·x) I,  up = -(1 - 2ν) [(b·x) x - ½ |x|² b],  pp = -(b·x) n̄

@@ -25,20 +25,20 @@
 namespace gf {
 
 struct BemQuadrature {
-  int duffy_points = 8;        // Gauss–Legendre points per direction of the Duffy square (spec: >= 6)
-  double skinny_ratio = 1.5;   // split a touching triangle's opposite edge into pieces <= this x height
-  int max_fan_pieces = 64;     // cap on those pieces (needle triangles)
-  double near_factor = 2.0;    // subdivide when |x - centroid| < near_factor * diameter
-  int max_near_depth = 6;      // 1->4 levels at most (4^6 pieces)
+  int duffy_points = 8;       // Gauss–Legendre points per direction of the Duffy square (spec: >= 6)
+  double skinny_ratio = 1.5;  // split a touching triangle's opposite edge into pieces <= this x height
+  int max_fan_pieces = 64;    // cap on those pieces (needle triangles)
+  double near_factor = 2.0;   // subdivide when |x - centroid| < near_factor * diameter
+  int max_near_depth = 6;     // 1->4 levels at most (4^6 pieces)
 };
 
 // A triangle's geometry, computed once per assembly and shared by all collocation rows.
 struct BemTriangle {
   std::array<Eigen::Vector3d, 3> p;
-  Eigen::Vector3d normal;    // unit, (p1 - p0) x (p2 - p0) direction (outward for CCW faces)
+  Eigen::Vector3d normal;  // unit, (p1 - p0) x (p2 - p0) direction (outward for CCW faces)
   double area = 0;
   Eigen::Vector3d centroid;
-  double diameter = 0;       // longest edge
+  double diameter = 0;                        // longest edge
   std::array<Eigen::Vector3d, 7> far_points;  // 7-point rule nodes (barycentrics: seven_point_rule())
 };
 BemTriangle make_bem_triangle(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1, const Eigen::Vector3d& p2);

@@ -25,8 +25,8 @@ struct BoundaryConditions {
   // n x 3, by vertex: the traction (traction nodes; for normal_displacement nodes the tangential
   // traction, whose normal component is ignored) or the displacement (displacement nodes).
   Eigen::MatrixXd value;
-  Eigen::MatrixXd normal;            // n x 3: unit normals n_j of normal_displacement nodes (others ignored)
-  Eigen::VectorXd normal_value;      // n: n_j·u_j of normal_displacement nodes (others ignored)
+  Eigen::MatrixXd normal;        // n x 3: unit normals n_j of normal_displacement nodes (others ignored)
+  Eigen::VectorXd normal_value;  // n: n_j·u_j of normal_displacement nodes (others ignored)
   Eigen::Vector3d body_force = Eigen::Vector3d::Zero();
 
   // All nodes traction-free, nothing else: n nodes.

@@ -28,7 +28,7 @@ class DenseLU {
   }
 
   double norm_1() const { return norm_1_; }  // ||A||_1 before factoring
-  double rcond_1() const;                     // LAPACK dgecon estimate of 1 / cond_1(A)
+  double rcond_1() const;                    // LAPACK dgecon estimate of 1 / cond_1(A)
 
   // Flop counts (a multiply-add counts 2, docs/algorithms.md §0).
   static double factor_flops(double n) { return 2.0 / 3.0 * n * n * n; }

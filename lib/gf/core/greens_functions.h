@@ -43,13 +43,13 @@ struct GreensTimings {
 };
 
 struct GreensFunctions {
-  Material material;                       // E converts to physical units, see above
-  Eigen::MatrixXd xi;                      // 3n x 3c, block column c = ξ of node column_nodes[c]
+  Material material;   // E converts to physical units, see above
+  Eigen::MatrixXd xi;  // 3n x 3c, block column c = ξ of node column_nodes[c]
   std::vector<std::int32_t> column_nodes;
-  Eigen::MatrixXd body_force;              // 3n x 3 (B), or empty
+  Eigen::MatrixXd body_force;                                   // 3n x 3 (B), or empty
   Eigen::Vector3d body_force_origin = Eigen::Vector3d::Zero();  // origin of the particular solution
-  Eigen::MatrixXd responses;               // 3n x k, or empty
-  double rcond_1 = 0;                      // LAPACK estimate of 1 / cond_1(A), scaled units
+  Eigen::MatrixXd responses;                                    // 3n x k, or empty
+  double rcond_1 = 0;                                           // LAPACK estimate of 1 / cond_1(A), scaled units
   GreensTimings timings;
 };
 

@@ -1,9 +1,9 @@
 // Messages on stderr: notices (what a tool changed or decided for the user) and progress bars.
 // Data never goes to stderr and messages never go to stdout.
 #pragma once
+#include <fmt/core.h>
 #include <cstddef>
 #include <string>
-#include <fmt/core.h>
 
 namespace gf {
 

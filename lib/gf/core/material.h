@@ -14,7 +14,7 @@ struct Material {
   double poisson_ratio = 0.3;   // ν
 
   double shear_modulus() const { return youngs_modulus / (2.0 * (1.0 + poisson_ratio)); }  // μ
-  double lame_lambda() const {                                                            // λ
+  double lame_lambda() const {                                                             // λ
     return youngs_modulus * poisson_ratio / ((1.0 + poisson_ratio) * (1.0 - 2.0 * poisson_ratio));
   }
 };

@@ -12,9 +12,9 @@
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 
+#include "gf/core/tri_mesh.h"
 #include "gf/fem/fem_materials.h"
 #include "gf/fem/tet_mesh.h"
-#include "gf/core/tri_mesh.h"
 
 namespace gf {
 

@@ -25,9 +25,9 @@ class SparseCholesky {
   void solve_in_place(Eigen::MatrixXd& rhs) const;
 
   std::int64_t factor_nonzeros() const { return factor_nnz_; }  // nnz(L) (supernodal storage)
-  double factor_flops() const { return flops_; }               // CHOLMOD's count for LLᵀ
-  std::int64_t peak_bytes() const { return peak_bytes_; }      // CHOLMOD's peak memory use
-  double rcond() const { return rcond_; }                      // (min diag L / max diag L)², CHOLMOD's rough estimate
+  double factor_flops() const { return flops_; }                // CHOLMOD's count for LLᵀ
+  std::int64_t peak_bytes() const { return peak_bytes_; }       // CHOLMOD's peak memory use
+  double rcond() const { return rcond_; }                       // (min diag L / max diag L)², CHOLMOD's rough estimate
   const char* ordering() const { return ordering_; }
 
  private:

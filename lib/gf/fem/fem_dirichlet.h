@@ -31,7 +31,8 @@ class DirichletSolver {
   // f: num_dofs() x k loads (entries at constrained dofs only enter the reactions); ubar:
   // |D| x k prescribed values (or empty: zero). Outputs u (num_dofs() x k, prescribed values
   // included) and reactions (|D| x k).
-  void solve(const Eigen::MatrixXd& f, const Eigen::MatrixXd& ubar, Eigen::MatrixXd& u, Eigen::MatrixXd& reactions) const;
+  void solve(const Eigen::MatrixXd& f, const Eigen::MatrixXd& ubar, Eigen::MatrixXd& u,
+             Eigen::MatrixXd& reactions) const;
 
  private:
   std::vector<Eigen::Index> index_;  // dof -> position in U or in D

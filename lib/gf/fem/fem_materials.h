@@ -22,7 +22,7 @@ struct FemMaterial {
   // stress along i, ν_ij / E_i = ν_ji / E_j); G_xy, G_xz, G_yz.
   double ex = 1, ey = 1, ez = 1, nu_xy = 0.3, nu_xz = 0.3, nu_yz = 0.3, g_xy = 1, g_xz = 1, g_yz = 1;
 
-  Matrix6d elasticity() const;  // D
+  Matrix6d elasticity() const;   // D
   std::string describe() const;  // "isotropic E=.. nu=.." or "orthotropic Ex=.. ..."
 };
 
@@ -38,9 +38,9 @@ void validate_fem_material(const FemMaterial& m, const std::string& source);
 //   sphere:CX,CY,CZ,R         ball, inclusive (e.g. a stiff core)
 struct RegionPredicate {
   enum Kind { all, half_space, box, sphere } kind = all;
-  int axis = 0;             // half_space: 0, 1, 2 = x, y, z
+  int axis = 0;                         // half_space: 0, 1, 2 = x, y, z
   bool less = true, inclusive = false;  // half_space: <, <=, >, >=
-  double v[6] = {0, 0, 0, 0, 0, 0};  // half_space: v[0]; box: min, max; sphere: centre, radius
+  double v[6] = {0, 0, 0, 0, 0, 0};     // half_space: v[0]; box: min, max; sphere: centre, radius
   bool contains(const Eigen::Vector3d& x) const;
 };
 // Throws gf::UsageError naming `source` for bad syntax.
@@ -67,7 +67,9 @@ struct MaterialLayout {
 
   // Material index of a point: 0 = base, k = regions[k - 1].
   int material_at(const Eigen::Vector3d& x) const;
-  const FemMaterial& material(int index) const { return index == 0 ? base : regions[static_cast<std::size_t>(index - 1)].material; }
+  const FemMaterial& material(int index) const {
+    return index == 0 ? base : regions[static_cast<std::size_t>(index - 1)].material;
+  }
   int num_materials() const { return 1 + static_cast<int>(regions.size()); }
   bool homogeneous_isotropic() const { return regions.empty() && !base.orthotropic; }
 };

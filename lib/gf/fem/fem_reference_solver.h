@@ -23,9 +23,9 @@
 #include <string>
 
 #include "gf/core/boundary_conditions.h"
+#include "gf/core/tri_mesh.h"
 #include "gf/fem/fem_materials.h"
 #include "gf/fem/tet_mesh.h"
-#include "gf/core/tri_mesh.h"
 
 namespace gf {
 

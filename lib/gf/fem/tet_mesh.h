@@ -38,7 +38,7 @@ struct TetMesh {
   // 03, 13, 23, CalculiX's C3D10 order). Every tetrahedron has positive volume (corners 0-3 ordered
   // so that (x1 - x0) x (x2 - x0) . (x3 - x0) > 0).
   Eigen::Matrix<int, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> tets;
-  MatrixX3i surface_faces;                          // the input triangles (node indices = vertex indices)
+  MatrixX3i surface_faces;                           // the input triangles (node indices = vertex indices)
   std::vector<std::array<int, 3>> surface_face_mid;  // order 2: mid nodes of face edges (0,1), (1,2), (2,0)
 
   int num_nodes() const { return static_cast<int>(nodes.rows()); }

@@ -21,10 +21,10 @@
 #include <cstdint>
 #include <string>
 
+#include "gf/core/tri_mesh.h"
 #include "gf/mesh/closed_manifold.h"
 #include "gf/mesh/fit_report.h"
 #include "gf/mesh/multires_mesh.h"
-#include "gf/core/tri_mesh.h"
 
 namespace gf {
 

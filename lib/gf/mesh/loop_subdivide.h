@@ -8,8 +8,8 @@
 // (5/8 - (3/8 + 1/4 cos(2 pi / k))^2) / k (default; CGAL's Loop_subdivision uses it too) or
 // Warren's beta = 3/(8k) (k > 3), 3/16 (k = 3).
 #pragma once
-#include "gf/mesh/multires_mesh.h"
 #include "gf/core/tri_mesh.h"
+#include "gf/mesh/multires_mesh.h"
 
 namespace gf {
 

@@ -23,26 +23,26 @@ LoopWeights loop_weights_from_string(const std::string& s);  // "loop" | "warren
 // the edge in its two triangles; e, f the vertices across edges (a, c) and (b, c); g, h across
 // (a, d) and (b, d). -1 marks a vertex that does not exist (an open boundary).
 struct OddStencil {
-  std::int32_t a, b;           // parents (Linear prediction uses these)
-  std::int32_t c, d;           // weight 1/8
-  std::int32_t e, f, g, h;     // weight -1/16
+  std::int32_t a, b;        // parents (Linear prediction uses these)
+  std::int32_t c, d;        // weight 1/8
+  std::int32_t e, f, g, h;  // weight -1/16
   bool has_butterfly() const { return c >= 0 && d >= 0 && e >= 0 && f >= 0 && g >= 0 && h >= 0; }
 };
 
 struct MultiresMesh {
-  int levels = 0;                          // L: the finest level
-  MatrixX3d V;                             // n_L x 3 finest positions
-  std::vector<MatrixX3i> faces;            // faces[l]: connectivity of level l (4^l F_0 faces)
-  std::vector<std::int64_t> level_count;   // level_count[l] = n_l = |K(l)|
-  std::vector<OddStencil> odd;             // odd[i - n_0] for every vertex i >= n_0
-  MatrixX3d base_control;                  // n_0 x 3 positions of the input (control) mesh
+  int levels = 0;                         // L: the finest level
+  MatrixX3d V;                            // n_L x 3 finest positions
+  std::vector<MatrixX3i> faces;           // faces[l]: connectivity of level l (4^l F_0 faces)
+  std::vector<std::int64_t> level_count;  // level_count[l] = n_l = |K(l)|
+  std::vector<OddStencil> odd;            // odd[i - n_0] for every vertex i >= n_0
+  MatrixX3d base_control;                 // n_0 x 3 positions of the input (control) mesh
   LoopWeights weights = LoopWeights::loop;
 
   std::int64_t num_vertices() const { return V.rows(); }
   std::int64_t num_base_vertices() const { return level_count.front(); }
-  int level_of(std::int64_t v) const;      // the level at which v first appears
+  int level_of(std::int64_t v) const;  // the level at which v first appears
   const OddStencil& stencil(std::int64_t v) const { return odd[static_cast<std::size_t>(v - level_count[0])]; }
-  TriMesh level_mesh(int l) const;         // level-l connectivity over its n_l vertices (finest positions)
+  TriMesh level_mesh(int l) const;  // level-l connectivity over its n_l vertices (finest positions)
   TriMesh finest_mesh() const { return level_mesh(levels); }
   // I(l, v) for v in K(l): one third of the area of v's level-l triangles, finest positions (§6).
   Eigen::VectorXd nodal_areas(int l) const;

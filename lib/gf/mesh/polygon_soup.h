@@ -9,7 +9,7 @@
 namespace gf {
 
 struct PolygonSoup {
-  std::vector<std::array<double, 3>> points;     // file length units
+  std::vector<std::array<double, 3>> points;       // file length units
   std::vector<std::vector<std::size_t>> polygons;  // 0-based point indices, any count per polygon
 };
 

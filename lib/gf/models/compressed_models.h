@@ -38,7 +38,8 @@ struct SparseModelOptions {
 // dequantised values); with the kept / dense block counts of the free columns (eq. 72). The
 // result has no xi and no responses; its body force stays B~ = W B, in float64. Throws
 // gf::UsageError for quantize_bits not 0, 8 or 16 and for ε < 0 or not finite.
-formats::SparseGreensFile threshold_wavelet_model(const formats::WaveletGreensFile& wavelet, const SparseModelOptions& options);
+formats::SparseGreensFile threshold_wavelet_model(const formats::WaveletGreensFile& wavelet,
+                                                  const SparseModelOptions& options);
 
 // The dense GFs of an open gf-greens file, or of a gf-wavelet-greens file transformed back
 // (Ξ = W^-1 Ξ~, B = W^-1 B~, responses likewise), columns read. Throws gf::Error for any other

@@ -60,7 +60,8 @@ formats::GreensFile level_greens_file(const formats::HierGreensFile& h, int l);
 // each level against Ξ[l] computed from it by the refinement relation with the hierarchy's filter.
 // Sparse: W^-1 of the kept blocks; dense: the stored Ξ[l]. Throws gf::Error (naming
 // `against_name`) for another model, a level input of another filter or a coarser one.
-std::vector<GreensFigures> hierarchy_figures(const formats::HierGreensFile& h, const formats::GreensFile* against = nullptr,
+std::vector<GreensFigures> hierarchy_figures(const formats::HierGreensFile& h,
+                                             const formats::GreensFile* against = nullptr,
                                              const std::string& against_name = "");
 
 }  // namespace gf

@@ -31,8 +31,8 @@ struct BemDiscretisation {
 };
 
 struct FemDiscretisation {
-  TetMeshOptions tets;             // radius_edge_ratio_bound, max_volume_bound (TetGen -q, -a); order from `elements`
-  std::string tetgen_switches;     // as passed to TetGen
+  TetMeshOptions tets;          // radius_edge_ratio_bound, max_volume_bound (TetGen -q, -a); order from `elements`
+  std::string tetgen_switches;  // as passed to TetGen
   std::int64_t tetrahedra = 0, nodes = 0, dofs = 0, constrained_dofs = 0;
   double max_radius_edge_ratio = 0, min_dihedral_degrees = 0, volume = 0;  // the mesh's quality; volume in length³
   // Per material, base first: "NAME: DESCRIPTION (N tetrahedra)", NAME `base` or a region as the
@@ -44,7 +44,8 @@ struct FemDiscretisation {
 };
 
 // The record of a FEM run: its statistics, tetrahedral mesh options and reference modulus.
-FemDiscretisation fem_discretisation(const FemStatistics& stats, const TetMeshOptions& tets, double reference_youngs_modulus);
+FemDiscretisation fem_discretisation(const FemStatistics& stats, const TetMeshOptions& tets,
+                                     double reference_youngs_modulus);
 // One entry of FemDiscretisation::materials: a FemStatistics::material_descriptions entry
 // ("NAME: DESCRIPTION") and its tetrahedra.
 std::string fem_material_entry(const std::string& description, std::int64_t tetrahedra);

@@ -33,20 +33,20 @@ struct PrecomputeOptions {
   Material material{1.0, 0.3};  // the reference E (any pressure unit: the file is E-scaled) and ν
   PrecomputeMethod method = PrecomputeMethod::bem;
   GreensColumns columns = GreensColumns::free_nodes;
-  bool body_force = true;        // the body-force (gravity) sensitivity B
+  bool body_force = true;  // the body-force (gravity) sensitivity B
   // Given specified-value fields (3n x k, E-scaled, vertex order): their responses are stored too.
   Eigen::MatrixXd specified;
   // 0 <= level < L: only the 3 |K(level) ∩ free| hierarchical columns of that level, in the basis
   // of `filter` (columns must be free_nodes); -1 or L: the nodal columns (the normal run).
   int level = -1;
   HierarchicalFilter filter = HierarchicalFilter::linear;
-  bool float32 = false;          // store the GFs in float32
-  int threads = 0;               // assembly, LAPACK and solve threads (0: all cores)
+  bool float32 = false;  // store the GFs in float32
+  int threads = 0;       // assembly, LAPACK and solve threads (0: all cores)
   // Refuse a run predicted to need more than this (bytes); none: the machine's available memory.
   std::optional<std::int64_t> max_memory_bytes;
   std::string max_memory_name = "the memory limit";  // how messages name max_memory_bytes (a tool: its flag)
-  bool progress = false;         // progress bars on stderr
-  std::string name = "mesh";     // for messages: the mesh file
+  bool progress = false;                             // progress bars on stderr
+  std::string name = "mesh";                         // for messages: the mesh file
   // FEM only: the tetrahedral mesh; the base material (default: isotropic with `material`) and the
   // regions that override it (later ones win). Moduli in the unit of material.youngs_modulus.
   TetMeshOptions tets;

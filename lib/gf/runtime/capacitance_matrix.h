@@ -41,7 +41,8 @@ struct Constraint {
   int level = -1;
   int size() const { return normal_only ? 1 : 3; }
   bool same_as(const Constraint& o) const {
-    return vertex == o.vertex && level == o.level && normal_only == o.normal_only && (!normal_only || normal == o.normal);
+    return vertex == o.vertex && level == o.level && normal_only == o.normal_only &&
+           (!normal_only || normal == o.normal);
   }
 };
 
@@ -78,7 +79,7 @@ class CapacitanceMatrix {
   Eigen::MatrixXd solve(const Eigen::Ref<const Eigen::MatrixXd>& rhs) const { return inverse() * rhs; }
   Eigen::Block<const Eigen::MatrixXd> inverse() const { return inv_.topLeftCorner(m_, m_); }  // C^-1
   Eigen::Block<const Eigen::MatrixXd> matrix() const { return C_.topLeftCorner(m_, m_); }     // C
-  double condition_1() const;      // ||C||_1 ||C^-1||_1, exact (O(m^2))
+  double condition_1() const;  // ||C||_1 ||C^-1||_1, exact (O(m^2))
   const CapacitanceCounters& counters() const { return counters_; }
   std::int64_t cached_bytes() const { return cached_bytes_; }
 
@@ -89,9 +90,9 @@ class CapacitanceMatrix {
  private:
   struct State {
     std::vector<Constraint> constraints;
-    Eigen::MatrixXd blocks;    // X = Ξ_SS, 3s x 3s, node order of `constraints`
-    Eigen::MatrixXd matrix;    // C, m x m
-    Eigen::MatrixXd inverse;   // C^-1, m x m
+    Eigen::MatrixXd blocks;   // X = Ξ_SS, 3s x 3s, node order of `constraints`
+    Eigen::MatrixXd matrix;   // C, m x m
+    Eigen::MatrixXd inverse;  // C^-1, m x m
     std::int64_t bytes() const {
       return (blocks.size() + matrix.size() + inverse.size()) * 8 + static_cast<std::int64_t>(constraints.size()) * 48;
     }

@@ -19,9 +19,29 @@ namespace gf {
 
 struct Command {
   enum class Kind {
-    traction, force, displace, normal, release, clear, gravity, body_force,
-    probe_sphere, probe_plane, probe_point, probe_off,
-    solve, displacement, displacements, traction_at, contact, proxy, quit, help, level, budget, degrade,
+    traction,
+    force,
+    displace,
+    normal,
+    release,
+    clear,
+    gravity,
+    body_force,
+    probe_sphere,
+    probe_plane,
+    probe_point,
+    probe_off,
+    solve,
+    displacement,
+    displacements,
+    traction_at,
+    contact,
+    proxy,
+    quit,
+    help,
+    level,
+    budget,
+    degrade,
   } kind = Kind::help;
   std::int32_t vertex = -1;
   Eigen::Vector3d a = Eigen::Vector3d::Zero(), b = Eigen::Vector3d::Zero();

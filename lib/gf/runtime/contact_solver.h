@@ -32,9 +32,9 @@ namespace gf {
 
 struct Obstacle {
   enum class Kind { none, sphere, plane, point } kind = Kind::none;
-  Eigen::Vector3d center = Eigen::Vector3d::Zero();  // sphere centre, a point of the plane, or the probe tip
-  double radius = 0;                                 // sphere
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); // plane: unit normal pointing out of the obstacle
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();   // sphere centre, a point of the plane, or the probe tip
+  double radius = 0;                                  // sphere
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  // plane: unit normal pointing out of the obstacle
 };
 
 struct ContactOptions {
@@ -52,8 +52,8 @@ class ContactSolver {
   // contact set and the proxy. Throws gf::Error as above (the obstacle is then unchanged).
   void set_obstacle(const Obstacle& obstacle);
   const Obstacle& obstacle() const { return obstacle_; }
-  void clear();           // no obstacle, no contact, no proxy
-  void drop_contacts();   // no contact constraints (the obstacle and the proxy stay)
+  void clear();          // no obstacle, no contact, no proxy
+  void drop_contacts();  // no contact constraints (the obstacle and the proxy stay)
 
   // Signed distance of position x of vertex v to the obstacle (sphere or plane; negative:
   // penetrating); the contact normal there and the normal displacement n·(target - X_v) that puts
@@ -97,7 +97,7 @@ class ContactSolver {
   Obstacle obstacle_;
   // Contact state: normal constraints onto a sphere or plane, or the point probe's one full constraint.
   std::vector<Constraint> contact_;
-  std::vector<double> contact_value_;           // n·u prescribed (normal constraints)
+  std::vector<double> contact_value_;  // n·u prescribed (normal constraints)
   Eigen::Vector3d probe_displacement_ = Eigen::Vector3d::Zero();
   std::int32_t proxy_vertex_ = -1;
 

@@ -56,10 +56,10 @@ struct UserConstraint {
 };
 
 struct DegradationOptions {
-  double budget_us = 0;            // per-solve time budget (0: no degradation)
+  double budget_us = 0;  // per-solve time budget (0: no degradation)
   Degradation mode = Degradation::uniform;
-  double flops_per_us = 0;         // the cost model's rate: 0 calibrates it, > 0 fixes it
-  double max_condition = 1e6;      // degrading, a set with cond_1(C) above this moves coarser
+  double flops_per_us = 0;     // the cost model's rate: 0 calibrates it, > 0 fixes it
+  double max_condition = 1e6;  // degrading, a set with cond_1(C) above this moves coarser
 };
 
 // What degradation reads of the simulator's state (references, valid for the call).
@@ -68,7 +68,7 @@ struct DegradationInputs {
   const std::vector<std::int32_t>& user_index;  // vertex -> index into `user`, -1 (n entries)
   const std::vector<Constraint>& contact;       // contact constraints solved with the user's
   const CapacitanceMatrix& capacitance;         // the factorised set: what a change costs
-  const Eigen::MatrixXd& normals;               // undeformed unit vertex normals (n x 3), for moved normal-only constraints
+  const Eigen::MatrixXd& normals;  // undeformed unit vertex normals (n x 3), for moved normal-only constraints
 };
 
 class DegradationPolicy {
@@ -97,7 +97,7 @@ class DegradationPolicy {
   // After the capacitance matrix refused `solved` (singular, or cond_1 above max_condition()):
   // the whole set one level coarser, its prediction recorded; nullopt when nothing is coarser.
   std::optional<std::vector<UserConstraint>> coarser_after_refusal(const std::vector<UserConstraint>& solved,
-                                                                  const DegradationInputs& in);
+                                                                   const DegradationInputs& in);
   double predicted_us() const { return last_predicted_flops_ / flop_rate_; }  // of the last plan or refusal
 
   // Flops of solving `users` plus in.contact from the capacitance matrix's current set.
@@ -115,14 +115,14 @@ class DegradationPolicy {
   void calibrate();  // times a dense product and some capacitance block reads (a fixed rate: just sets it)
 
  private:
-  std::vector<UserConstraint> degrade_uniform(std::vector<UserConstraint> users, const DegradationInputs& in, double& flops,
-                                              Plan& plan) const;
-  std::vector<UserConstraint> degrade_graded(std::vector<UserConstraint> users, const DegradationInputs& in, double& flops,
-                                             Plan& plan) const;
+  std::vector<UserConstraint> degrade_uniform(std::vector<UserConstraint> users, const DegradationInputs& in,
+                                              double& flops, Plan& plan) const;
+  std::vector<UserConstraint> degrade_graded(std::vector<UserConstraint> users, const DegradationInputs& in,
+                                             double& flops, Plan& plan) const;
 
   std::shared_ptr<const GreensOperator> model_;
   DegradationOptions options_;
-  double flop_rate_ = 0;          // flops per microsecond of capacitance work (calibrated, then corrected)
+  double flop_rate_ = 0;  // flops per microsecond of capacitance work (calibrated, then corrected)
   double last_predicted_flops_ = 0;
   double block_read_flops_ = 18;  // cost of reading one capacitance block, in flops (calibrated)
 };

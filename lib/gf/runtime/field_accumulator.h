@@ -29,7 +29,7 @@ namespace gf {
 
 struct FieldTerm {  // one GF column of a field with its traction weight (physical)
   std::int32_t vertex;
-  int level;          // the column's constraint level (a resolved level, not -1)
+  int level;  // the column's constraint level (a resolved level, not -1)
   Eigen::Vector3d w;
 };
 
@@ -53,16 +53,16 @@ class FieldAccumulator {
   void all(Eigen::Ref<Eigen::MatrixXd> out) { sum_->all(out); }
   void up_to_level(int level, Eigen::Ref<Eigen::MatrixXd> out) { sum_->up_to_level(level, out); }
 
-  std::int64_t additions() const { return adds_; }  // column (and body force) additions since the last rebuild
-  std::int64_t rebuilds() const { return rebuilds_; }  // times the rebuild rule cleared the sum
+  std::int64_t additions() const { return adds_; }         // column (and body force) additions since the last rebuild
+  std::int64_t rebuilds() const { return rebuilds_; }      // times the rebuild rule cleared the sum
   std::size_t columns() const { return applied_.size(); }  // (level, vertex) columns tracked (the last sync's terms)
 
  private:
   std::shared_ptr<const GreensOperator> model_;
   std::unique_ptr<GreensAccumulator> sum_;
-  std::shared_ptr<Scratch> target_;                                // the weights asked, by key (sync's scratch)
-  std::unordered_map<std::int64_t, Eigen::Vector3d> applied_;      // key level * n + vertex -> E-scaled weight inside
-  Eigen::Vector3d applied_body_ = Eigen::Vector3d::Zero();         // E-scaled body force inside
+  std::shared_ptr<Scratch> target_;                            // the weights asked, by key (sync's scratch)
+  std::unordered_map<std::int64_t, Eigen::Vector3d> applied_;  // key level * n + vertex -> E-scaled weight inside
+  Eigen::Vector3d applied_body_ = Eigen::Vector3d::Zero();     // E-scaled body force inside
   std::int64_t adds_ = 0;
   std::int64_t rebuilds_ = 0;
 };

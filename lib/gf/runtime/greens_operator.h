@@ -26,9 +26,9 @@
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 
-#include "gf/wavelets/hierarchical_greens.h"
 #include "gf/mesh/multires_mesh.h"
 #include "gf/mesh/support.h"
+#include "gf/wavelets/hierarchical_greens.h"
 #include "gf/wavelets/surface_wavelets.h"
 #include "gf/wavelets/wavelet_threshold.h"
 
@@ -75,7 +75,7 @@ class GreensOperator {
   double youngs_modulus() const { return youngs_modulus_; }
   double poisson_ratio() const { return poisson_ratio_; }
   std::int64_t num_vertices() const { return mesh_.num_vertices(); }
-  std::string levels_text() const;  // the constraint levels stored, e.g. "0, 1, 2, 3"
+  std::string levels_text() const;              // the constraint levels stored, e.g. "0, 1, 2, 3"
   int top_level() const { return top_level_; }  // the finest constraint level stored (L for nodal GFs)
   bool has_level(int level) const {
     level = resolve_level(level);
@@ -94,13 +94,13 @@ class GreensOperator {
   bool has_body_force() const { return has_body_force_; }
   const std::string& method() const { return method_; }  // how the GFs were computed, e.g. "bem-linear-collocation"
   const std::string& discretisation() const { return discretisation_; }  // the GF file's JSON record of it
-  virtual std::string kind() const = 0;  // "dense" | "wavelet <scheme> eps <ε>"
+  virtual std::string kind() const = 0;                                  // "dense" | "wavelet <scheme> eps <ε>"
 
   virtual std::unique_ptr<GreensAccumulator> accumulator() const = 0;
   // Block (row vertex r, column vertex c) of Ξ (scaled), for capacitance entries: out(a, b) =
   // block(rows[a], column) for every a, |rows| blocks stacked (3|rows| x 3).
-  virtual void column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows, Eigen::Ref<Eigen::MatrixXd> out,
-                             int level = -1) const = 0;
+  virtual void column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows,
+                             Eigen::Ref<Eigen::MatrixXd> out, int level = -1) const = 0;
   Eigen::Matrix3d block(std::int32_t row, std::int32_t column, int level = -1) const;
 
   // Bytes of GF storage held (for reports).
@@ -120,13 +120,14 @@ class GreensOperator {
   double youngs_modulus_ = 1, poisson_ratio_ = 0.3;
   bool has_body_force_ = false;
   std::string method_, discretisation_;
-  std::vector<std::int32_t> row_of_vertex_;     // vertex -> row block in domain order
-  std::vector<std::vector<std::int32_t>> column_of_vertex_;  // [level][vertex] -> block column, -1; empty: level not stored
-  std::vector<Eigen::VectorXd> phi_integral_;   // [level][column], coarse levels
+  std::vector<std::int32_t> row_of_vertex_;  // vertex -> row block in domain order
+  std::vector<std::vector<std::int32_t>>
+      column_of_vertex_;                       // [level][vertex] -> block column, -1; empty: level not stored
+  std::vector<Eigen::VectorXd> phi_integral_;  // [level][column], coarse levels
   std::vector<Eigen::SparseMatrix<double, Eigen::ColMajor>> basis_;  // [level]: H_{l->L}, free locals x columns
-  std::vector<std::int32_t> free_domain_;       // free-domain local -> vertex
+  std::vector<std::int32_t> free_domain_;                            // free-domain local -> vertex
   int top_level_ = 0;
-  std::int64_t num_free_ = 0;                   // rows [0, num_free_) are the free domain
+  std::int64_t num_free_ = 0;  // rows [0, num_free_) are the free domain
 };
 
 // Ξ held densely (float64 in memory) from a gf-greens file.
@@ -146,8 +147,8 @@ class DenseGreensOperator final : public GreensOperator {
   friend class DenseAccumulator;
   const Eigen::MatrixXd& xi(int level) const { return *xi_[static_cast<std::size_t>(level)]; }
   std::vector<std::shared_ptr<const formats::GreensFile>> files_;  // keep the storage alive
-  std::vector<const Eigen::MatrixXd*> xi_;                          // [level] -> Ξ[l] (3n x 3c_l, domain rows)
-  const Eigen::MatrixXd* body_force_ = nullptr;                     // B (3n x 3), domain rows
+  std::vector<const Eigen::MatrixXd*> xi_;                         // [level] -> Ξ[l] (3n x 3c_l, domain rows)
+  const Eigen::MatrixXd* body_force_ = nullptr;                    // B (3n x 3), domain rows
 };
 
 // Ξ~ = W Ξ as block-sparse columns per domain (float32 or float64 blocks), W the domain wavelets.

@@ -25,7 +25,8 @@ namespace gf {
 // Whether the constraint levels solved changed between two frames: the coarsest level, whether
 // the set was degraded, or how many constraints were solved coarser than asked.
 inline bool level_switched(const SolveReport& previous, const SolveReport& current) {
-  return previous.level != current.level || previous.degraded != current.degraded || previous.coarsened != current.coarsened;
+  return previous.level != current.level || previous.degraded != current.degraded ||
+         previous.coarsened != current.coarsened;
 }
 
 class LevelBlend {
@@ -42,9 +43,10 @@ class LevelBlend {
  private:
   int frames_;
   int frames_seen_ = 0;
-  int remaining_ = 0;                                   // frames left in the current fade
-  Eigen::MatrixXd last_u_, previous_u_, offset_u_;      // outputs t-1 and t-2; the fade's offset
-  Eigen::Vector3d last_f_ = Eigen::Vector3d::Zero(), previous_f_ = Eigen::Vector3d::Zero(), offset_f_ = Eigen::Vector3d::Zero();
+  int remaining_ = 0;                               // frames left in the current fade
+  Eigen::MatrixXd last_u_, previous_u_, offset_u_;  // outputs t-1 and t-2; the fade's offset
+  Eigen::Vector3d last_f_ = Eigen::Vector3d::Zero(), previous_f_ = Eigen::Vector3d::Zero(),
+                  offset_f_ = Eigen::Vector3d::Zero();
 };
 
 }  // namespace gf

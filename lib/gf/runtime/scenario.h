@@ -41,7 +41,7 @@ struct ScenarioOptions {
 };
 
 struct ScenarioRun {
-  std::vector<formats::Frame> frames;    // one per successful `solve`, `line` its scenario line
+  std::vector<formats::Frame> frames;       // one per successful `solve`, `line` its scenario line
   std::vector<MatrixX3d> detail_positions;  // per frame (detail_level >= 0), n x 3 positions
 };
 
@@ -54,6 +54,7 @@ ScenarioRun run_scenario(Simulator& sim, const std::vector<ScenarioLine>& lines,
 // Reads lines from `in` until its end or `quit`, writing each reply to `out` and flushing it
 // (errors in a line are replies: `error LINE: MESSAGE`). Throws gf::Error when a reply cannot be
 // written (a full disk behind a redirection), naming `out_name`. Returns the lines read.
-std::int64_t run_stream(Simulator& sim, std::istream& in, std::FILE* out, const std::string& out_name = "standard output");
+std::int64_t run_stream(Simulator& sim, std::istream& in, std::FILE* out,
+                        const std::string& out_name = "standard output");
 
 }  // namespace gf

@@ -49,10 +49,10 @@ namespace gf {
 // classes that use them.
 
 struct SimulatorOptions {
-  double density = 1.0;            // mass per volume, for gravity(): b = density g
-  int max_contact_iterations = 60; // active-set rounds per solve
-  double contact_tolerance = 1e-9; // penetration allowed, relative to the model's bounding-box diagonal
-  double budget_us = 0;            // graceful degradation: per-solve time budget (0: none), see set_budget
+  double density = 1.0;             // mass per volume, for gravity(): b = density g
+  int max_contact_iterations = 60;  // active-set rounds per solve
+  double contact_tolerance = 1e-9;  // penetration allowed, relative to the model's bounding-box diagonal
+  double budget_us = 0;             // graceful degradation: per-solve time budget (0: none), see set_budget
   Degradation degradation = Degradation::uniform;
   // The cost model's rate in flops per microsecond: 0 calibrates it at start-up and corrects it
   // by every measured solve (the levels chosen then depend on the machine and its load); a fixed
@@ -72,15 +72,15 @@ struct SolveReport {
   double microseconds = 0;
   int contact_iterations = 0;
   bool contact_converged = true;
-  double max_penetration = 0;                       // after the solve, length units (0 without an obstacle)
+  double max_penetration = 0;  // after the solve, length units (0 without an obstacle)
   // Graceful degradation (set_budget): the user constraints were moved to a coarser level.
   bool degraded = false;
-  int level = -1;            // the coarsest constraint level of the user constraints solved (-1: none)
-  std::int64_t coarsened = 0;  // user constraints solved below the finest level asked (after merging)
-  bool over_budget = false;  // even the coarsest level was predicted over the budget (solved there anyway)
-  bool ill_conditioned = false;  // the set chosen was singular or above degrade_max_condition and moved coarser
-  double predicted_us = 0;   // the cost model's prediction for the set solved
-  CapacitanceCounters capacitance;                  // cumulative
+  int level = -1;                   // the coarsest constraint level of the user constraints solved (-1: none)
+  std::int64_t coarsened = 0;       // user constraints solved below the finest level asked (after merging)
+  bool over_budget = false;         // even the coarsest level was predicted over the budget (solved there anyway)
+  bool ill_conditioned = false;     // the set chosen was singular or above degrade_max_condition and moved coarser
+  double predicted_us = 0;          // the cost model's prediction for the set solved
+  CapacitanceCounters capacitance;  // cumulative
 };
 
 class Simulator {
@@ -104,7 +104,8 @@ class Simulator {
   // Switch a free vertex to a prescribed displacement (whole vector), or its normal component
   // (along the vertex normal of the undeformed surface, or `normal`).
   void displace(std::int32_t vertex, const Eigen::Vector3d& u);
-  void constrain_normal(std::int32_t vertex, double normal_displacement, std::optional<Eigen::Vector3d> normal = std::nullopt);
+  void constrain_normal(std::int32_t vertex, double normal_displacement,
+                        std::optional<Eigen::Vector3d> normal = std::nullopt);
   void release(std::int32_t vertex);
   // The constraint level of later displace / constrain_normal calls (hierarchical constraints,
   // docs/algorithms.md §10): the prescribed displacement acts at the level-l vertex and the unknown
@@ -135,9 +136,9 @@ class Simulator {
   // The last solve's constraint set (its levels, its factorisation) with its prescribed values
   // taken from `field` (n x 3) instead of the user's: at each constrained vertex, or for a
   // constraint that degradation merged, the mean of `field` over the user's vertices it stands for
-  // (the normal component for normal-only ones): the displacements and force of that solve. One more C^-1 product and field update; the
-  // state is left as it was. LevelBlend uses it to measure what a level switch changes on the
-  // same data (the last frame's shape) rather than on new data.
+  // (the normal component for normal-only ones): the displacements and force of that solve. One more C^-1 product and
+  // field update; the state is left as it was. LevelBlend uses it to measure what a level switch changes on the same
+  // data (the last frame's shape) rather than on new data.
   struct Reproduction {
     Eigen::MatrixXd displacement;
     Eigen::Vector3d force = Eigen::Vector3d::Zero();
@@ -166,7 +167,7 @@ class Simulator {
   Eigen::Vector3d proxy_position();
 
   const Eigen::MatrixXd& vertex_normals() const { return contact_.vertex_normals(); }  // undeformed, unit, n x 3
-  double model_size() const { return contact_.model_size(); }                         // bounding-box diagonal
+  double model_size() const { return contact_.model_size(); }                          // bounding-box diagonal
 
  private:
   void check_free(std::int32_t vertex, const char* what, int level) const;
@@ -178,7 +179,7 @@ class Simulator {
   void solve_current_set();  // g_S and the traction field for the factorised set and prescribed_
   void solve_reference();
   void evaluate_field();
-  void solve_contact();      // the active set against a sphere or plane
+  void solve_contact();  // the active set against a sphere or plane
 
   std::shared_ptr<const GreensOperator> model_;
   std::shared_ptr<const ReferenceSolver> reference_;
@@ -189,33 +190,34 @@ class Simulator {
   std::shared_ptr<FieldAccumulator::Scratch> sum_scratch_;
   FieldAccumulator load_sum_, field_sum_;
   DegradationPolicy degradation_;
-  ContactSolver contact_;       // the obstacle, the contact set, the probe's proxy; the surface's normals
+  ContactSolver contact_;  // the obstacle, the contact set, the probe's proxy; the surface's normals
 
   // Specified values.
-  Eigen::MatrixXd applied_traction_;            // n x 3, physical
-  std::vector<std::int32_t> loaded_;            // vertices given a traction (unique)
+  Eigen::MatrixXd applied_traction_;  // n x 3, physical
+  std::vector<std::int32_t> loaded_;  // vertices given a traction (unique)
   std::vector<char> is_loaded_;
   Eigen::Vector3d body_force_ = Eigen::Vector3d::Zero();
-  std::vector<UserConstraint> user_;            // in the order given
-  std::vector<std::int32_t> user_index_;        // vertex -> index into user_, -1
+  std::vector<UserConstraint> user_;      // in the order given
+  std::vector<std::int32_t> user_index_;  // vertex -> index into user_, -1
 
   // The constraint list of a solve (user then contact) and its prescribed values (3 or 1 each).
   std::vector<Constraint> constraints_, solved_constraints_;
   std::vector<double> prescribed_, solved_prescribed_;
-  std::vector<std::vector<std::int32_t>> solved_sources_;  // degraded solves: per user constraint of constraints_, its sources
-  Eigen::MatrixXd pbar_;                        // n x 3 physical: p̄, on pbar_vertices_
+  std::vector<std::vector<std::int32_t>>
+      solved_sources_;    // degraded solves: per user constraint of constraints_, its sources
+  Eigen::MatrixXd pbar_;  // n x 3 physical: p̄, on pbar_vertices_
   std::vector<std::int32_t> pbar_vertices_;
   std::vector<FieldTerm> load_terms_, field_terms_;  // p̄ as columns; p̄ + D g_S as columns (levels as constrained)
   int constraint_level_ = -1;
   std::vector<std::pair<std::int32_t, double>> basis_scratch_;
-  Eigen::VectorXd rhs_, solved_gs_;             // D^T v0 and g_S (E-scaled), capacitance order
+  Eigen::VectorXd rhs_, solved_gs_;  // D^T v0 and g_S (E-scaled), capacitance order
   // The traction field p̄ + D g_S (physical), on traction_vertices_.
   std::vector<std::int32_t> traction_vertices_;
   Eigen::MatrixXd traction_field_;
-  std::vector<char> mark_;                      // scratch, all 0 between calls
-  std::vector<std::int32_t> slot_;              // scratch, all -1 between calls
-  Eigen::MatrixXd field_;         // n x 3: u at free vertices, p / E at fixed ones
-  Eigen::MatrixXd displacement_;  // n x 3 physical
+  std::vector<char> mark_;          // scratch, all 0 between calls
+  std::vector<std::int32_t> slot_;  // scratch, all -1 between calls
+  Eigen::MatrixXd field_;           // n x 3: u at free vertices, p / E at fixed ones
+  Eigen::MatrixXd displacement_;    // n x 3 physical
   bool field_valid_ = false;
   std::optional<BoundarySolution> reference_solution_;
   SolveReport last_;

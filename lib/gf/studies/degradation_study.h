@@ -25,15 +25,15 @@
 namespace gf {
 
 struct PressedPatchOptions {
-  std::int32_t centre = -1;          // free vertex under the tool; -1: the free vertex farthest from the support
-  std::int64_t patch_vertices = 500; // finest-level free vertices in contact at full depth
+  std::int32_t centre = -1;           // free vertex under the tool; -1: the free vertex farthest from the support
+  std::int64_t patch_vertices = 500;  // finest-level free vertices in contact at full depth
   int frames = 40;
-  double depth = 0.005;              // tool depth at the last frame, relative to the bounding-box diagonal
-  double budget_us = 1000;           // 0: no degradation
+  double depth = 0.005;     // tool depth at the last frame, relative to the bounding-box diagonal
+  double budget_us = 1000;  // 0: no degradation
   Degradation degradation = Degradation::uniform;
-  int blend_frames = 0;              // LevelBlend over level switches (0: none)
-  double cache_mb = 256;             // capacitance factorisation cache of both simulators
-  double flops_per_us = 0;           // the cost model's rate (SimulatorOptions; 0: calibrated, machine-dependent)
+  int blend_frames = 0;     // LevelBlend over level switches (0: none)
+  double cache_mb = 256;    // capacitance factorisation cache of both simulators
+  double flops_per_us = 0;  // the cost model's rate (SimulatorOptions; 0: calibrated, machine-dependent)
 };
 
 struct PressedPatchFrame {
@@ -46,12 +46,12 @@ struct PressedPatchFrame {
 
 struct PressedPatchStudy {
   std::int32_t centre = -1;
-  double depth = 0, patch_radius = 0;  // length units
+  double depth = 0, patch_radius = 0;            // length units
   double peak_displacement = 0, peak_force = 0;  // of the reference run
   std::vector<PressedPatchFrame> frames;
   double max_error_u = 0, max_error_f = 0, max_pop_u = 0, max_pop_f = 0;
   double mean_us = 0, max_us = 0, max_us_after_first = 0;
-  int level_switches = 0;              // frames with level_switched() against the previous frame (level_blend.h)
+  int level_switches = 0;  // frames with level_switched() against the previous frame (level_blend.h)
 };
 
 // Throws gf::Error when a solve of either run fails (a singular set: give a reference model whose

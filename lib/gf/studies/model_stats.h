@@ -31,14 +31,14 @@ struct ModelStats {
   std::int64_t block_columns = 0;  // GF block columns stored (0: not a GF file)
   std::string precision;           // of the dense columns
   bool body_force = false;
-  std::string scheme;              // wavelet and sparse kinds
+  std::string scheme;  // wavelet and sparse kinds
   // Sparse kind.
   bool sparse = false;
   double epsilon = 0;
   int quantize_bits = 0;
-  std::int64_t nnz = 0;            // all kept blocks (free and fixed rows)
-  GreensFigures figures;           // counts; errors when compared against a dense GF
-  std::string against;             // the dense file compared against, if any
+  std::int64_t nnz = 0;   // all kept blocks (free and fixed rows)
+  GreensFigures figures;  // counts; errors when compared against a dense GF
+  std::string against;    // the dense file compared against, if any
   std::int64_t against_bytes = -1;
   // Hierarchy kind (gf-hier-greens): one entry per stored level l = 0..top, its hierarchical GF
   // columns' figures (the free-free block: free rows x the level's columns; eq. 70-72).

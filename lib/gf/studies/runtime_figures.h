@@ -23,25 +23,25 @@ namespace gf {
 struct RuntimeFigures {
   std::string kind;
   std::int64_t vertices = 0, free_vertices = 0;
-  double blocks_per_column = 0;          // n̄ (dense: n)
-  double point_force_us = 0;             // point contact, force only
-  double point_full_us = 0;              // point contact, solve + every displacement
+  double blocks_per_column = 0;  // n̄ (dense: n)
+  double point_force_us = 0;     // point contact, force only
+  double point_full_us = 0;      // point contact, solve + every displacement
   std::int64_t patch_size = 0;
-  bool patch_spread = false;             // the nearest vertices gave a singular C: spread out instead
-  double patch_solve_us = 0;             // s-vertex patch: solve only
-  double patch_full_us = 0;              // solve + every displacement
-  double capacitance_update_us = 0;      // one add or remove at s = patch_size (full constraints, m = 3s)
+  bool patch_spread = false;                // the nearest vertices gave a singular C: spread out instead
+  double patch_solve_us = 0;                // s-vertex patch: solve only
+  double patch_full_us = 0;                 // solve + every displacement
+  double capacitance_update_us = 0;         // one add or remove at s = patch_size (full constraints, m = 3s)
   double capacitance_update_normal_us = 0;  // the same with normal-only constraints (m = s)
-  double capacitance_factor_us = 0;      // refactoring the patch's C from its blocks
-  double column_sum_us = 0;              // one GF column into the accumulator
-  double full_evaluation_us = 0;         // accumulator -> every vertex (fast summation: the inverse transform)
-  double reference_frame_us = 0;         // 0 when not measured
+  double capacitance_factor_us = 0;         // refactoring the patch's C from its blocks
+  double column_sum_us = 0;                 // one GF column into the accumulator
+  double full_evaluation_us = 0;            // accumulator -> every vertex (fast summation: the inverse transform)
+  double reference_frame_us = 0;            // 0 when not measured
 };
 
 struct RuntimeOptions {
   std::int64_t patch_size = 100;
-  int repetitions = 200;       // per timed quantity (fewer for slow ones)
-  bool reference = false;      // also time one direct solve (slow: O(n^3))
+  int repetitions = 200;   // per timed quantity (fewer for slow ones)
+  bool reference = false;  // also time one direct solve (slow: O(n^3))
 };
 
 RuntimeFigures measure_runtime(std::shared_ptr<const GreensOperator> model, const RuntimeOptions& options = {},

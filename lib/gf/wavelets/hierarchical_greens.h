@@ -41,7 +41,7 @@
 namespace gf {
 
 enum class HierarchicalFilter { linear, butterfly };
-const char* to_string(HierarchicalFilter f);                            // "linear" | "butterfly"
+const char* to_string(HierarchicalFilter f);                               // "linear" | "butterfly"
 HierarchicalFilter hierarchical_filter_from_string(const std::string& s);  // throws UsageError
 
 class HierarchicalBasis {
@@ -51,10 +51,10 @@ class HierarchicalBasis {
   HierarchicalBasis(const MultiresMesh& mesh, const Support& support, HierarchicalFilter filter);
 
   HierarchicalFilter filter() const { return filter_; }
-  int levels() const { return levels_; }                                   // L
-  const std::vector<std::int32_t>& domain() const { return domain_; }      // free vertices ascending (local -> vertex)
+  int levels() const { return levels_; }                               // L
+  const std::vector<std::int32_t>& domain() const { return domain_; }  // free vertices ascending (local -> vertex)
   std::int64_t size() const { return static_cast<std::int64_t>(domain_.size()); }  // n_D
-  std::int64_t count(int l) const;                                         // |K(l) ∩ D|, l = 0..L
+  std::int64_t count(int l) const;                                                 // |K(l) ∩ D|, l = 0..L
   // K(l) ∩ D ascending: the first count(l) domain vertices (the columns of Ξ[l]).
   std::vector<std::int32_t> level_vertices(int l) const;
 

@@ -54,19 +54,21 @@ class SelectiveReconstruction {
 
  private:
   const double* eval(std::int32_t j, int l);
-  double coeff(std::int32_t j, int r, int c) const { return data_[vertex_stride_ * static_cast<std::int64_t>(j) + r + c * stride_]; }
+  double coeff(std::int32_t j, int r, int c) const {
+    return data_[vertex_stride_ * static_cast<std::int64_t>(j) + r + c * stride_];
+  }
   void forget();
 
   const SurfaceWaveletTransform& W_;
   bool lifted_;
   int L_;
-  std::vector<std::int64_t> slot0_;             // memo slot of (j, level(j)); (j, l) is slot0_[j] + l - level(j)
+  std::vector<std::int64_t> slot0_;  // memo slot of (j, level(j)); (j, l) is slot0_[j] + l - level(j)
   // Update children per memo slot (j, l), l > level(j): the odd m of level l with σ_jm (CSR).
   std::vector<std::int64_t> child_ptr_;
   std::vector<std::int32_t> child_idx_;
   std::vector<double> child_w_;
-  std::vector<double> memo_;                    // 3 columns_ doubles per slot
-  std::vector<std::uint32_t> stamp_;            // slot valid iff stamp_ == generation_
+  std::vector<double> memo_;          // 3 columns_ doubles per slot
+  std::vector<std::uint32_t> stamp_;  // slot valid iff stamp_ == generation_
   std::uint32_t generation_ = 1;
   const double* data_ = nullptr;
   std::int64_t stride_ = 0;

@@ -36,11 +36,15 @@ namespace gf {
 enum class WaveletScheme { linear, lifted_linear, butterfly, lifted_butterfly };
 const char* to_string(WaveletScheme s);  // "linear" | "lifted-linear" | "butterfly" | "lifted-butterfly"
 WaveletScheme wavelet_scheme_from_string(const std::string& s);  // throws UsageError
-inline bool is_lifted(WaveletScheme s) { return s == WaveletScheme::lifted_linear || s == WaveletScheme::lifted_butterfly; }
-inline bool uses_butterfly(WaveletScheme s) { return s == WaveletScheme::butterfly || s == WaveletScheme::lifted_butterfly; }
+inline bool is_lifted(WaveletScheme s) {
+  return s == WaveletScheme::lifted_linear || s == WaveletScheme::lifted_butterfly;
+}
+inline bool uses_butterfly(WaveletScheme s) {
+  return s == WaveletScheme::butterfly || s == WaveletScheme::lifted_butterfly;
+}
 
 enum class LiftingIntegrals { refinable, geometric };
-const char* to_string(LiftingIntegrals i);  // "refinable" | "geometric"
+const char* to_string(LiftingIntegrals i);                             // "refinable" | "geometric"
 LiftingIntegrals lifting_integrals_from_string(const std::string& s);  // throws UsageError
 
 // A weighted list of local vertex indices (a row of a precomputed stencil).
@@ -60,11 +64,11 @@ class SurfaceWaveletTransform {
 
   WaveletScheme scheme() const { return scheme_; }
   LiftingIntegrals integrals() const { return integrals_; }
-  int levels() const { return levels_; }                      // L
+  int levels() const { return levels_; }                                           // L
   std::int64_t size() const { return static_cast<std::int64_t>(domain_.size()); }  // |D|
-  std::int64_t rows() const { return 3 * size(); }            // scalars in a block vector
-  const std::vector<std::int32_t>& domain() const { return domain_; }  // local -> mesh vertex
-  std::int32_t local_index(std::int64_t vertex) const;        // mesh vertex -> local, -1 if not in D
+  std::int64_t rows() const { return 3 * size(); }                                 // scalars in a block vector
+  const std::vector<std::int32_t>& domain() const { return domain_; }              // local -> mesh vertex
+  std::int32_t local_index(std::int64_t vertex) const;  // mesh vertex -> local, -1 if not in D
   int level(std::int64_t local) const { return level_[static_cast<std::size_t>(local)]; }
   const std::vector<std::int8_t>& vertex_levels() const { return level_; }  // per local vertex
   // Cumulative: count(l) = |K(l) ∩ D| for l = 0..L, so level-l vertices are locals [count(l-1), count(l)).
@@ -109,7 +113,7 @@ class SurfaceWaveletTransform {
   LiftingIntegrals integrals_;
   int levels_ = 0;
   std::vector<std::int32_t> domain_;
-  std::vector<std::int32_t> local_of_;   // per mesh vertex
+  std::vector<std::int32_t> local_of_;  // per mesh vertex
   std::vector<std::int8_t> level_;
   std::vector<std::int64_t> count_;
   // CSR over odd locals j >= count_[0] (row j - count_[0]).

@@ -70,19 +70,20 @@ SparseGreens threshold_greens(const DomainWavelets& W, const Eigen::Ref<const Ei
 
 // One sparse matrix over all rows in domain order (fixed rows shifted by free.block_rows), and back.
 SparseBlockColumns merge_domains(const SparseBlockColumns& free, const SparseBlockColumns& fixed);
-void split_domains(const SparseBlockColumns& all, std::int64_t num_free, SparseBlockColumns& free, SparseBlockColumns& fixed);
+void split_domains(const SparseBlockColumns& all, std::int64_t num_free, SparseBlockColumns& free,
+                   SparseBlockColumns& fixed);
 
 // Quantised storage per domain (per column and domain scale), paper §4.6.
 struct QuantisedGreens {
   QuantisedBlockColumns free, fixed;
 };
-QuantisedGreens quantise_greens(const SparseGreens& S, int bits);            // throws UsageError unless 8 or 16
-void dequantise_greens(const QuantisedGreens& Q, SparseGreens& S);            // fills S.free, S.fixed
+QuantisedGreens quantise_greens(const SparseGreens& S, int bits);   // throws UsageError unless 8 or 16
+void dequantise_greens(const QuantisedGreens& Q, SparseGreens& S);  // fills S.free, S.fixed
 
 // Figures of one block (free-free or fixed rows) of a thresholded GF.
 struct BlockFigures {
-  double rms_error = 0;      // eq. 70 (0 when no dense GF was given)
-  double max_error = 0;      // eq. 71
+  double rms_error = 0;  // eq. 70 (0 when no dense GF was given)
+  double max_error = 0;  // eq. 71
   std::int64_t kept_blocks = 0;
   std::int64_t dense_blocks = 0;  // |D| x (free columns)
   double compression() const;     // dense / kept (eq. 72); inf when nothing is kept, NaN for an empty block
@@ -100,8 +101,8 @@ GreensFigures count_figures(const DomainWavelets& W, const SparseGreens& S, cons
 // Counts and errors against the dense Ξ (3 n x 3 c, domain order, untransformed). Reconstructs one
 // block column at a time (W^-1 of the kept blocks), so memory stays at one column; the result equals
 // rms_error / max_error (wavelet_threshold.h) of reconstruct() on the same blocks, to the last bit.
-GreensFigures compare_with_dense(const DomainWavelets& W, const SparseGreens& S, const Eigen::Ref<const Eigen::MatrixXd>& xi,
-                                 const std::vector<bool>& free_column);
+GreensFigures compare_with_dense(const DomainWavelets& W, const SparseGreens& S,
+                                 const Eigen::Ref<const Eigen::MatrixXd>& xi, const std::vector<bool>& free_column);
 
 // The sweep of Fig. 14-15: for each scheme, transform once, then threshold at each ε and compare.
 struct SweepRow {
@@ -110,7 +111,8 @@ struct SweepRow {
   GreensFigures figures;
   std::int64_t stored_bytes_float32 = 0;  // kept blocks as float32 plus int32 rows and int64 column pointers
 };
-std::vector<SweepRow> sweep_thresholds(const MultiresMesh& mesh, const Support& support, const Eigen::Ref<const Eigen::MatrixXd>& xi,
+std::vector<SweepRow> sweep_thresholds(const MultiresMesh& mesh, const Support& support,
+                                       const Eigen::Ref<const Eigen::MatrixXd>& xi,
                                        const std::vector<std::int32_t>& column_vertices,
                                        const std::vector<WaveletScheme>& schemes, const std::vector<double>& epsilons);
 

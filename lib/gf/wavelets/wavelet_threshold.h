@@ -22,10 +22,10 @@ namespace gf {
 // k = col_ptr[j] .. col_ptr[j+1]-1, at block row row[k] (ascending within a column), entries
 // blocks[9k + 3r + c] = block(r, c) (row-major, HDF5 shape (nnz, 3, 3)).
 struct SparseBlockColumns {
-  std::int64_t block_rows = 0;              // |D|
-  std::vector<std::int64_t> col_ptr{0};     // block_cols() + 1
-  std::vector<std::int32_t> row;            // nnz
-  std::vector<float> blocks;                // 9 nnz
+  std::int64_t block_rows = 0;           // |D|
+  std::vector<std::int64_t> col_ptr{0};  // block_cols() + 1
+  std::vector<std::int32_t> row;         // nnz
+  std::vector<float> blocks;             // 9 nnz
 
   std::int64_t block_cols() const { return static_cast<std::int64_t>(col_ptr.size()) - 1; }
   std::int64_t nnz() const { return col_ptr.back(); }
@@ -50,16 +50,19 @@ double block_norm_max(const Eigen::Ref<const Eigen::MatrixXd>& column);
 // Appends one thresholded column: `wavelet_column` = ξ~_·j (3|D| x 3), `reference_max` =
 // max_k ||ξ_kj||_F of the untransformed column. Returns the number of blocks kept.
 std::int64_t threshold_append(const SurfaceWaveletTransform& W, const Eigen::Ref<const Eigen::MatrixXd>& wavelet_column,
-                              double reference_max, double eps, SparseBlockColumns& out, ThresholdStats* stats = nullptr);
+                              double reference_max, double eps, SparseBlockColumns& out,
+                              ThresholdStats* stats = nullptr);
 // Transforms and thresholds every block column of Xi (3|D| x 3c, untransformed, domain rows).
-SparseBlockColumns threshold_columns(const SurfaceWaveletTransform& W, const Eigen::Ref<const Eigen::MatrixXd>& Xi, double eps,
-                                     ThresholdStats* stats = nullptr);
+SparseBlockColumns threshold_columns(const SurfaceWaveletTransform& W, const Eigen::Ref<const Eigen::MatrixXd>& Xi,
+                                     double eps, ThresholdStats* stats = nullptr);
 // Ξ^ = W^-1 (thresholded Ξ~): dense 3|D| x 3c in the physical domain.
 Eigen::MatrixXd reconstruct(const SurfaceWaveletTransform& W, const SparseBlockColumns& S);
 
 // Error measures against the dense Ξ_DD (same shape as Ξ^, 3|D| x 3c).
-double rms_error(const Eigen::Ref<const Eigen::MatrixXd>& Xi, const Eigen::Ref<const Eigen::MatrixXd>& Xi_hat);  // eq. 70
-double max_error(const Eigen::Ref<const Eigen::MatrixXd>& Xi, const Eigen::Ref<const Eigen::MatrixXd>& Xi_hat);  // eq. 71
+double rms_error(const Eigen::Ref<const Eigen::MatrixXd>& Xi,
+                 const Eigen::Ref<const Eigen::MatrixXd>& Xi_hat);  // eq. 70
+double max_error(const Eigen::Ref<const Eigen::MatrixXd>& Xi,
+                 const Eigen::Ref<const Eigen::MatrixXd>& Xi_hat);  // eq. 71
 // Dense blocks / kept blocks: |D|^2 / nnz when all |D| columns are stored (eq. 72).
 double compression(const SparseBlockColumns& S);
 
@@ -86,6 +89,7 @@ SparseBlockColumns dequantise(const QuantisedBlockColumns& Q);
 struct ReconstructionError {
   double rms = 0, max = 0;
 };
-ReconstructionError error_of(const Eigen::Ref<const Eigen::MatrixXd>& Xi, const Eigen::Ref<const Eigen::MatrixXd>& Xi_hat);
+ReconstructionError error_of(const Eigen::Ref<const Eigen::MatrixXd>& Xi,
+                             const Eigen::Ref<const Eigen::MatrixXd>& Xi_hat);
 
 }  // namespace gf

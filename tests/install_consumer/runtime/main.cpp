@@ -1,10 +1,10 @@
 // A program outside the project that links only gf::runtime: it loads a model (any GF file),
 // presses a rigid sphere into its top and prints the contact force, as `probe sphere` + `solve`
 // would in gf-simulate --stream (formats/stream.md), with the same 17 significant digits.
-#include <cstdio>
-#include <exception>
 #include <gf/runtime/greens_operator.h>
 #include <gf/runtime/simulator.h>
+#include <cstdio>
+#include <exception>
 
 int main(int argc, char** argv) {
   if (argc != 5) {
