@@ -61,7 +61,7 @@ void write_hier_greens_file(const std::string& path, const HierGreensFile& h, h5
       w.write(g + "/xi", lev.xi.data(),
               h5::Dims{static_cast<std::uint64_t>(lev.xi.cols()), static_cast<std::uint64_t>(lev.xi.rows())});
     } else {
-      write_sparse_block_group(w, g, lev.sparse, h.quantize_bits, lev.quantised, lev.counts, L,
+      write_sparse_block_group(w, g, lev.sparse, h.quantize_bits, lev.quantized, lev.counts, L,
                                StorageAttributes::in_parent);
     }
   }
@@ -108,7 +108,7 @@ HierGreensFile read_hier_greens(const h5::Reader& r) {
   h.quantize_bits = static_cast<int>(r.attr_int("/hierarchy", "quantize_bits"));
   const bool known_bits = h.quantize_bits == 0 || h.quantize_bits == 8 || h.quantize_bits == 16;
   const char* expected = h.dense ? "dense-float64" : known_bits ? sparse_storage_name(h.quantize_bits) : "";
-  if (storage != expected || (h.dense && h.quantize_bits != 0))
+  if (!known_bits || storage != expected || (h.dense && h.quantize_bits != 0))
     throw Error(fmt::format("{}: /hierarchy storage '{}' with quantize_bits {}", path, storage, h.quantize_bits));
 
   const HierarchicalBasis H = hierarchical_basis(h);
@@ -142,7 +142,7 @@ HierGreensFile read_hier_greens(const h5::Reader& r) {
       lev.sparse.epsilon = r.attr_double(g, "epsilon");
       if (lev.sparse.epsilon != h.epsilon)
         throw Error(fmt::format("{}: {} epsilon {} is not /hierarchy's {}", path, g, lev.sparse.epsilon, h.epsilon));
-      read_sparse_block_group(r, g, SparseBlockShape{n, nf, c, L}, h.quantize_bits, lev.sparse, lev.quantised);
+      read_sparse_block_group(r, g, SparseBlockShape{n, nf, c, L}, h.quantize_bits, lev.sparse, lev.quantized);
       lev.counts = count_figures(W, lev.sparse, std::vector<bool>(static_cast<std::size_t>(c), true));
     }
   }

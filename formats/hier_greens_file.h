@@ -1,7 +1,7 @@
 // The gf-hier-greens file (formats/gf-hier-greens.md): the hierarchical Green's functions Ξ[l] of
 // every constraint level l = 0..top (top = L for a finest input, the finest level included), each
 // stored like a gf-sparse-greens file's columns (wavelet transformed per domain, Ξ~[l] = W Ξ[l],
-// block thresholded at ε, float32 or quantised), or, with dense storage, untransformed in float64
+// block thresholded at ε, float32 or quantized), or, with dense storage, untransformed in float64
 // (for exactness tests of the hierarchical CMA). With each level: its column vertices K(l) ∩ Λp
 // and the integrals ∫φ[l,k] of its hierarchical basis functions (docs/algorithms.md §10).
 //
@@ -31,11 +31,11 @@ struct HierLevel {
   int level = 0;
   std::vector<std::int32_t> column_vertices;  // c_l = |K(l) ∩ Λp|, ascending
   Eigen::VectorXd phi_integral;               // c_l: ∫φ[l,k] (length², finest nodal areas)
-  // Sparse storage (dense == false): the kept blocks of Ξ~[l] = W Ξ[l] per domain (dequantised
-  // when quantised), with ε and per-level stats; `counts` = kept / dense blocks of the free-free
+  // Sparse storage (dense == false): the kept blocks of Ξ~[l] = W Ξ[l] per domain (dequantized
+  // when quantized), with ε and per-level stats; `counts` = kept / dense blocks of the free-free
   // block (n_free x c_l) and of the fixed rows.
   SparseGreens sparse;
-  QuantisedGreens quantised;  // with quantize_bits 8 or 16
+  QuantizedGreens quantized;  // with quantize_bits 8 or 16
   GreensFigures counts;
   // Dense storage (dense == true): Ξ[l] itself, 3n x 3c_l, untransformed, float64.
   Eigen::MatrixXd xi;

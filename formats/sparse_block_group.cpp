@@ -14,7 +14,7 @@ const char* sparse_storage_name(int quantize_bits) {
 }
 
 namespace {
-// Quantised values are stored offset-binary: stored = q + 2^(bits-1) (HDF5 unsigned 8 or 16 bits).
+// Quantized values are stored offset-binary: stored = q + 2^(bits-1) (HDF5 unsigned 8 or 16 bits).
 template <class U>
 std::vector<U> offset_values(const std::vector<std::int16_t>& q, int bits) {
   std::vector<U> out(q.size());
@@ -23,8 +23,8 @@ std::vector<U> offset_values(const std::vector<std::int16_t>& q, int bits) {
   return out;
 }
 
-// Merges the per-domain quantised blocks into domain-row order, column by column.
-std::vector<std::int16_t> merge_quantised(const QuantisedGreens& Q) {
+// Merges the per-domain quantized blocks into domain-row order, column by column.
+std::vector<std::int16_t> merge_quantized(const QuantizedGreens& Q) {
   std::vector<std::int16_t> v;
   v.reserve(Q.free.values.size() + Q.fixed.values.size());
   for (std::int64_t j = 0; j < Q.free.block_cols(); ++j) {
@@ -36,11 +36,11 @@ std::vector<std::int16_t> merge_quantised(const QuantisedGreens& Q) {
 }
 
 // The integers offset-binary, and the scales as a c x 2 float32 matrix (column 0: free rows).
-void write_quantised(h5::Writer& w, const std::string& group, const QuantisedGreens& quantised, int quantize_bits,
+void write_quantized(h5::Writer& w, const std::string& group, const QuantizedGreens& quantized, int quantize_bits,
                      const h5::Dims& bdims, std::int64_t block_cols) {
   h5::DatasetOptions opt;
   opt.compress = true;
-  const std::vector<std::int16_t> q = merge_quantised(quantised);
+  const std::vector<std::int16_t> q = merge_quantized(quantized);
   if (quantize_bits == 8) {
     const auto v = offset_values<std::uint8_t>(q, 8);
     w.write(group + "/quantised_blocks", v.data(), bdims, opt);
@@ -50,8 +50,8 @@ void write_quantised(h5::Writer& w, const std::string& group, const QuantisedGre
   }
   Eigen::MatrixXf scale(block_cols, 2);
   for (std::int64_t j = 0; j < block_cols; ++j) {
-    scale(j, 0) = quantised.free.scale[static_cast<std::size_t>(j)];
-    scale(j, 1) = quantised.fixed.scale[static_cast<std::size_t>(j)];
+    scale(j, 0) = quantized.free.scale[static_cast<std::size_t>(j)];
+    scale(j, 1) = quantized.fixed.scale[static_cast<std::size_t>(j)];
   }
   w.write_matrix(group + "/scale", scale);
 }
@@ -81,7 +81,7 @@ SparseBlockColumns read_block_structure(const h5::Reader& r, const std::string& 
 }
 
 // The offset-binary integers of `group`, as signed q in [-qmax, qmax] (9 per block).
-std::vector<std::int16_t> read_quantised_values(const h5::Reader& r, const std::string& group, std::uint64_t nnz,
+std::vector<std::int16_t> read_quantized_values(const h5::Reader& r, const std::string& group, std::uint64_t nnz,
                                                 int quantize_bits) {
   std::vector<std::int16_t> q(static_cast<std::size_t>(9 * nnz));
   const int off = 1 << (quantize_bits - 1), qmax = off - 1;
@@ -100,12 +100,12 @@ std::vector<std::int16_t> read_quantised_values(const h5::Reader& r, const std::
 
 // Splits the merged integers by domain: the same walk as split_domains, carrying the integers
 // and the per-column, per-domain scales (`scale`: c x 2, row-major).
-void split_quantised(const SparseBlockColumns& all, const std::vector<std::int16_t>& q, const std::vector<float>& scale,
-                     std::int64_t num_free, int quantize_bits, QuantisedGreens& quantised) {
+void split_quantized(const SparseBlockColumns& all, const std::vector<std::int16_t>& q, const std::vector<float>& scale,
+                     std::int64_t num_free, int quantize_bits, QuantizedGreens& quantized) {
   const std::int64_t n = all.block_rows, c = all.block_cols(), nf = num_free;
-  QuantisedBlockColumns* d[2] = {&quantised.free, &quantised.fixed};
+  QuantizedBlockColumns* d[2] = {&quantized.free, &quantized.fixed};
   for (int k = 0; k < 2; ++k) {
-    *d[k] = QuantisedBlockColumns{};
+    *d[k] = QuantizedBlockColumns{};
     d[k]->bits = quantize_bits;
     d[k]->block_rows = k == 0 ? nf : n - nf;
     d[k]->scale.resize(static_cast<std::size_t>(c));
@@ -113,7 +113,7 @@ void split_quantised(const SparseBlockColumns& all, const std::vector<std::int16
   for (std::int64_t j = 0; j < c; ++j) {
     for (std::int64_t k = all.col_ptr[j]; k < all.col_ptr[j + 1]; ++k) {
       const bool is_free = all.row[k] < nf;
-      QuantisedBlockColumns& t = *d[is_free ? 0 : 1];
+      QuantizedBlockColumns& t = *d[is_free ? 0 : 1];
       t.row.push_back(static_cast<std::int32_t>(is_free ? all.row[k] : all.row[k] - nf));
       t.values.insert(t.values.end(), q.begin() + 9 * k, q.begin() + 9 * (k + 1));
     }
@@ -126,7 +126,7 @@ void split_quantised(const SparseBlockColumns& all, const std::vector<std::int16
 }  // namespace
 
 void write_sparse_block_group(h5::Writer& w, const std::string& group, const SparseGreens& sparse, int quantize_bits,
-                              const QuantisedGreens& quantised, const GreensFigures& counts, int levels,
+                              const QuantizedGreens& quantized, const GreensFigures& counts, int levels,
                               StorageAttributes storage) {
   const SparseBlockColumns all = merge_domains(sparse.free, sparse.fixed);
   w.attr(group, "epsilon", sparse.epsilon);
@@ -153,11 +153,11 @@ void write_sparse_block_group(h5::Writer& w, const std::string& group, const Spa
   if (quantize_bits == 0)
     w.write(group + "/blocks", all.blocks.data(), bdims);
   else
-    write_quantised(w, group, quantised, quantize_bits, bdims, all.block_cols());
+    write_quantized(w, group, quantized, quantize_bits, bdims, all.block_cols());
 }
 
 void read_sparse_block_group(const h5::Reader& r, const std::string& group, const SparseBlockShape& shape,
-                             int quantize_bits, SparseGreens& sparse, QuantisedGreens& quantised) {
+                             int quantize_bits, SparseGreens& sparse, QuantizedGreens& quantized) {
   const std::string& path = r.name();
   auto stat = [&](const char* name) {
     auto v = r.attr_ints(group, name);
@@ -178,12 +178,12 @@ void read_sparse_block_group(const h5::Reader& r, const std::string& group, cons
     split_domains(all, shape.num_free, sparse.free, sparse.fixed);
     return;
   }
-  const std::vector<std::int16_t> q = read_quantised_values(r, group, nnz, quantize_bits);
+  const std::vector<std::int16_t> q = read_quantized_values(r, group, nnz, quantize_bits);
   const auto scale = r.read_shape<float>(group + "/scale", {static_cast<std::uint64_t>(shape.block_cols), 2});
   for (float v : scale)
     if (!std::isfinite(v) || v < 0) throw Error(fmt::format("{}: {}/scale holds {}", path, group, v));
-  split_quantised(all, q, scale, shape.num_free, quantize_bits, quantised);
-  dequantise_greens(quantised, sparse);
+  split_quantized(all, q, scale, shape.num_free, quantize_bits, quantized);
+  dequantize_greens(quantized, sparse);
 }
 
 }  // namespace gf::formats

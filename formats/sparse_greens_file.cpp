@@ -21,7 +21,7 @@ void write_sparse_greens_file(const std::string& path, const SparseGreensFile& s
   write_greens_groups(w, s.greens, false, false);
   write_wavelet_group(w, s.scheme, s.integrals, "/sparse (the kept blocks of W Xi), /greens/body_force (W B)");
   w.create_group("/sparse");
-  write_sparse_block_group(w, "/sparse", s.sparse, s.quantize_bits, s.quantised, s.counts, s.greens.mesh.mesh.levels,
+  write_sparse_block_group(w, "/sparse", s.sparse, s.quantize_bits, s.quantized, s.counts, s.greens.mesh.mesh.levels,
                            StorageAttributes::in_group);
   w.commit();
 }
@@ -48,7 +48,7 @@ SparseGreensFile read_sparse_greens(const h5::Reader& r) {
   s.quantize_bits = static_cast<int>(r.attr_int("/sparse", "quantize_bits"));
   if (s.quantize_bits != 0 && s.quantize_bits != 8 && s.quantize_bits != 16)
     throw Error(fmt::format("{}: /sparse quantize_bits is {} (0, 8 or 16)", path, s.quantize_bits));
-  read_sparse_block_group(r, "/sparse", SparseBlockShape{n, nf, c, L}, s.quantize_bits, s.sparse, s.quantised);
+  read_sparse_block_group(r, "/sparse", SparseBlockShape{n, nf, c, L}, s.quantize_bits, s.sparse, s.quantized);
   // The counts follow from the blocks; they need the domains' levels.
   const DomainWavelets W = domain_wavelets(s);
   s.counts = count_figures(W, s.sparse, free_columns(s.greens.column_vertices, *s.greens.mesh.support));

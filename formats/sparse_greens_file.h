@@ -1,5 +1,5 @@
 // The gf-sparse-greens file (formats/gf-sparse-greens.md): thresholded wavelet Green's functions
-// as 3x3 blocks compressed by column (CSC-like), float32 or quantised to 8 or 16 bits, with
+// as 3x3 blocks compressed by column (CSC-like), float32 or quantized to 8 or 16 bits, with
 // everything the simulator needs: the transformed body force B~ = W B, the mesh, the support, the
 // material and the wavelet scheme.
 #pragma once
@@ -20,9 +20,9 @@ struct SparseGreensFile {
   GreensFile greens;  // no xi and no responses; body_force holds B~ = W B (float64)
   WaveletScheme scheme = WaveletScheme::lifted_linear;
   LiftingIntegrals integrals = LiftingIntegrals::refinable;
-  SparseGreens sparse;    // kept blocks per domain (dequantised when quantised), ε and per-level stats
-  int quantize_bits = 0;  // 0: float32 blocks; 8 or 16: `quantised` is what is stored
-  QuantisedGreens quantised;
+  SparseGreens sparse;    // kept blocks per domain (dequantized when quantized), ε and per-level stats
+  int quantize_bits = 0;  // 0: float32 blocks; 8 or 16: `quantized` is what is stored
+  QuantizedGreens quantized;
   GreensFigures counts;  // kept / dense blocks of the free-free block and the fixed rows
 };
 

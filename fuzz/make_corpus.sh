@@ -134,7 +134,7 @@ w=$c/fuzz_h5_wavelet/ico_L1.wavelet.h5
 "$bin/gf-threshold" "$w" --epsilon 0.05 -q -o "$c/fuzz_h5_sparse/ico_L1.sparse.h5"
 "$bin/gf-threshold" "$w" --epsilon 0.1 --quantize 8 -q -o "$c/fuzz_h5_sparse/ico_L1_q8.sparse.h5"
 "$bin/gf-threshold" "$w" --epsilon 0.02 --quantize 16 -q -o "$c/fuzz_h5_sparse/ico_L1_q16.sparse.h5"
-# hierarchies (levels 0 and 1): thresholded and quantised, and a dense one from --level 0
+# hierarchies (levels 0 and 1): thresholded and quantized, and a dense one from --level 0
 "$bin/gf-hier" "$c/fuzz_h5_greens/ico_L1_f32.greens.h5" --epsilon 0.05 --quantize 16 -q -o "$c/fuzz_h5_hier/ico_L1_q16.hier.h5"
 "$bin/gf-precompute" "$m" -q --level 0 -o "$tmp/ico_L1_level0.greens.h5"
 "$bin/gf-hier" "$tmp/ico_L1_level0.greens.h5" --dense -q -o "$c/fuzz_h5_hier/ico_L1_level0_dense.hier.h5"

@@ -1,5 +1,5 @@
 // gf-threshold: a gf-wavelet-greens file -> sparse wavelet GFs (gf-sparse-greens): the block
-// threshold with level-dependent tolerances (docs/algorithms.md §7), optionally quantised (paper §4.6).
+// threshold with level-dependent tolerances (docs/algorithms.md §7), optionally quantized (paper §4.6).
 #include <cmath>
 #include <cstdlib>
 #include <string>
@@ -13,7 +13,7 @@ int main(int argc, char** argv) {
   CLI::App app{
       "Threshold wavelet Green's functions: drop the 3x3 blocks with ||xi~_ij||_F < 2^(l-L) eps max_k ||xi_kj||_F\n"
       "(per column and domain; level-0 blocks always kept) and store the rest by column in float32,\n"
-      "or quantised to 8 or 16 bits with a per-column scale, for transmission.\n\n"
+      "or quantized to 8 or 16 bits with a per-column scale, for transmission.\n\n"
       "Examples:\n"
       "  gf-threshold sphere3.wavelet.h5 --epsilon 0.05 -o sphere3.sparse.h5\n"
       "  gf-threshold rabbit4.wavelet.h5 --epsilon 0.2 --quantize 8 -o rabbit4.q8.sparse.h5\n"
@@ -48,6 +48,6 @@ int main(int argc, char** argv) {
     gf::notice("{}: eps {} ({}): free-free block {} of {} blocks kept, compression {:.4g}; {} blocks in all{}", output,
                epsilon, gf::to_string(out.scheme), ff.kept_blocks, ff.dense_blocks, ff.compression(),
                out.sparse.free.nnz() + out.sparse.fixed.nnz(),
-               quantize ? fmt::format(", quantised to {} bits", quantize) : "");
+               quantize ? fmt::format(", quantized to {} bits", quantize) : "");
   });
 }

@@ -36,9 +36,9 @@ formats::SparseGreensFile threshold_wavelet_model(const formats::WaveletGreensFi
   s.sparse = threshold_greens(W, wavelet.greens.xi, wavelet.reference_max, options.epsilon);
   s.quantize_bits = bits;
   if (bits) {
-    s.quantised = quantise_greens(s.sparse, bits);
-    // The simulator runs on what the file holds: the dequantised values, not the float32 blocks.
-    dequantise_greens(s.quantised, s.sparse);
+    s.quantized = quantize_greens(s.sparse, bits);
+    // The simulator runs on what the file holds: the dequantized values, not the float32 blocks.
+    dequantize_greens(s.quantized, s.sparse);
   }
   s.greens = wavelet.greens;
   s.greens.xi.resize(0, 0);

@@ -64,8 +64,8 @@ void fill_levels(formats::HierGreensFile& h, Eigen::MatrixXd cur, const formats:
       W.forward(cur);
       lev.sparse = threshold_greens(W, cur, ref, h.epsilon);
       if (h.quantize_bits) {
-        lev.quantised = quantise_greens(lev.sparse, h.quantize_bits);
-        dequantise_greens(lev.quantised, lev.sparse);
+        lev.quantized = quantize_greens(lev.sparse, h.quantize_bits);
+        dequantize_greens(lev.quantized, lev.sparse);
       }
       lev.counts = count_figures(W, lev.sparse, std::vector<bool>(lev.column_vertices.size(), true));
     }
@@ -126,7 +126,7 @@ formats::SparseGreensFile level_sparse_file(const formats::HierGreensFile& h, in
   s.integrals = h.integrals;
   s.sparse = lev.sparse;
   s.quantize_bits = h.quantize_bits;
-  s.quantised = lev.quantised;
+  s.quantized = lev.quantized;
   s.counts = lev.counts;
   return s;
 }

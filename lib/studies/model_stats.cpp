@@ -211,7 +211,7 @@ std::string stats_text(const ModelStats& s) {
     const BlockFigures& ff = s.figures.free_free;
     const BlockFigures& fx = s.figures.fixed_rows;
     t += fmt::format("threshold: epsilon {}, storage {}\n", s.epsilon,
-                     s.quantize_bits ? fmt::format("quantised to {} bits", s.quantize_bits) : std::string("float32"));
+                     s.quantize_bits ? fmt::format("quantized to {} bits", s.quantize_bits) : std::string("float32"));
     t += fmt::format("kept blocks: {} in all (free and fixed rows of every column)\n", s.nnz);
     t += fmt::format("free-free block: {} of {} blocks kept, compression {}\n", ff.kept_blocks, ff.dense_blocks,
                      ratio(ff.compression()));

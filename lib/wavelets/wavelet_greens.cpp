@@ -119,13 +119,13 @@ void split_domains(const SparseBlockColumns& all, std::int64_t num_free, SparseB
   }
 }
 
-QuantisedGreens quantise_greens(const SparseGreens& S, int bits) {
-  return QuantisedGreens{quantise(S.free, bits), quantise(S.fixed, bits)};
+QuantizedGreens quantize_greens(const SparseGreens& S, int bits) {
+  return QuantizedGreens{quantize(S.free, bits), quantize(S.fixed, bits)};
 }
 
-void dequantise_greens(const QuantisedGreens& Q, SparseGreens& S) {
-  S.free = dequantise(Q.free);
-  S.fixed = dequantise(Q.fixed);
+void dequantize_greens(const QuantizedGreens& Q, SparseGreens& S) {
+  S.free = dequantize(Q.free);
+  S.fixed = dequantize(Q.fixed);
 }
 
 double BlockFigures::compression() const {

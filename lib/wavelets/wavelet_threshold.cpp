@@ -157,9 +157,9 @@ double compression(const SparseBlockColumns& S) {
   return S.nnz() ? dense / static_cast<double>(S.nnz()) : std::numeric_limits<double>::infinity();
 }
 
-QuantisedBlockColumns quantise(const SparseBlockColumns& S, int bits) {
-  if (bits != 8 && bits != 16) throw UsageError(fmt::format("quantisation: {} bits (8 or 16)", bits));
-  QuantisedBlockColumns Q;
+QuantizedBlockColumns quantize(const SparseBlockColumns& S, int bits) {
+  if (bits != 8 && bits != 16) throw UsageError(fmt::format("quantization: {} bits (8 or 16)", bits));
+  QuantizedBlockColumns Q;
   Q.bits = bits;
   Q.block_rows = S.block_rows;
   Q.col_ptr = S.col_ptr;
@@ -182,7 +182,7 @@ QuantisedBlockColumns quantise(const SparseBlockColumns& S, int bits) {
   return Q;
 }
 
-SparseBlockColumns dequantise(const QuantisedBlockColumns& Q) {
+SparseBlockColumns dequantize(const QuantizedBlockColumns& Q) {
   SparseBlockColumns S;
   S.block_rows = Q.block_rows;
   S.col_ptr = Q.col_ptr;

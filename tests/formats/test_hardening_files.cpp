@@ -129,7 +129,7 @@ TEST(Hardening, AFlippedByteInEachFileKindIsAChecksumErrorAndTheConsumerWritesNo
        tool("gf-threshold") + " IN -e 0.1 -q -o OUT"},
       {"gf-sparse-greens", f.sparse, distinctive<float>(f.sparse, "/sparse/blocks"),
        tool("gf-simulate") + " IN --scenario " + f.scenario + " -q -o OUT"},
-      {"gf-sparse-greens (quantised)", f.sparse_q8, bytes_of(h5::Reader(f.sparse_q8).read<float>("/sparse/scale")[0]),
+      {"gf-sparse-greens (quantized)", f.sparse_q8, bytes_of(h5::Reader(f.sparse_q8).read<float>("/sparse/scale")[0]),
        tool("gf-simulate") + " IN --scenario " + f.scenario + " -q -o OUT"},
       {"gf-frames", f.frames, distinctive<double>(f.frames, "/frames/000001/displacement"),
        tool("gf-diff") + " " + f.frames + " IN"},

@@ -161,13 +161,13 @@ TEST(GfHier, SparseLevelsRoundTripAndEqualGfThresholdAtTheFinestLevel) {
   EXPECT_THROW(level_greens_file(h, 1), Error);
   EXPECT_THROW(h.at(3), Error);
 
-  // Quantised: the dequantised blocks of the file are the in-process ones.
+  // Quantized: the dequantized blocks of the file are the in-process ones.
   const auto q = formats::read_hier_greens_file(make("q8.h5", "--epsilon 0.05 --quantize 8"));
   const auto qd = build_hierarchical_model(dense, "dense",
                                            {.filter = HierarchicalFilter::linear, .epsilon = 0.05, .quantize_bits = 8});
   for (int l = 0; l <= 2; ++l) {
     EXPECT_TRUE(q.levels[l].sparse.free.blocks == qd.levels[l].sparse.free.blocks) << l;
-    EXPECT_EQ(q.levels[l].quantised.free.values, qd.levels[l].quantised.free.values) << l;
+    EXPECT_EQ(q.levels[l].quantized.free.values, qd.levels[l].quantized.free.values) << l;
   }
 }
 

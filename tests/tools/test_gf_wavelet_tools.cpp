@@ -1,7 +1,7 @@
 // gf-wavelet, gf-threshold and gf-stats as users run them, and the library behind them
 // (gf/wavelets/wavelet_greens.h, gf/studies/model_stats.h, the gf-wavelet-greens and gf-sparse-greens formats):
 // perfect reconstruction through the files, thresholding rules, figures against direct
-// computation, quantisation, determinism, refusals.
+// computation, quantization, determinism, refusals.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -224,7 +224,7 @@ TEST(GfThreshold, CompressionGrowsWithEpsilonAndLevelZeroIsAlwaysKept) {
   EXPECT_EQ(sp.counts.free_free.kept_per_level[0], sp.counts.free_free.total_per_level[0]);
 }
 
-TEST(GfThreshold, QuantisationAddsABoundedErrorAndShrinksTheFile) {
+TEST(GfThreshold, QuantizationAddsABoundedErrorAndShrinksTheFile) {
   const std::string f32 = sparse_file("lifted-linear", "0.02");
   const std::string q16 = sparse_file("lifted-linear", "0.02", "--quantize 16");
   const std::string q8 = sparse_file("lifted-linear", "0.02", "--quantize 8");
@@ -257,12 +257,12 @@ TEST(GfThreshold, QuantisationAddsABoundedErrorAndShrinksTheFile) {
   // Text summary reports the file size and the storage.
   const auto r = run(stats + " " + q8);
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_NE(r.out.find("quantised to 8 bits"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("quantized to 8 bits"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find(fmt::format("{} bytes", static_cast<std::int64_t>(bytes8))), std::string::npos) << r.out;
-  // The library's quantiser and the file agree: reading gives the dequantised blocks.
+  // The library's quantizer and the file agree: reading gives the dequantized blocks.
   const auto a = formats::read_sparse_greens_file(f32), b = formats::read_sparse_greens_file(q8);
   SparseGreens expect = a.sparse;
-  dequantise_greens(quantise_greens(a.sparse, 8), expect);
+  dequantize_greens(quantize_greens(a.sparse, 8), expect);
   EXPECT_EQ(b.sparse.free.blocks, expect.free.blocks);
   EXPECT_EQ(b.sparse.fixed.blocks, expect.fixed.blocks);
 }
@@ -384,7 +384,7 @@ TEST(WaveletGreensLibrary, MergeSplitAndFiguresAgree) {
               rms_error(dense.xi.bottomRows(dense.xi.rows() - nf), hat.bottomRows(hat.rows() - nf)), 1e-14);
   EXPECT_NEAR(g.free_free.rms_error, rms_error(dense.xi.topRows(nf), hat.topRows(nf)), 1e-14);
   EXPECT_THROW(threshold_greens(W, wxi, domain_reference_maxima(dense.xi, dense.num_free), -1), UsageError);
-  EXPECT_THROW(quantise_greens(S, 5), UsageError);
+  EXPECT_THROW(quantize_greens(S, 5), UsageError);
   // Stats text and JSON of the library.
   ModelStats ms;
   set_mesh_stats(ms, dense.mesh.mesh, &*dense.mesh.support);

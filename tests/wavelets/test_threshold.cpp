@@ -1,4 +1,4 @@
-// Block thresholding, sparse block storage, error measures and quantisation (docs/algorithms.md §7).
+// Block thresholding, sparse block storage, error measures and quantization (docs/algorithms.md §7).
 //
 // The columns are a smooth, singular-ish kernel like a Kelvin solution (1/r decay, 3x3 blocks
 // with off-diagonal coupling, regularised at r = 0), so thresholding behaves as on real GFs.
@@ -246,7 +246,7 @@ TEST(Threshold, SparseBlockLayout) {
   EXPECT_THROW(threshold_columns(W, X.leftCols(2), 0.1), Error);
 }
 
-TEST(Threshold, QuantisedStorage) {
+TEST(Threshold, QuantizedStorage) {
   for (const Case& c : cases()) {
     const SurfaceWaveletTransform W(c.mm, c.free, WaveletScheme::lifted_butterfly);
     const Eigen::MatrixXd X = kelvin_like(c.mm, c.free, 11);
@@ -255,16 +255,16 @@ TEST(Threshold, QuantisedStorage) {
     double added[2];
     int t = 0;
     for (int bits : {16, 8}) {
-      const QuantisedBlockColumns Q = quantise(S, bits);
+      const QuantizedBlockColumns Q = quantize(S, bits);
       EXPECT_EQ(Q.qmax(), bits == 16 ? 32767 : 127);
       EXPECT_EQ(Q.row, S.row);
       EXPECT_EQ(Q.col_ptr, S.col_ptr);
-      const SparseBlockColumns R = dequantise(Q);
+      const SparseBlockColumns R = dequantize(Q);
       for (std::int64_t j = 0; j < S.block_cols(); ++j) {
         float m = 0;
         for (std::int64_t k = 9 * S.col_ptr[j]; k < 9 * S.col_ptr[j + 1]; ++k) m = std::max(m, std::abs(S.blocks[k]));
         EXPECT_EQ(Q.scale[j], m);
-        // Half a step, plus float32 rounding of the dequantised value.
+        // Half a step, plus float32 rounding of the dequantized value.
         const double bound = 0.5 * m / Q.qmax() + 1e-7 * m;
         for (std::int64_t k = 9 * S.col_ptr[j]; k < 9 * S.col_ptr[j + 1]; ++k) {
           ASSERT_LE(std::abs(Q.values[k]), Q.qmax());
@@ -287,13 +287,13 @@ TEST(Threshold, QuantisedStorage) {
     EXPECT_LT(std::abs(added[0]), std::abs(added[1]) + 1e-12);
     RecordProperty(std::string(c.name) + " rms float32", std::to_string(e0.rms));
   }
-  EXPECT_THROW(quantise(SparseBlockColumns{}, 12), UsageError);
-  // An all-zero column quantises to zeros with scale 0.
+  EXPECT_THROW(quantize(SparseBlockColumns{}, 12), UsageError);
+  // An all-zero column quantizes to zeros with scale 0.
   SparseBlockColumns z;
   z.block_rows = 1;
   z.col_ptr = {0, 1};
   z.row = {0};
   z.blocks.assign(9, 0.0f);
-  const SparseBlockColumns zr = dequantise(quantise(z, 8));
+  const SparseBlockColumns zr = dequantize(quantize(z, 8));
   EXPECT_EQ(zr.blocks, z.blocks);
 }

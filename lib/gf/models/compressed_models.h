@@ -34,8 +34,8 @@ struct SparseModelOptions {
 };
 
 // The block threshold of every column of Ξ~ per domain (threshold_greens, eq. 31-33) and, with
-// quantize_bits 8 or 16, the quantised kept blocks (the file's `sparse` then holds their
-// dequantised values); with the kept / dense block counts of the free columns (eq. 72). The
+// quantize_bits 8 or 16, the quantized kept blocks (the file's `sparse` then holds their
+// dequantized values); with the kept / dense block counts of the free columns (eq. 72). The
 // result has no xi and no responses; its body force stays B~ = W B, in float64. Throws
 // gf::UsageError for quantize_bits not 0, 8 or 16 and for ε < 0 or not finite.
 formats::SparseGreensFile threshold_wavelet_model(const formats::WaveletGreensFile& wavelet,

@@ -3,7 +3,7 @@
 // and figures of the result (formats::HierGreensFile, formats/gf-hier-greens.md).
 //
 // Ξ[l] = Ξ[l+1] H_l level by level (gf/wavelets/hierarchical_greens.h), then per level either
-// Ξ~[l] = W Ξ[l] block thresholded at ε like gf-threshold (§6-7) and optionally quantised, or,
+// Ξ~[l] = W Ξ[l] block thresholded at ε like gf-threshold (§6-7) and optionally quantized, or,
 // with dense storage, Ξ[l] itself in float64. Rows are all vertices in domain order; values E-scaled.
 #pragma once
 #include <optional>

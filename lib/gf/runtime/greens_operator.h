@@ -154,7 +154,7 @@ class DenseGreensOperator final : public GreensOperator {
 // Ξ~ = W Ξ as block-sparse columns per domain (float32 or float64 blocks), W the domain wavelets.
 class WaveletGreensOperator final : public GreensOperator {
  public:
-  // From thresholded, stored blocks (float32 or dequantised).
+  // From thresholded, stored blocks (float32 or dequantized).
   explicit WaveletGreensOperator(const formats::SparseGreensFile& sparse);
   // From an unthresholded wavelet file: every block kept, float64 (the exactness reference of
   // the fast summation, docs/algorithms.md §8 last line).

@@ -73,12 +73,12 @@ SparseBlockColumns merge_domains(const SparseBlockColumns& free, const SparseBlo
 void split_domains(const SparseBlockColumns& all, std::int64_t num_free, SparseBlockColumns& free,
                    SparseBlockColumns& fixed);
 
-// Quantised storage per domain (per column and domain scale), paper §4.6.
-struct QuantisedGreens {
-  QuantisedBlockColumns free, fixed;
+// Quantized storage per domain (per column and domain scale), paper §4.6.
+struct QuantizedGreens {
+  QuantizedBlockColumns free, fixed;
 };
-QuantisedGreens quantise_greens(const SparseGreens& S, int bits);   // throws UsageError unless 8 or 16
-void dequantise_greens(const QuantisedGreens& Q, SparseGreens& S);  // fills S.free, S.fixed
+QuantizedGreens quantize_greens(const SparseGreens& S, int bits);   // throws UsageError unless 8 or 16
+void dequantize_greens(const QuantizedGreens& Q, SparseGreens& S);  // fills S.free, S.fixed
 
 // Figures of one block (free-free or fixed rows) of a thresholded GF.
 struct BlockFigures {

@@ -1,5 +1,5 @@
 // Block thresholding of wavelet Green's function columns, their sparse storage, error measures and
-// quantised storage (docs/algorithms.md §7, paper eq. 31-33, 70-72, §4.6).
+// quantized storage (docs/algorithms.md §7, paper eq. 31-33, 70-72, §4.6).
 //
 // A GF block column j restricted to the rows of domain D is a 3|D| x 3 matrix ξ_·j (rows in the
 // transform's local order, 3 per vertex); its wavelet transform ξ~_·j = W ξ_·j (eq. 28-29). Block i
@@ -66,10 +66,10 @@ double max_error(const Eigen::Ref<const Eigen::MatrixXd>& Xi,
 // Dense blocks / kept blocks: |D|^2 / nnz when all |D| columns are stored (eq. 72).
 double compression(const SparseBlockColumns& S);
 
-// Quantised storage (paper §4.6): each column's kept entries as signed integers of `bits` (8 or
+// Quantized storage (paper §4.6): each column's kept entries as signed integers of `bits` (8 or
 // 16) with a per-column scale: value = q * scale[j] / qmax, qmax = 2^(bits-1) - 1, scale[j] =
-// max |entry| of the column, so |value - dequantised| <= scale[j] / (2 qmax).
-struct QuantisedBlockColumns {
+// max |entry| of the column, so |value - dequantized| <= scale[j] / (2 qmax).
+struct QuantizedBlockColumns {
   int bits = 16;
   std::int64_t block_rows = 0;
   std::vector<std::int64_t> col_ptr{0};
@@ -81,11 +81,11 @@ struct QuantisedBlockColumns {
   std::int64_t nnz() const { return col_ptr.back(); }
   int qmax() const { return (1 << (bits - 1)) - 1; }
 };
-QuantisedBlockColumns quantise(const SparseBlockColumns& S, int bits);  // throws UsageError unless bits is 8 or 16
-SparseBlockColumns dequantise(const QuantisedBlockColumns& Q);
+QuantizedBlockColumns quantize(const SparseBlockColumns& S, int bits);  // throws UsageError unless bits is 8 or 16
+SparseBlockColumns dequantize(const QuantizedBlockColumns& Q);
 
-// The errors of a reconstruction (eq. 70-71), e.g. to report what quantisation adds:
-// error_of(Xi, reconstruct(W, dequantise(quantise(S, 8)))) vs error_of(Xi, reconstruct(W, S)).
+// The errors of a reconstruction (eq. 70-71), e.g. to report what quantization adds:
+// error_of(Xi, reconstruct(W, dequantize(quantize(S, 8)))) vs error_of(Xi, reconstruct(W, S)).
 struct ReconstructionError {
   double rms = 0, max = 0;
 };
