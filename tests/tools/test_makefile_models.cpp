@@ -67,7 +67,9 @@ TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNo
   const std::string out = scratch("paper-models");
   const std::string make =
       "make -C '" GF_SOURCE_DIR "' -f Makefile.models BUILD='" GF_BINARY_DIR "' OUT='" + out + "' RESULTS='" + out +
-      "/RESULTS.md' PROCEDURAL=icosahedron2 SCAN_MODELS= FAMILIES= "
+      "/RESULTS.md' IMG='" + out +
+      "/img' IMG_POKE=icosahedron2 IMG_COMPRESSION=fig14-icosahedron2 "
+      "PROCEDURAL=icosahedron2 SCAN_MODELS= FAMILIES= "
       "FIG17_MODELS=icosahedron2 'FIG17_EPSILONS=0 0.05 0.2' SWEEP_EPSILONS=0,0.01,0.05,0.2 "
       "TABLE3_BENCH= HIER=yes HIER_MODELS=icosahedron2 HIER_EPSILONS=0.05 HIER_SCHEMES=lifted-linear "
       "'PICTURE=+W320 +H180 +A0.3' ";
@@ -88,6 +90,8 @@ TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNo
     EXPECT_NE(read_text(p + f + ".svg").find("<svg"), std::string::npos) << f;
   }
   EXPECT_TRUE(is_png(p + "icosahedron2/poke.png"));
+  EXPECT_TRUE(is_png(out + "/img/poke.png"));  // the README's pictures
+  EXPECT_TRUE(is_png(out + "/img/compression.png"));
 
   // Table I: Loop subdivision of the icosahedron twice has exactly 320 faces and 162 vertices; the
   // new free vertices per level add up to the free domain; the dense size is free^2 x 36 bytes.
