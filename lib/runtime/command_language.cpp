@@ -1,5 +1,6 @@
 #include "gf/runtime/command_language.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
@@ -130,7 +131,7 @@ bool parse_command(std::string_view line, Command& c) {
     if (w.size() < 2)
       throw UsageError(
           "'probe' needs a kind: probe sphere CX CY CZ R | probe plane PX PY PZ NX NY NZ | probe point X Y Z | probe "
-          "off");
+          "tool PX PY PZ NX NY NZ R DEPTH | probe press PX PY PZ NX NY NZ R FORCE | probe off");
     const std::string_view p = w[1];
     if (p == "sphere") {
       if (w.size() != 6) throw UsageError("'probe sphere' takes 4 numbers: probe sphere CX CY CZ R");
@@ -148,11 +149,25 @@ bool parse_command(std::string_view line, Command& c) {
       if (w.size() != 5) throw UsageError("'probe point' takes 3 numbers: probe point X Y Z");
       c.kind = K::probe_point;
       c.a = vec(w, 2, "probe position");
+    } else if (p == "tool" || p == "press") {
+      const bool tool = p == "tool";
+      if (w.size() != 10)
+        throw UsageError(tool ? "'probe tool' takes 8 numbers: probe tool PX PY PZ NX NY NZ R DEPTH"
+                              : "'probe press' takes 8 numbers: probe press PX PY PZ NX NY NZ R FORCE");
+      c.kind = tool ? K::probe_tool : K::probe_press;
+      c.a = vec(w, 2, "surface point");
+      c.b = vec(w, 5, "surface normal");
+      if (c.b.norm() == 0) throw UsageError("the surface normal is zero");
+      c.radius = number(w[8], "sphere radius");
+      if (!(c.radius > 0)) throw UsageError(fmt::format("the sphere radius must be > 0, not {}", std::string(w[8])));
+      c.scalar = number(w[9], tool ? "depth" : "force");
+      if (!tool && !(c.scalar > 0))
+        throw UsageError(fmt::format("the target force must be > 0, not {}", std::string(w[9])));
     } else if (p == "off") {
       if (w.size() != 2) throw UsageError("'probe off' takes no arguments");
       c.kind = K::probe_off;
     } else {
-      throw UsageError(fmt::format("unknown probe '{}' (sphere, plane, point or off)", std::string(p)));
+      throw UsageError(fmt::format("unknown probe '{}' (sphere, plane, point, tool, press or off)", std::string(p)));
     }
   } else {
     throw UsageError(fmt::format("unknown command '{}' (try 'help')", std::string(k)));
@@ -219,6 +234,19 @@ bool CommandInterpreter::execute(const Command& c, std::string& reply) {
     case K::probe_off:
       sim_.set_obstacle(Obstacle{});
       break;
+    case K::probe_tool: {
+      Obstacle o;
+      o.kind = Obstacle::Kind::sphere;
+      o.center = tool_centre(c.a, c.b, c.radius, c.scalar);
+      o.radius = c.radius;
+      sim_.set_obstacle(o);
+      break;
+    }
+    case K::probe_press: {
+      const PressResult r = press_tool(sim_, c.a, c.b, c.radius, c.scalar);
+      reply += fmt::format("ok depth {:.17g} force {} solves {}\n", r.depth, g17(r.report.force), r.solves);
+      return true;
+    }
     case K::level:
       sim_.set_constraint_level(c.vertex);
       break;
@@ -290,10 +318,84 @@ bool CommandInterpreter::execute_line(std::string_view line, std::int64_t line_n
   }
 }
 
+Eigen::Vector3d tool_centre(const Eigen::Vector3d& point, const Eigen::Vector3d& normal, double radius, double depth) {
+  return point + normal.normalized() * (radius - depth);
+}
+
+PressResult press_tool(Simulator& sim, const Eigen::Vector3d& point, const Eigen::Vector3d& normal, double radius,
+                       double target) {
+  if (!(radius > 0) || !std::isfinite(radius)) throw Error(fmt::format("probe press: radius {} is not > 0", radius));
+  if (!(target > 0) || !std::isfinite(target))
+    throw Error(fmt::format("probe press: target force {} is not > 0", target));
+  const Eigen::Vector3d n = normal.normalized();
+  const Obstacle before = sim.obstacle();
+  PressResult r;
+  // The normal force at a depth: what the sphere pushes into the body along -n.
+  auto force_at = [&](double depth) {
+    Obstacle o;
+    o.kind = Obstacle::Kind::sphere;
+    o.center = tool_centre(point, n, radius, depth);
+    o.radius = radius;
+    sim.set_obstacle(o);
+    r.report = sim.solve();
+    r.depth = depth;
+    ++r.solves;
+    return -r.report.force.dot(n);
+  };
+  try {
+    const double size = sim.model_size();
+    const double tol = 1e-9 * target;
+    const int max_solves = 100;
+    // Bracket [lo, hi] with f(lo) < target <= f(hi).
+    double lo = 0, flo = force_at(0);
+    if (flo >= target - tol) return r;  // touching already pushes that hard (a concave spot)
+    double hi = radius / 64, fhi = force_at(hi);
+    while (fhi < target - tol) {
+      if (hi >= size || r.solves >= max_solves)
+        throw Error(fmt::format("probe press: the force {:.6g} is not reached within a depth of {:.6g} (it is {:.6g})",
+                                target, hi, fhi));
+      lo = hi;
+      flo = fhi;
+      hi = std::min(2 * hi, size);
+      fhi = force_at(hi);
+    }
+    if (std::abs(fhi - target) <= tol) return r;
+    // Illinois: regula falsi whose retained end's value is halved when the same end is kept twice, so the
+    // bracket shrinks from both sides; bisection when the secant is degenerate.
+    int side = 0;
+    double d = hi, fd = fhi;
+    while (r.solves < max_solves && hi - lo > 1e-14 * size) {
+      double next = fhi > flo ? lo + (target - flo) * (hi - lo) / (fhi - flo) : 0.5 * (lo + hi);
+      if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);
+      d = next;
+      fd = force_at(d);
+      if (std::abs(fd - target) <= tol) break;
+      if (fd < target) {
+        lo = d;
+        flo = fd;
+        if (side == -1) fhi = target + 0.5 * (fhi - target);
+        side = -1;
+      } else {
+        hi = d;
+        fhi = fd;
+        if (side == 1) flo = target - 0.5 * (target - flo);
+        side = 1;
+      }
+    }
+    if (r.depth != d) force_at(d);
+    return r;
+  } catch (...) {
+    sim.set_obstacle(before);
+    throw;
+  }
+}
+
 const char* command_language_help() {
   return "traction V PX PY PZ | force V FX FY FZ | displace V UX UY UZ | normal V UN [NX NY NZ] | release V | clear | "
          "gravity GX GY GZ | bodyforce BX BY BZ | probe sphere CX CY CZ R | probe plane PX PY PZ NX NY NZ | "
-         "probe point X Y Z | probe off | level L|finest | budget US | degrade uniform|graded|graded-outskirts | solve "
+         "probe point X Y Z | probe tool PX PY PZ NX NY NZ R DEPTH | probe press PX PY PZ NX NY NZ R FORCE | probe off "
+         "| "
+         "level L|finest | budget US | degrade uniform|graded|graded-outskirts | solve "
          "| displacement V | displacements [L] | tractionat V | contact | proxy | help | quit";
 }
 
