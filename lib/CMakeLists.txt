@@ -106,3 +106,55 @@ install(DIRECTORY gf/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gf FILES_MATCHING 
 install(FILES ${CMAKE_BINARY_DIR}/generated/gf/core/version.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gf/core)
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/formats/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gf/formats
         FILES_MATCHING PATTERN "*.h")
+
+# gf::view: gf-view's server (Boost.Beast over Asio, header-only) and its page, with three.js
+# embedded at build time. Built when Boost's headers are found and the page's npm packages are
+# installed (scripts/install-deps.sh runs npm ci in lib/view/web); not part of gf::gf, nor installed
+# as a library for others: gf-view is its one user.
+option(GF_BUILD_VIEW "Build gf-view (needs Boost >= 1.74 and npm ci in lib/view/web)" ON)
+set(GF_VIEW_WEB ${src}/view/web)
+set(GF_VIEW_FILES
+  "/index.html|text/html|${GF_VIEW_WEB}/index.html"
+  "/app.js|text/javascript|${GF_VIEW_WEB}/app.js"
+  "/three.module.js|text/javascript|${GF_VIEW_WEB}/node_modules/three/build/three.module.js"
+  "/three.core.js|text/javascript|${GF_VIEW_WEB}/node_modules/three/build/three.core.js"
+  "/addons/math/Lut.js|text/javascript|${GF_VIEW_WEB}/node_modules/three/examples/jsm/math/Lut.js"
+  "/addons/controls/OrbitControls.js|text/javascript|${GF_VIEW_WEB}/node_modules/three/examples/jsm/controls/OrbitControls.js"
+  "/LICENSE.three.txt|text/plain|${GF_VIEW_WEB}/node_modules/three/LICENSE")
+set(GF_VIEW_ENABLED OFF)
+if(GF_BUILD_VIEW)
+  find_package(Boost 1.74 CONFIG COMPONENTS headers)
+  if(NOT Boost_FOUND)
+    message(STATUS "gf-view: not built (Boost's headers not found: apt-get install libboost-dev)")
+  elseif(NOT EXISTS ${GF_VIEW_WEB}/node_modules/three/build/three.module.js)
+    message(STATUS "gf-view: not built (three.js is not installed: run scripts/install-deps.sh, or npm ci in lib/view/web)")
+  else()
+    set(GF_VIEW_ENABLED ON)
+  endif()
+endif()
+set(GF_VIEW_ENABLED ${GF_VIEW_ENABLED} PARENT_SCOPE)
+if(GF_VIEW_ENABLED)
+  set(assets_cpp ${CMAKE_BINARY_DIR}/generated/view_assets.cpp)
+  set(asset_files)
+  foreach(entry ${GF_VIEW_FILES})
+    string(REPLACE "|" ";" parts "${entry}")
+    list(GET parts 2 f)
+    list(APPEND asset_files ${f})
+  endforeach()
+  set(assets_list ${CMAKE_BINARY_DIR}/generated/view_assets_list.cmake)
+  file(CONFIGURE OUTPUT ${assets_list} CONTENT "set(FILES \"${GF_VIEW_FILES}\")\n")
+  add_custom_command(OUTPUT ${assets_cpp}
+    COMMAND ${CMAKE_COMMAND} -DOUT=${assets_cpp} -DLIST=${assets_list} -P ${src}/view/embed_assets.cmake
+    VERBATIM
+    DEPENDS ${asset_files} ${src}/view/embed_assets.cmake ${assets_list}
+    COMMENT "Embedding gf-view's page and three.js")
+  set_source_files_properties(${assets_cpp} PROPERTIES OBJECT_DEPENDS "${asset_files}")
+  add_library(gf_view SHARED ${src}/view/view_server.cpp ${src}/view/view_protocol.cpp ${assets_cpp})
+  add_library(gf::view ALIAS gf_view)
+  set_target_properties(gf_view PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+  target_include_directories(gf_view PRIVATE ${src}/view)
+  target_link_libraries(gf_view PUBLIC gf_runtime PRIVATE Boost::headers Threads::Threads)
+  # Asio without Boost.System's library (header-only since 1.69), and no deprecated interfaces.
+  target_compile_definitions(gf_view PRIVATE BOOST_ASIO_NO_DEPRECATED BOOST_ERROR_CODE_HEADER_ONLY)
+  install(TARGETS gf_view LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+endif()

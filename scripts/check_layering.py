@@ -4,7 +4,7 @@
 Each source folder belongs to a component (lib/CMakeLists.txt); a file may include only headers
 of its own component and of the components below it:
 
-    runtime  <-  mesh, bem, fem, studies  <-  precompute  <-  tools
+    runtime  <-  mesh, bem, fem, studies, view  <-  precompute  <-  tools
 
 Inside the runtime the folders are layered too, each including only its own and lower ones:
 
@@ -29,6 +29,7 @@ ALLOWED = {
     "fem": {"runtime", "mesh", "fem"},
     "studies": {"runtime", "studies"},
     "precompute": {"runtime", "mesh", "bem", "fem", "precompute"},
+    "view": {"runtime", "view"},
 }
 RUNTIME_LAYERS = ["core", "mesh", "wavelets", "formats", "models", "runtime"]
 HEAVY = re.compile(r"#include\s*[<\"](CGAL/|tetgen\.h|cholmod)")
