@@ -15,13 +15,30 @@ target_compile_definitions(gf_test_support PUBLIC
 
 # One executable per tests/<folder>/test_*.cpp; the folders mirror lib/ (and tools/).
 file(GLOB GF_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/test_*.cpp)
+if(NOT GF_VIEW_ENABLED)
+  list(FILTER GF_TEST_SOURCES EXCLUDE REGEX "/view/test_[^/]*\\.cpp$")  # gf-view is not built (lib/CMakeLists.txt)
+endif()
 foreach(src ${GF_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE gf gf_test_support GTest::gtest GTest::gtest_main CGAL::CGAL Threads::Threads)
   target_include_directories(${name} PRIVATE ${HDF5_INCLUDE_DIRS})
+  if(src MATCHES "/view/")
+    target_link_libraries(${name} PRIVATE gf_view Boost::headers)
+    target_compile_definitions(${name} PRIVATE BOOST_ASIO_NO_DEPRECATED BOOST_ERROR_CODE_HEADER_ONLY)
+    add_dependencies(${name} gf-view)
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "GF_SHARED_MODELS=${GF_SHARED_MODELS}")
 endforeach()
+
+# gf-view in a real browser: headless Debian chromium (SwiftShader's WebGL) driven by the pinned
+# playwright-core (lib/view/web/package-lock.json); skipped, with the reason, only where chromium,
+# node or the npm packages are missing or chromium cannot start.
+if(GF_VIEW_ENABLED)
+  add_test(NAME View.PokeInChromiumMatchesStreamForce
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/view/run_browser_test.sh ${CMAKE_BINARY_DIR})
+  set_tests_properties(View.PokeInChromiumMatchesStreamForce PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()
 
 # find_package(gf) from an installed tree, in programs built without the project's flags: one that
 # links everything, and one that links only the runtime (its link line is checked).
