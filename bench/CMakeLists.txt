@@ -11,3 +11,14 @@ foreach(src ${GF_BENCH_SOURCES})
   list(APPEND GF_BENCH_TARGETS ${name})
 endforeach()
 add_custom_target(bench DEPENDS ${GF_BENCH_TARGETS})
+
+# gf-view's mouse-to-frame latency in headless chromium (bench/view_latency.mjs): on
+# GF_VIEW_BENCH_MODEL, by default the dragon of the models build when it is there.
+if(GF_VIEW_ENABLED)
+  set(GF_VIEW_BENCH_MODEL ${PROJECT_SOURCE_DIR}/../dragon/models/dragon3.greens.h5 CACHE FILEPATH
+      "Model for bench_view (bench/view_latency.mjs)")
+  add_custom_target(bench_view
+    COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/view_latency.mjs $<TARGET_FILE:gf-view> ${GF_VIEW_BENCH_MODEL}
+    DEPENDS gf-view USES_TERMINAL
+    COMMENT "gf-view latency on ${GF_VIEW_BENCH_MODEL}")
+endif()

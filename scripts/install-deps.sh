@@ -20,7 +20,13 @@ packages=(
   python3 gnuplot-nox povray fonts-dejavu-core  # Makefile.models paper/demo: results scripts, plots, pictures
   clang libclang-rt-14-dev  # fuzz/: libFuzzer (cmake --preset fuzz) and the corpus replays in the tests
   clang-format       # the one formatter; the test Style.EveryCppFileIsClangFormatted checks every file
+  libboost-dev       # gf-view's server: Boost.Beast and Asio (header-only)
+  chromium           # gf-view's browser test and benchmark (headless, WebGL by SwiftShader)
 )
+# node and npm: Debian's nodejs and npm, unless a node with its own npm is installed already.
+if ! command -v node >/dev/null || ! command -v npm >/dev/null; then
+  packages+=(nodejs npm)
+fi
 
 missing=()
 for p in "${packages[@]}"; do
@@ -31,14 +37,23 @@ done
 
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps: all ${#packages[@]} packages present" >&2
-  exit 0
+else
+  echo "install-deps: installing ${missing[*]}" >&2
+  if [ "$(id -u)" -ne 0 ]; then
+    echo "install-deps: need root to install packages (run with sudo)" >&2
+    exit 1
+  fi
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq
+  apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
-echo "install-deps: installing ${missing[*]}" >&2
-if [ "$(id -u)" -ne 0 ]; then
-  echo "install-deps: need root to install packages (run with sudo)" >&2
-  exit 1
+# gf-view's page and its browser test: three and playwright-core at the versions of the committed
+# lockfile (npm ci: exactly those, checked against their integrity hashes). No browser is downloaded
+# (playwright-core has no download step; the variable makes sure): the tests use Debian's chromium.
+web="$(cd "$(dirname "$0")/.." && pwd)/lib/view/web"
+if [ ! -d "$web/node_modules/three" ] || [ ! -d "$web/node_modules/playwright-core" ] ||
+   [ "$web/package-lock.json" -nt "$web/node_modules/.package-lock.json" ]; then
+  echo "install-deps: npm ci in $web" >&2
+  (cd "$web" && PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm ci --no-audit --no-fund)
 fi
-export DEBIAN_FRONTEND=noninteractive
-apt-get update -qq
-apt-get install -y -qq --no-install-recommends "${missing[@]}"

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# run_browser_test.sh BUILD [SCREENSHOT.png]: builds a small model (the icosahedron's Loop sphere at
-# 2 levels), starts gf-view on a free port, and runs poke_in_chromium.mjs against it.
+# run_browser_test.sh BUILD [SCREENSHOT.png [LEVELS]]: builds a small model (the icosahedron's Loop
+# sphere at LEVELS levels, 2 by default), starts gf-view on a free port, and runs
+# poke_in_chromium.mjs against it.
 # Exit 0 passed, 1 failed, 77 skipped (chromium cannot start here; the reason is printed).
 set -euo pipefail
 build=$1
 shot=${2:-}
+levels=${3:-2}
 here=$(cd "$(dirname "$0")" && pwd)
 src=$(cd "$here/../.." && pwd)
 tools=$build/bin
@@ -18,7 +20,7 @@ trap cleanup EXIT
 [ -x /usr/bin/chromium ] || [ -n "${GF_CHROMIUM:-}" ] || { echo "SKIP: no /usr/bin/chromium (scripts/install-deps.sh installs it)"; exit 77; }
 command -v node >/dev/null || { echo "SKIP: no node (scripts/install-deps.sh installs it)"; exit 77; }
 [ -d "$src/lib/view/web/node_modules/playwright-core" ] || { echo "SKIP: no playwright-core (npm ci in lib/view/web)"; exit 77; }
-"$tools/gf-subdivide" "$src/examples/icosahedron.obj" --levels 2 --fix lowest:0.15 -q -o "$work/ico.mesh.h5"
+"$tools/gf-subdivide" "$src/examples/icosahedron.obj" --levels "$levels" --fix lowest:0.15 -q -o "$work/ico.mesh.h5"
 "$tools/gf-precompute" "$work/ico.mesh.h5" -q -o "$work/ico.greens.h5"
 "$tools/gf-view" "$work/ico.greens.h5" --port 0 -q 2>"$work/server.log" &
 server=$!

@@ -119,8 +119,8 @@ function onModel(buf) {
   camera.up.set(0, 0, 1);
   camera.updateProjectionMatrix();
   controls.update();
-  if (!(Number($('radius').value) > 0)) $('radius').value = fmt(state.diag * 0.08);
-  if (!(Number($('value').value) > 0) && $('mode').value === 'depth') $('value').value = fmt(state.diag * 0.015);
+  if (!(Number($('radius').value) > 0)) $('radius').value = fmt(state.diag * 0.1);
+  if (!(Number($('value').value) > 0) && $('mode').value === 'depth') $('value').value = fmt(state.diag * 0.02);
   const info = state.models[state.model];
   $('model-name').textContent = info ? `· ${info.name}` : '';
   document.title = info ? `gf-view · ${info.name}` : 'gf-view';
@@ -215,8 +215,9 @@ function showReadout(h) {
   $('solve-us').textContent = `${h.solveUs.toFixed(0)} µs`;
   $('server-us').textContent = `${h.fieldUs.toFixed(0)} + ${h.sendUs.toFixed(0)} µs`;
   if (f > 0 && probe.visible) {
+    // The arrow is the force on the probe (−F: what a haptic device would render), from its centre.
     arrow.position.copy(probe.position);
-    arrow.setDirection(new THREE.Vector3(fx / f, fy / f, fz / f));
+    arrow.setDirection(new THREE.Vector3(-fx / f, -fy / f, -fz / f));
     arrow.setLength(state.diag * 0.25, state.diag * 0.05, state.diag * 0.025);
     arrow.visible = true;
   } else {
