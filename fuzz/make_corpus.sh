@@ -172,6 +172,19 @@ displacements
 clear
 help
 EOF
+cat > "$c/fuzz_commands/probe_tool.txt" <<'EOF'
+probe tool 0 0.7 0.7 0 1 1 0.3 0.02
+solve
+probe tool 0 0.7 0.7 0 1 1 0.3 -0.01
+solve
+probe press 0 0.7 0.7 0 1 1 0.3 0.001
+solve
+probe press 0 0.7 0.7 0 0 0 0.3 1
+probe tool 0 0.7 0.7 0 1 1 -1 0.02
+probe press 0 0.7 0.7 0 1 1 0.3 1e300
+probe off
+solve
+EOF
 cat > "$c/fuzz_commands/errors.txt" <<'EOF'
 displace 7 0 0 1
 displace 99999 0 0 1
