@@ -4,14 +4,15 @@
 // gf-simulate --stream's for the same command line to 1e-6 relative, in depth and force mode, and
 // that the pixels under the probe changed. Saves a screenshot.
 //
-//   node poke_in_chromium.mjs URL MODEL GF_SIMULATE SCREENSHOT.png
+//   node poke_in_chromium.mjs URL MODEL GF_SIMULATE SCREENSHOT.png [COMPRESSED]
+// With COMPRESSED (gf-view's second model), the page also switches to it and pokes it.
 // Exit 0: passed; 1: failed; 77: chromium cannot start here (skipped, with the reason).
 import { createRequire } from 'node:module';
 import { execFileSync } from 'node:child_process';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
 
-const [url, model, simulate, screenshot] = process.argv.slice(2);
+const [url, model, simulate, screenshot, compressed] = process.argv.slice(2);
 const here = path.dirname(fileURLToPath(import.meta.url));
 const require = createRequire(path.join(here, '../../lib/view/web/package.json'));
 const { chromium } = require('playwright-core');
@@ -22,8 +23,8 @@ function check(ok, what, detail = '') {
   console.log(`${ok ? 'ok  ' : 'FAIL'} ${what}${detail ? ': ' + detail : ''}`);
 }
 
-function streamForce(lines) {
-  const out = execFileSync(simulate, [model, '--stream', '-q'], { input: lines + '\nquit\n', encoding: 'utf8' });
+function streamForce(lines, file = model) {
+  const out = execFileSync(simulate, [file, '--stream', '-q'], { input: lines + '\nquit\n', encoding: 'utf8' });
   const solve = out.split('\n').filter((l) => l.startsWith('ok force ')).pop();
   if (!solve) throw new Error(`gf-simulate gave no solve reply:\n${out}`);
   return solve.split(' ').slice(2, 5).map(Number);
@@ -140,6 +141,27 @@ try {
   await page.mouse.up();
   await idle();
   if (screenshot) await page.screenshot({ path: screenshot });
+
+  if (compressed) {
+    // The model switch: a new connection on model 1, then the same poke there.
+    await page.selectOption('#model', '1');
+    await page.waitForFunction(() => window.gfView.state.loadedModel === 1);
+    await page.mouse.move(x0, y0);
+    await page.mouse.down();
+    await page.mouse.up();
+    await idle();
+    const other = await page.evaluate(() => ({
+      command: document.body.dataset.command,
+      force: document.getElementById('force').dataset.force.split(' ').map(Number),
+      title: document.title,
+    }));
+    const wantOther = streamForce(other.command, compressed);
+    const relOther = relativeDifference(other.force, wantOther);
+    check(relOther <= 1e-6 && Math.hypot(...other.force) > 0, 'after the switch the compressed model answers as gf-simulate does',
+      `${other.title}: relative ${relOther.toExponential(2)}`);
+    await page.selectOption('#model', '0');
+    await page.waitForFunction(() => window.gfView.state.loadedModel === 0);
+  }
 
   const reset = await page.evaluate(async () => {
     await window.gfView.reset();

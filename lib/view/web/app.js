@@ -70,6 +70,7 @@ const ready = new Promise((r) => { readyResolve = r; });
 function connect(index) {
   if (state.ws) { state.ws.onclose = null; state.ws.close(); }
   state.model = index;
+  state.loadedModel = -1;
   state.inFlight = null;
   state.pending = null;
   const ws = new WebSocket(`ws://${location.host}/ws?model=${index}`);
@@ -99,6 +100,7 @@ function onModel(buf) {
   const tris = new Uint32Array(buf.slice(off, off + 12 * m)); off += 12 * m;
   state.fixed = new Uint8Array(buf.slice(off, off + n));
   state.n = n;
+  state.loadedModel = dv.getUint16(6, true);
   state.diag = Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]);
   geometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(state.rest), 3).setUsage(THREE.DynamicDrawUsage));
   geometry.setAttribute('color', new THREE.BufferAttribute(new Float32Array(3 * n), 3).setUsage(THREE.DynamicDrawUsage));
