@@ -379,16 +379,18 @@ void ViewServer::Impl::serve_websocket(tcp::socket& socket, http::request<http::
         solved.reset();
         const auto t0 = std::chrono::steady_clock::now();
         open = interpreter.execute_line(one, ++line, reply);
+        // Field time: what the command took beyond the solve (parsing, the reply), then the field.
+        const std::string* frame =
+            solved ? &encoder.encode(sim, *solved, us_since(t0) - solved->microseconds) : nullptr;
+        const auto t1 = std::chrono::steady_clock::now();
         if (!reply.empty()) {
           ws.text(true);
           ws.write(asio::buffer(reply));
         }
-        if (solved) {
-          const std::string& frame = encoder.encode(sim, *solved, us_since(t0) - solved->microseconds);
-          const auto t1 = std::chrono::steady_clock::now();
+        if (frame) {
           ws.binary(true);
-          ws.write(asio::buffer(frame));
-          encoder.sent(us_since(t1));
+          ws.write(asio::buffer(*frame));
+          encoder.sent(us_since(t1));  // the reply and the frame
           std::lock_guard<std::mutex> lock(mutex);
           ++counters.frames;
         }
@@ -401,6 +403,12 @@ void ViewServer::Impl::serve_websocket(tcp::socket& socket, http::request<http::
   } catch (const boost::system::system_error& e) {
     const boost::system::error_code& code = e.code();
     if (code == websocket::error::closed || stopping) return;  // the client closed: a normal end
+    if (code == asio::error::eof) {
+      notice("gf-view: client {} left without closing its WebSocket", client);
+      std::lock_guard<std::mutex> lock(mutex);
+      ++counters.dropped;
+      return;
+    }
     const bool too_big = code == websocket::error::message_too_big;
     notice("gf-view: client {}: {}; its connection is closed, the server goes on", client,
            too_big ? fmt::format("a message over {} bytes", options.max_message_bytes) : code.message());

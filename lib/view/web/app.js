@@ -117,8 +117,23 @@ function onModel(buf) {
   controls.target.copy(centre);
   camera.near = state.diag * 1e-3;
   camera.far = state.diag * 100;
-  camera.position.copy(centre).add(new THREE.Vector3(0.35, -1.2, 0.55).normalize().multiplyScalar(state.diag * 1.5));
-  camera.up.set(0, 0, 1);
+  // Up is away from the support (the fixed vertices), snapped to an axis: the model stands as it is held.
+  const down = [0, 0, 0];
+  let fixedCount = 0;
+  for (let v = 0; v < n; v++)
+    if (state.fixed[v]) { fixedCount++; for (let k = 0; k < 3; k++) down[k] += state.rest[3 * v + k]; }
+  let upAxis = 2, upSign = 1;
+  if (fixedCount > 0) {
+    const d = [0, 1, 2].map((k) => down[k] / fixedCount - centre.getComponent(k));
+    upAxis = [0, 1, 2].reduce((best, k) => (Math.abs(d[k]) > Math.abs(d[best]) ? k : best), 0);
+    upSign = d[upAxis] > 0 ? -1 : 1;
+  }
+  const up = new THREE.Vector3().setComponent(upAxis, upSign);
+  const side = new THREE.Vector3().setComponent((upAxis + 1) % 3, 1);
+  const front = new THREE.Vector3().crossVectors(up, side);
+  const eye = new THREE.Vector3().addScaledVector(up, 0.45).addScaledVector(side, 0.35).addScaledVector(front, 1.2);
+  camera.position.copy(centre).add(eye.normalize().multiplyScalar(state.diag * 1.5));
+  camera.up.copy(up);
   camera.updateProjectionMatrix();
   controls.update();
   if (!(Number($('radius').value) > 0)) $('radius').value = fmt(state.diag * 0.1);
