@@ -1,6 +1,6 @@
 // gf-view's latency, from the mouse event to the new frame on screen, in headless chromium:
 //
-//   node bench/view_latency.mjs GF_VIEW MODEL [--moves N] [--json FILE]
+//   node bench/view_latency.mjs GF_VIEW MODEL [--moves N] [--json FILE] [--replay GF_SIMULATE]
 //   (or: cmake --build build --target bench_view, with GF_VIEW_BENCH_MODEL=PATH; the dragon when present)
 //
 // Starts gf-view on a free port, opens the page, presses the probe into the model with the mouse
@@ -9,9 +9,10 @@
 // requestAnimationFrame after the mesh update, the page's own measurement from the event's
 // timestamp), the server's solve, field-and-encode and send times (from the frame header; a
 // frame's send time is that of the frame before it), and the page's update time. Prints median
-// and p95 of each and the server's share of the latency. Exit 0; 77 when a model or chromium is
+// and p95 of each and the server's share of the latency. --replay runs the same command lines
+// through gf-simulate --stream afterwards: the solve times without a browser on the same cores. Exit 0; 77 when a model or chromium is
 // missing (a message says which).
-import { spawn } from 'node:child_process';
+import { execFileSync, spawn } from 'node:child_process';
 import { createRequire } from 'node:module';
 import fs from 'node:fs';
 import path from 'node:path';
@@ -27,6 +28,7 @@ const flag = (name, fallback) => {
 };
 const moves = Number(flag('--moves', '200'));
 const jsonOut = flag('--json', '');
+const replay = flag('--replay', '');
 const [gfView, model] = args;
 if (!gfView || !model) {
   console.error('usage: node bench/view_latency.mjs GF_VIEW MODEL [--moves N] [--json FILE]');
@@ -95,12 +97,13 @@ try {
     s.latencies.length = s.updates.length = s.servers.length = 0;
     s.headers = [];
   });
-  const headers = [];
+  const headers = [], commands = [];
   for (let i = 0; i < moves; i++) {
     const [x, y] = pathPts[(i + 1) % pathPts.length];
     await page.mouse.move(x, y);
     await idle();
     headers.push(await page.evaluate(() => window.gfView.state.lastFrame));
+    commands.push(await page.evaluate(() => window.gfView.state.lastCommand));
   }
   await page.mouse.up();
   const s = await page.evaluate(() => ({ lat: window.gfView.state.latencies, upd: window.gfView.state.updates }));
@@ -121,11 +124,18 @@ try {
   const share = quantile(srv, 0.5) / quantile(lat, 0.5);
   console.log(`server share of the median latency: ${(100 * share).toFixed(1)} %; goal <= 33 ms: ` +
     `${quantile(lat, 0.5) <= 33 ? 'met' : 'not met'} at the median, ${quantile(lat, 0.95) <= 33 ? 'met' : 'not met'} at p95`);
+  let replayed = null;
+  if (replay) {
+    const out = execFileSync(replay, [model, '--stream', '-q'], { input: commands.join('\n') + '\nquit\n',
+      encoding: 'utf8', maxBuffer: 1 << 26 });
+    replayed = out.split('\n').filter((l) => l.startsWith('ok force ')).map((l) => Number(/ us (\S+)/.exec(l)[1]) / 1000);
+    row('gf-simulate --stream: solve', replayed);
+  }
   if (jsonOut) {
     const q = (xs) => ({ median: quantile(xs, 0.5), p95: quantile(xs, 0.95) });
     fs.writeFileSync(jsonOut, JSON.stringify({ model, vertices: info.n, kind: info.model.kind, moves: lat.length,
       latency_ms: q(lat), solve_ms: q(solve), field_ms: q(field), send_ms: q(send), server_ms: q(srv),
-      page_update_ms: q(upd), server_share: share }, null, 1) + '\n');
+      page_update_ms: q(upd), server_share: share, stream_solve_ms: replayed ? q(replayed) : null }, null, 1) + '\n');
   }
 } finally {
   await browser.close();

@@ -255,6 +255,9 @@ void ViewServer::Impl::session(tcp::socket socket, std::int64_t client) {
 void ViewServer::Impl::session_body(tcp::socket& socket, std::int64_t client) {
   boost::system::error_code ec;
   socket.set_option(tcp::no_delay(true), ec);  // frames are small and latency is the point
+  // Room in the kernel for a whole frame (the dragon's is 60 KB), so that a write returns at once
+  // instead of waiting for a busy browser to drain a small initial window.
+  socket.set_option(asio::socket_base::send_buffer_size(1 << 20), ec);
   try {
     beast::flat_buffer buffer;
     for (;;) {
