@@ -1,6 +1,6 @@
 // gf-view's latency, from the mouse event to the new frame on screen, in headless chromium:
 //
-//   node bench/view_latency.mjs GF_VIEW MODEL [--moves N] [--json FILE] [--replay GF_SIMULATE]
+//   node bench/view_latency.mjs GF_VIEW MODEL [--moves N] [--json FILE] [--replay GF_SIMULATE] [--screenshot PNG]
 //   (or: cmake --build build --target bench_view, with GF_VIEW_BENCH_MODEL=PATH; the dragon when present)
 //
 // Starts gf-view on a free port, opens the page, presses the probe into the model with the mouse
@@ -29,6 +29,7 @@ const flag = (name, fallback) => {
 const moves = Number(flag('--moves', '200'));
 const jsonOut = flag('--json', '');
 const replay = flag('--replay', '');
+const shot = flag('--screenshot', '');
 const [gfView, model] = args;
 if (!gfView || !model) {
   console.error('usage: node bench/view_latency.mjs GF_VIEW MODEL [--moves N] [--json FILE]');
@@ -105,6 +106,7 @@ try {
     headers.push(await page.evaluate(() => window.gfView.state.lastFrame));
     commands.push(await page.evaluate(() => window.gfView.state.lastCommand));
   }
+  if (shot) await page.screenshot({ path: shot });
   await page.mouse.up();
   const s = await page.evaluate(() => ({ lat: window.gfView.state.latencies, upd: window.gfView.state.updates }));
   const lat = s.lat.filter(Number.isFinite), upd = s.upd;

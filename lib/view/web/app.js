@@ -240,7 +240,9 @@ function showReadout(h) {
   } else {
     arrow.visible = false;
   }
-  if (h.status & 4) status('contact did not converge in this frame');
+  const unconverged = 'contact did not converge in this frame (the active set hit its round limit)';
+  if (h.status & 4) status(unconverged);
+  else if ($('status').textContent === unconverged) status('');
 }
 
 // ---- requests: one in flight, the latest waiting ----------------------------------------------
