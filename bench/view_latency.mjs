@@ -95,7 +95,7 @@ try {
   await idle();
   await page.evaluate(() => {
     const s = window.gfView.state;
-    s.latencies.length = s.updates.length = s.servers.length = 0;
+    s.latencies.length = s.arrivals.length = s.updates.length = s.servers.length = 0;
     s.headers = [];
   });
   const headers = [], commands = [];
@@ -108,8 +108,9 @@ try {
   }
   if (shot) await page.screenshot({ path: shot });
   await page.mouse.up();
-  const s = await page.evaluate(() => ({ lat: window.gfView.state.latencies, upd: window.gfView.state.updates }));
-  const lat = s.lat.filter(Number.isFinite), upd = s.upd;
+  const s = await page.evaluate(() => ({ lat: window.gfView.state.latencies, upd: window.gfView.state.updates,
+    arr: window.gfView.state.arrivals }));
+  const lat = s.lat.filter(Number.isFinite), upd = s.upd, arr = s.arr.filter(Number.isFinite);
   const solve = headers.map((h) => h.solveUs / 1000), field = headers.map((h) => h.fieldUs / 1000);
   const send = headers.slice(1).map((h) => h.sendUs / 1000);
   const srv = headers.slice(1).map((h) => (h.solveUs + h.fieldUs + h.sendUs) / 1000);
@@ -118,6 +119,7 @@ try {
   console.log(`view_latency: ${model}: ${info.n} vertices, ${info.model.kind}; ${lat.length} mouse moves, ` +
     `${quantile(contact, 0.5)} contact vertices (median)`);
   row('event -> frame presented', lat);
+  row('event -> frame received', arr);
   row('server: solve', solve);
   row('server: field + quantise', field);
   row('server: send', send);
@@ -136,7 +138,7 @@ try {
   if (jsonOut) {
     const q = (xs) => ({ median: quantile(xs, 0.5), p95: quantile(xs, 0.95) });
     fs.writeFileSync(jsonOut, JSON.stringify({ model, vertices: info.n, kind: info.model.kind, moves: lat.length,
-      latency_ms: q(lat), solve_ms: q(solve), field_ms: q(field), send_ms: q(send), server_ms: q(srv),
+      latency_ms: q(lat), received_ms: q(arr), solve_ms: q(solve), field_ms: q(field), send_ms: q(send), server_ms: q(srv),
       page_update_ms: q(upd), server_share: share, stream_solve_ms: replayed ? q(replayed) : null }, null, 1) + '\n');
   }
 } finally {

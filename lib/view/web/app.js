@@ -11,7 +11,7 @@ const FRAME_HEADER = 72;
 const state = {
   models: [], model: 0, ws: null, n: 0, rest: null, normals: null, fixed: null, diag: 1,
   inFlight: null, pending: null, frames: 0, lastCommand: '', lastFrame: null, dragging: false,
-  waiters: [], latencies: [], updates: [], servers: [], errors: 0,
+  latencies: [], arrivals: [], updates: [], servers: [], errors: 0,
 };
 
 // Renderer: preserveDrawingBuffer so that tests and screenshots read what is shown.
@@ -196,6 +196,7 @@ function onFrame(buf, arrived) {
     const presented = performance.now();
     const latency = request ? presented - request.t : NaN;
     state.latencies.push(latency);
+    state.arrivals.push(request ? arrived - request.t : NaN);  // event → frame message received
     state.updates.push(update);
     state.servers.push((h.solveUs + h.fieldUs + h.sendUs) / 1000);
     $('update-ms').textContent = `${update.toFixed(2)} ms`;
