@@ -188,6 +188,14 @@ void ViewServer::Impl::accept_next() {
           ++it;
         }
       }
+      // Plain HTTP connections count too (a page's few, kept alive), so idle sockets cannot pile up threads.
+      if (connections.size() >= 4 * static_cast<std::size_t>(options.max_clients)) {
+        notice("gf-view: {} connections open already; refusing another", connections.size());
+        boost::system::error_code ignored;
+        socket.close(ignored);
+        accept_next();
+        return;
+      }
       const std::int64_t client = next_client++;
       Connection& c = connections.emplace_back();
       c.thread = std::thread([this, client, &c, sock = std::move(socket)]() mutable {

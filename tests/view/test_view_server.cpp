@@ -9,6 +9,7 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <fmt/core.h>
 #include <boost/asio/connect.hpp>
@@ -109,7 +110,9 @@ bool is_served(std::uint16_t port) {
   Client c(port);
   const auto model = c.read();
   c.send("solve");
-  return c.read().first.rfind("ok force ", 0) == 0 && c.read().first.substr(0, 4) == "GFVF";
+  const bool ok = c.read().first.rfind("ok force ", 0) == 0 && c.read().first.substr(0, 4) == "GFVF";
+  c.ws.close(websocket::close_code::normal);
+  return ok;
 }
 
 }  // namespace
@@ -212,6 +215,10 @@ TEST(ViewServer, AnOversizedMessageClosesOnlyItsConnection) {
   other.send("solve");
   EXPECT_EQ(other.read().first.rfind("ok force ", 0), 0u);
   EXPECT_TRUE(is_served(r.port()));
+  other.ws.close(websocket::close_code::normal);
+  // The server counts the drop after it has closed: wait for it.
+  for (int i = 0; i < 200 && r.server->counters().dropped < 1; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   EXPECT_EQ(r.server->counters().dropped, 1);
 }
 
@@ -243,6 +250,23 @@ TEST(ViewServer, ClientsOverTheLimitAreRefusedAndTheOthersServed) {
   Client first(r.port());
   first.read();
   EXPECT_THROW(Client(r.port()), boost::system::system_error);  // HTTP 503 instead of the upgrade
+  first.send("solve");
+  EXPECT_EQ(first.read().first.rfind("ok force ", 0), 0u);
+  EXPECT_EQ(first.read().first.substr(0, 4), "GFVF");
+  // Idle TCP connections up to four times the limit are held; the next one is closed at once.
+  asio::io_context ioc;
+  std::vector<tcp::socket> idle;
+  for (int i = 0; i < 3; ++i) {
+    idle.emplace_back(ioc);
+    idle.back().connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), r.port()));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));  // the server has accepted them
+  tcp::socket extra(ioc);
+  extra.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), r.port()));
+  char byte = 0;
+  boost::system::error_code ec;
+  extra.read_some(asio::buffer(&byte, 1), ec);
+  EXPECT_EQ(ec, asio::error::eof) << ec.message();
   first.send("solve");
   EXPECT_EQ(first.read().first.rfind("ok force ", 0), 0u);
 }

@@ -39,7 +39,8 @@ struct ViewServerOptions {
   std::string host = "127.0.0.1";        // an IP address to bind (loopback by default: nothing leaves the machine)
   std::uint16_t port = 8080;             // 0: the system picks a free port (port() tells which)
   std::size_t max_message_bytes = 4096;  // a longer WebSocket message closes its connection (1009)
-  int max_clients = 16;                  // WebSocket connections at once; more are refused (HTTP 503)
+  int max_clients = 16;                  // WebSocket connections at once; more are refused (HTTP 503),
+                                         // and TCP connections of any kind beyond 4x this are closed at once
   SimulatorOptions simulator;            // for every connection's Simulator
 };
 
