@@ -27,8 +27,9 @@ std::string encode_model_message(const GreensOperator& model, int index);
 // quantised field equals the last one sent.
 class FrameEncoder {
  public:
-  // `field_us`: the time from the command to the report, less the solve (evaluating the field
-  // happens in encode and is measured there). Returns the message (valid until the next call).
+  // `extra_us`: what the command took beyond the solve (parsing, formatting the reply), µs; the
+  // field's evaluation and quantisation are timed here and added (the header's field time).
+  // Returns the message (valid until the next call).
   const std::string& encode(Simulator& sim, const SolveReport& report, double extra_us);
   void sent(double us) { send_us_ = us; }  // the last frame's write time, reported in the next frame
 
