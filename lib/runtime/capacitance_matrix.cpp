@@ -16,11 +16,44 @@ CapacitanceMatrix::CapacitanceMatrix(const GreensOperator& op, CapacitanceOption
     : op_(op), options_(options) {
   offset_.assign(1, 0);
   ++counters_.factorisations;  // the empty set
+  const std::size_t n = static_cast<std::size_t>(op_.num_vertices());
+  seen_.assign(n, 0);
+  current_.assign(n, -1);
+  one_row_.assign(1, 0);
+  row_block_.resize(3, 3);
+  gather_ = op_.column_scratch();
+}
+
+void CapacitanceMatrix::reserve_capacity(std::int64_t nodes, std::int64_t scalars) {
+  capacity_nodes_ = nodes;
+  capacity_scalars_ = scalars;
+  reserve(nodes, scalars);
+  const std::size_t s = static_cast<std::size_t>(nodes);
+  constraints_.reserve(s);
+  offset_.reserve(s + 1);
+  keep_.reserve(s);
+  additions_.reserve(s);
+  previous_.reserve(s);
+  removals_.reserve(s);
+  vertices_.reserve(s + 1);
+  U_.resize(scalars, 3);
+  W_.resize(3, scalars);
+  US_.resize(scalars, 3);
+  lu_.resize(scalars, scalars);
 }
 
 void CapacitanceMatrix::validate(const std::vector<Constraint>& set) const {
   const std::int64_t n = op_.num_vertices();
-  std::vector<char> seen(static_cast<std::size_t>(n), 0);
+  struct Unmark {  // seen_ is all 0 again however this leaves
+    const std::vector<Constraint>& set;
+    std::vector<char>& seen;
+    std::int64_t n;
+    ~Unmark() {
+      for (const Constraint& c : set)
+        if (c.vertex >= 0 && c.vertex < n) seen[static_cast<std::size_t>(c.vertex)] = 0;
+    }
+  } unmark{set, seen_, n};
+  std::vector<char>& seen = seen_;
   for (const Constraint& c : set) {
     if (c.vertex < 0 || c.vertex >= n)
       throw Error(fmt::format("vertex {} is not in the mesh ({} vertices)", c.vertex, n));
@@ -37,6 +70,25 @@ void CapacitanceMatrix::validate(const std::vector<Constraint>& set) const {
     if (c.normal_only && !(c.normal.allFinite() && std::abs(c.normal.norm() - 1.0) < 1e-9))
       throw Error(fmt::format("the constraint normal at vertex {} is not a unit vector", c.vertex));
   }
+}
+
+void CapacitanceMatrix::validate_one(const Constraint& c) const {
+  const std::int64_t n = op_.num_vertices();
+  if (c.vertex < 0 || c.vertex >= n)
+    throw Error(fmt::format("vertex {} is not in the mesh ({} vertices)", c.vertex, n));
+  if (op_.is_fixed(c.vertex))
+    throw Error(fmt::format("vertex {} is fixed by the support; only free vertices can be constrained", c.vertex));
+  if (!op_.has_column(c.vertex, c.level)) {
+    if (!op_.has_level(c.level))
+      throw Error(
+          fmt::format("the model has no GFs of constraint level {} (levels stored: {})", c.level, op_.levels_text()));
+    throw Error(
+        fmt::format("vertex {} has no GF column of level {} in this model", c.vertex, op_.resolve_level(c.level)));
+  }
+  for (const Constraint& o : constraints_)
+    if (o.vertex == c.vertex) throw Error(fmt::format("vertex {} is constrained twice", c.vertex));
+  if (c.normal_only && !(c.normal.allFinite() && std::abs(c.normal.norm() - 1.0) < 1e-9))
+    throw Error(fmt::format("the constraint normal at vertex {} is not a unit vector", c.vertex));
 }
 
 void CapacitanceMatrix::recompute_offsets() {
@@ -105,7 +157,92 @@ void CapacitanceMatrix::restore(const State& st) {
   update_column_norms();
 }
 
+void CapacitanceMatrix::invert_in_place(std::int64_t m) {
+  // Gauss-Jordan with partial pivoting on a copy of C in lu_, building C^-1 in inv_.
+  auto A = lu_.topLeftCorner(m, m);
+  auto P = inv_.topLeftCorner(m, m);
+  A = C_.topLeftCorner(m, m);
+  P.setIdentity();
+  for (std::int64_t k = 0; k < m; ++k) {
+    std::int64_t p = k;
+    double best = std::abs(A(k, k));
+    for (std::int64_t i = k + 1; i < m; ++i)
+      if (std::abs(A(i, k)) > best) {
+        best = std::abs(A(i, k));
+        p = i;
+      }
+    if (!(best > 0))
+      throw Error(
+          fmt::format("the capacitance matrix of {} constrained vertices is singular (cond_1 = inf): the constraints "
+                      "are dependent, or more than the model can hold",
+                      constraints_.size()));
+    if (p != k) {
+      A.row(k).swap(A.row(p));
+      P.row(k).swap(P.row(p));
+    }
+    const double inv_pivot = 1.0 / A(k, k);
+    A.row(k) *= inv_pivot;
+    P.row(k) *= inv_pivot;
+    for (std::int64_t i = 0; i < m; ++i) {
+      if (i == k) continue;
+      const double f = A(i, k);
+      if (f == 0) continue;
+      A.row(i) -= f * A.row(k);
+      P.row(i) -= f * P.row(k);
+    }
+  }
+}
+
+void CapacitanceMatrix::refactor_in_place(const std::vector<Constraint>& set) {
+  validate(set);
+  std::int64_t m = 0;
+  for (const Constraint& c : set) m += c.size();
+  const std::int64_t s = static_cast<std::int64_t>(set.size());
+  if (s > capacity_nodes_ || m > capacity_scalars_)
+    throw CapacityError(fmt::format("{} constrained vertices ({} scalar constraints), more than the {} reserved", s, m,
+                                    capacity_nodes_));
+  if (!restoring_) previous_ = constraints_;
+  try {
+    constraints_ = set;
+    recompute_offsets();
+    vertices_.resize(set.size());
+    for (std::size_t i = 0; i < set.size(); ++i) vertices_[i] = set[i].vertex;
+    for (std::int64_t b = 0; b < s; ++b)
+      op_.column_blocks_with(gather_.get(), vertices_[b], vertices_, X_.block(0, 3 * b, 3 * s, 3), set[b].level);
+    for (std::int64_t b = 0; b < s; ++b)
+      for (std::int64_t a = 0; a < s; ++a)
+        project(set[a], set[b], X_.block<3, 3>(3 * a, 3 * b),
+                C_.block(offset_[a], offset_[b], set[a].size(), set[b].size()));
+    if (!C_.topLeftCorner(m, m).allFinite())
+      throw Error("the capacitance matrix has non-finite entries (a corrupt model?)");
+    if (m > 0) {
+      invert_in_place(m);
+      const double cond = condition_1();
+      if (!(cond <= options_.max_condition))
+        throw Error(fmt::format(
+            "the capacitance matrix of {} constrained vertices is singular or ill-conditioned (cond_1 = {:.3g}, "
+            "limit {:.3g}): the constraints are (nearly) dependent, or more than the model can hold",
+            s, cond, options_.max_condition));
+    }
+  } catch (...) {
+    if (restoring_) throw;
+    restoring_ = true;  // the previous set factored before: it does again
+    refactor_in_place(previous_);
+    restoring_ = false;
+    throw;
+  }
+  update_column_norms();
+  if (!restoring_) {
+    ++counters_.factorisations;
+    updates_since_factor_ = 0;
+  }
+}
+
 void CapacitanceMatrix::refactor(const std::vector<Constraint>& set) {
+  if (capacity_scalars_ > 0) {
+    refactor_in_place(set);
+    return;
+  }
   validate(set);
   const std::int64_t s = static_cast<std::int64_t>(set.size());
   std::vector<std::int32_t> vertices(set.size());
@@ -114,7 +251,7 @@ void CapacitanceMatrix::refactor(const std::vector<Constraint>& set) {
   st.constraints = set;
   st.blocks.resize(3 * s, 3 * s);
   for (std::int64_t b = 0; b < s; ++b)
-    op_.column_blocks(vertices[b], vertices, st.blocks.middleCols(3 * b, 3), set[b].level);
+    op_.column_blocks_with(gather_.get(), vertices[b], vertices, st.blocks.middleCols(3 * b, 3), set[b].level);
   std::vector<std::int64_t> off(set.size() + 1, 0);
   for (std::size_t i = 0; i < set.size(); ++i) off[i + 1] = off[i] + set[i].size();
   const std::int64_t m = off.back();
@@ -150,22 +287,28 @@ void CapacitanceMatrix::refactor(const std::vector<Constraint>& set) {
 }
 
 void CapacitanceMatrix::add(const Constraint& c) {
-  {
-    std::vector<Constraint> next = constraints_;
-    next.push_back(c);
-    validate(next);
-  }
+  validate_one(c);
   const std::int64_t s = s_, m = m_, k = c.size();
+  if (capacity_scalars_ > 0 && (s + 1 > capacity_nodes_ || m + k > capacity_scalars_))
+    throw CapacityError(fmt::format("{} constrained vertices ({} scalar constraints), more than the {} reserved", s + 1,
+                                    m + k, capacity_nodes_));
   reserve(s + 1, m + k);
+  if (U_.rows() < m + k) {  // no reserve_capacity: grow the workspace
+    const std::int64_t cap = std::max<std::int64_t>(m + k, 2 * U_.rows());
+    U_.resize(cap, 3);
+    W_.resize(3, cap);
+    US_.resize(cap, 3);
+  }
   // The new node's block column (rows S ∪ {c}) and block row, into X's spare border.
-  std::vector<std::int32_t> vertices(constraints_.size() + 1);
+  std::vector<std::int32_t>& vertices = vertices_;
+  vertices.resize(constraints_.size() + 1);
   for (std::size_t i = 0; i < constraints_.size(); ++i) vertices[i] = constraints_[i].vertex;
   vertices.back() = c.vertex;
-  op_.column_blocks(c.vertex, vertices, X_.block(0, 3 * s, 3 * (s + 1), 3), c.level);
-  Eigen::MatrixXd row_block(3, 3);
+  op_.column_blocks_with(gather_.get(), c.vertex, vertices, X_.block(0, 3 * s, 3 * (s + 1), 3), c.level);
+  one_row_[0] = c.vertex;
   for (std::int64_t b = 0; b < s; ++b) {
-    op_.column_blocks(vertices[b], {c.vertex}, row_block, constraints_[b].level);
-    X_.block<3, 3>(3 * s, 3 * b) = row_block;
+    op_.column_blocks_with(gather_.get(), vertices[b], one_row_, row_block_, constraints_[b].level);
+    X_.block<3, 3>(3 * s, 3 * b) = row_block_;
   }
   // The border of C: b = C[:, new], c = C[new, :], d = C[new, new].
   for (std::int64_t a = 0; a < s; ++a) {
@@ -176,20 +319,24 @@ void CapacitanceMatrix::add(const Constraint& c) {
   project(c, c, X_.block<3, 3>(3 * s, 3 * s), C_.block(m, m, k, k));
   const auto bcol = C_.block(0, m, m, k);
   const auto crow = C_.block(m, 0, k, m);
-  const Eigen::MatrixXd d = C_.block(m, m, k, k);
+  const Small d = C_.block(m, m, k, k);
   if (!bcol.allFinite() || !crow.allFinite() || !d.allFinite())
     throw Error("the capacitance matrix has non-finite entries (a corrupt model?)");
   // Bordering: with u = C^-1 b, w = c C^-1 and the Schur complement S = d - c u,
   //   [C b; c d]^-1 = [C^-1 + u S^-1 w, -u S^-1; -S^-1 w, S^-1].
   auto P = inv_.topLeftCorner(m, m);
-  const Eigen::MatrixXd u = P * bcol, w = crow * P;
-  const Eigen::MatrixXd schur = d - crow * u;
-  Eigen::FullPivLU<Eigen::MatrixXd> slu(schur);
+  auto u = U_.topLeftCorner(m, k);
+  auto w = W_.topLeftCorner(k, m);
+  u.noalias() = P * bcol;
+  w.noalias() = crow * P;
+  Small schur = d;
+  schur.noalias() -= crow * u;
+  Eigen::FullPivLU<Small> slu(schur);
   if (!slu.isInvertible())
     throw Error(fmt::format(
         "adding vertex {} makes the capacitance matrix singular (cond_1 = inf): its constraint depends on the others",
         c.vertex));
-  const Eigen::MatrixXd sinv = slu.inverse();
+  const Small sinv = slu.inverse();
   // Lower bound of the new cond_1 (S^-1 is a block of the new inverse), in O(m).
   double norm_c = 0;
   for (std::int64_t j = 0; j < m; ++j) norm_c = std::max(norm_c, column_norm_[j] + crow.col(j).cwiseAbs().sum());
@@ -202,9 +349,10 @@ void CapacitanceMatrix::add(const Constraint& c) {
                     "limit {:.3g}): "
                     "its constraint (nearly) depends on the others",
                     c.vertex, s + 1, bound, options_.max_condition));
-  const Eigen::MatrixXd us = u * sinv;
+  auto us = US_.topLeftCorner(m, k);
+  us.noalias() = u * sinv;
   inv_.block(0, m, m, k) = -us;
-  inv_.block(m, 0, k, m) = -sinv * w;
+  inv_.block(m, 0, k, m).noalias() = -sinv * w;
   inv_.block(m, m, k, k) = sinv;
   P.noalias() += us * w;
   for (std::int64_t j = 0; j < m; ++j) column_norm_[j] += crow.col(j).cwiseAbs().sum();
@@ -239,9 +387,17 @@ void CapacitanceMatrix::remove(std::int32_t vertex) {
   const std::int64_t m = m_, b0 = offset_[i], k = constraints_[i].size();
   // Downdating: with P = C^-1 split into kept (J) and removed (I) rows, the inverse of C_JJ is
   // P_JJ - P_JI P_II^-1 P_IJ: a rank-k update of all of P, then the band I is cut out.
-  const Eigen::MatrixXd pii = inv_.block(b0, b0, k, k);
-  const Eigen::MatrixXd pji = inv_.block(0, b0, m, k);
-  const Eigen::MatrixXd pij = Eigen::FullPivLU<Eigen::MatrixXd>(pii).solve(Eigen::MatrixXd(inv_.block(b0, 0, k, m)));
+  if (U_.rows() < m) {  // no reserve_capacity: grow the workspace
+    const std::int64_t cap = std::max<std::int64_t>(m, 2 * U_.rows());
+    U_.resize(cap, 3);
+    W_.resize(3, cap);
+    US_.resize(cap, 3);
+  }
+  const Small pii = inv_.block(b0, b0, k, k);
+  auto pji = U_.topLeftCorner(m, k);
+  auto pij = W_.topLeftCorner(k, m);
+  pji = inv_.block(0, b0, m, k);
+  pij.noalias() = Eigen::FullPivLU<Small>(pii).inverse() * inv_.block(b0, 0, k, m);
   inv_.topLeftCorner(m, m).noalias() -= pji * pij;
   for (std::int64_t j = 0; j < m; ++j) column_norm_[j] -= C_.block(b0, j, k, 1).cwiseAbs().sum();
   remove_band(inv_, m, b0, k);
@@ -290,25 +446,37 @@ void CapacitanceMatrix::store_in_cache() {
 
 void CapacitanceMatrix::set(const std::vector<Constraint>& set) {
   // What differs from the current set.
-  std::vector<char> keep(constraints_.size(), 0);
-  std::vector<Constraint> additions;
+  std::vector<char>& keep = keep_;
+  keep.assign(constraints_.size(), 0);
+  std::vector<Constraint>& additions = additions_;
+  additions.clear();
   {
-    std::unordered_map<std::int32_t, std::size_t> current;
-    current.reserve(constraints_.size());
-    for (std::size_t i = 0; i < constraints_.size(); ++i) current[constraints_[i].vertex] = i;
+    std::vector<std::int32_t>& current = current_;  // by vertex, -1 between calls
+    const std::int64_t n = op_.num_vertices();
+    for (std::size_t i = 0; i < constraints_.size(); ++i)
+      current[constraints_[i].vertex] = static_cast<std::int32_t>(i);
     for (const Constraint& c : set) {
-      auto it = current.find(c.vertex);
-      if (it != current.end() && constraints_[it->second].same_as(c) && !keep[it->second])
-        keep[it->second] = 1;
+      const std::int32_t at = c.vertex >= 0 && c.vertex < n ? current[static_cast<std::size_t>(c.vertex)] : -1;
+      if (at >= 0 && constraints_[static_cast<std::size_t>(at)].same_as(c) && !keep[static_cast<std::size_t>(at)])
+        keep[static_cast<std::size_t>(at)] = 1;
       else
         additions.push_back(c);
     }
+    for (const Constraint& c : constraints_) current[c.vertex] = -1;
   }
-  std::vector<std::int32_t> removals;
+  std::vector<std::int32_t>& removals = removals_;
+  removals.clear();
   for (std::size_t i = 0; i < constraints_.size(); ++i)
     if (!keep[i]) removals.push_back(constraints_[i].vertex);
   if (additions.empty() && removals.empty() && set.size() == constraints_.size()) return;
   validate(set);
+  if (capacity_scalars_ > 0) {
+    std::int64_t m = 0;
+    for (const Constraint& c : set) m += c.size();
+    if (static_cast<std::int64_t>(set.size()) > capacity_nodes_ || m > capacity_scalars_)
+      throw CapacityError(fmt::format("{} constrained vertices ({} scalar constraints), more than the {} reserved",
+                                      set.size(), m, capacity_nodes_));
+  }
 
   // A factorisation reached by refactoring is worth keeping for when this set comes back.
   if (updates_since_factor_ == 0) store_in_cache();
@@ -334,12 +502,14 @@ void CapacitanceMatrix::set(const std::vector<Constraint>& set) {
     refactor(set);
     return;
   }
-  const std::vector<Constraint> previous = constraints_;
+  std::vector<Constraint>& previous = previous_;
+  previous = constraints_;
   try {
     for (std::int32_t v : removals) remove(v);
     for (const Constraint& c : additions) add(c);
   } catch (...) {
-    refactor(previous);
+    const std::vector<Constraint> back = previous;  // refactor may use previous_ itself
+    refactor(back);
     throw;
   }
 }

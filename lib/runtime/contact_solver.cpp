@@ -47,6 +47,40 @@ ContactSolver::ContactSolver(std::shared_ptr<const GreensOperator> model, Contac
   bounding_radius_ = 0;
   for (std::int64_t v = 0; v < n; ++v)
     bounding_radius_ = std::max(bounding_radius_, (V.row(v).transpose() - centroid_).norm());
+  // The grid: about one vertex per cell on average over the bounding box.
+  const Eigen::Vector3d extent = (hi - lo).cwiseMax(1e-12 * std::max(1.0, model_size_));
+  cell_ = std::cbrt(extent.prod() / static_cast<double>(std::max<std::int64_t>(n, 1)));
+  cell_ = std::max(cell_, extent.maxCoeff() / 256.0);
+  grid_lo_ = lo;
+  std::int64_t cells = 1;
+  for (int a = 0; a < 3; ++a) {
+    grid_dims_[a] = std::max<std::int64_t>(1, static_cast<std::int64_t>(std::ceil(extent[a] / cell_)));
+    cells *= grid_dims_[a];
+  }
+  auto cell_of = [&](std::int64_t v) {
+    std::array<std::int64_t, 3> i{};
+    for (int a = 0; a < 3; ++a)
+      i[a] = std::clamp<std::int64_t>(static_cast<std::int64_t>((V(v, a) - grid_lo_[a]) / cell_), 0, grid_dims_[a] - 1);
+    return (i[2] * grid_dims_[1] + i[1]) * grid_dims_[0] + i[0];
+  };
+  cell_start_.assign(static_cast<std::size_t>(cells) + 1, 0);
+  for (std::int64_t v = 0; v < n; ++v) ++cell_start_[static_cast<std::size_t>(cell_of(v)) + 1];
+  for (std::int64_t c = 0; c < cells; ++c) cell_start_[c + 1] += cell_start_[c];
+  cell_vertices_.resize(static_cast<std::size_t>(n));
+  {
+    std::vector<std::int64_t> next(cell_start_.begin(), cell_start_.end() - 1);
+    for (std::int64_t v = 0; v < n; ++v) cell_vertices_[next[cell_of(v)]++] = static_cast<std::int32_t>(v);
+  }
+  // Scratch: every vertex can be a candidate; the contact set up to its limit.
+  in_contact_.assign(static_cast<std::size_t>(n), 0);
+  candidates_.reserve(static_cast<std::size_t>(n));
+  penetrating_.reserve(static_cast<std::size_t>(n));
+  const std::size_t contacts = static_cast<std::size_t>(options_.max_contacts > 0 ? options_.max_contacts : 64);
+  contact_.reserve(contacts);
+  contact_value_.reserve(contacts);
+  tensile_.reserve(contacts);
+  renormal_.reserve(contacts);
+  drop_.reserve(contacts);
 }
 
 void ContactSolver::set_obstacle(const Obstacle& obstacle) {
@@ -97,24 +131,23 @@ double ContactSolver::gap(std::int32_t v, const Eigen::Vector3d& x, Eigen::Vecto
   return obstacle_.normal.dot(x - obstacle_.center);
 }
 
-void ContactSolver::warm_start(const Eigen::MatrixXd& displacement, const std::vector<std::int32_t>& user_index) {
+template <class Displacement>
+void ContactSolver::warm_start(const Displacement& displacement_of, const std::vector<std::int32_t>& user_index) {
   const MatrixX3d& V = model_->mesh().V;
-  // Warm start: last frame's contact set, minus vertices the user now constrains.
-  {
-    std::vector<Constraint> kept;
-    std::vector<double> kept_value;
-    for (std::size_t i = 0; i < contact_.size(); ++i)
-      if (user_index[static_cast<std::size_t>(contact_[i].vertex)] < 0) {
-        kept.push_back(contact_[i]);
-        kept_value.push_back(contact_value_[i]);
-      }
-    contact_ = std::move(kept);
-    contact_value_ = std::move(kept_value);
-  }
+  // Warm start: last frame's contact set, minus vertices the user now constrains (in place).
+  std::size_t kept = 0;
+  for (std::size_t i = 0; i < contact_.size(); ++i)
+    if (user_index[static_cast<std::size_t>(contact_[i].vertex)] < 0) {
+      contact_[kept] = contact_[i];
+      contact_value_[kept] = contact_value_[i];
+      ++kept;
+    }
+  contact_.resize(kept);
+  contact_value_.resize(kept);
   // Re-aim the warm-start constraints at the moved obstacle from the last positions.
   for (std::size_t i = 0; i < contact_.size(); ++i) {
     const std::int32_t v = contact_[i].vertex;
-    const Eigen::Vector3d x = V.row(v).transpose() + displacement.row(v).transpose();
+    const Eigen::Vector3d x = V.row(v).transpose() + displacement_of(v);
     gap(v, x, &contact_[i].normal, &contact_value_[i]);
   }
 }
@@ -123,14 +156,75 @@ ContactSolver::ActiveSetReport ContactSolver::run_active_set(const std::function
                                                              const Eigen::MatrixXd& displacement,
                                                              const Eigen::MatrixXd& traction,
                                                              const std::vector<std::int32_t>& user_index) {
+  auto displacement_of = [&displacement](std::int32_t v) -> Eigen::Vector3d { return displacement.row(v).transpose(); };
+  warm_start(displacement_of, user_index);
+  return active_set(solve, displacement_of, traction, user_index, nullptr);
+}
+
+ContactSolver::ActiveSetReport ContactSolver::run_active_set_near(
+    const std::function<void()>& solve, const std::function<Eigen::Vector3d(std::int32_t)>& displacement_of,
+    const Eigen::MatrixXd& traction, const std::vector<std::int32_t>& user_index) {
+  if (obstacle_.kind != Obstacle::Kind::sphere) throw Error("run_active_set_near: the obstacle is not a sphere");
+  warm_start(displacement_of, user_index);
+  gather_candidates();
+  return active_set(solve, displacement_of, traction, user_index, &candidates_);
+}
+
+void ContactSolver::gather_candidates() {
+  const MatrixX3d& V = model_->mesh().V;
+  const Eigen::Vector3d& c = obstacle_.center;
+  const double R = obstacle_.radius, tol = options_.tolerance * model_size_;
+  auto visit = [&](double r, auto&& f) {
+    std::array<std::int64_t, 3> lo{}, hi{};
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor((c[a] - r - grid_lo_[a]) / cell_)), 0,
+                                       grid_dims_[a] - 1);
+      hi[a] = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor((c[a] + r - grid_lo_[a]) / cell_)), 0,
+                                       grid_dims_[a] - 1);
+      if (c[a] + r < grid_lo_[a] || c[a] - r > grid_lo_[a] + cell_ * static_cast<double>(grid_dims_[a])) return;
+    }
+    for (std::int64_t z = lo[2]; z <= hi[2]; ++z)
+      for (std::int64_t y = lo[1]; y <= hi[1]; ++y)
+        for (std::int64_t x = lo[0]; x <= hi[0]; ++x) {
+          const std::int64_t cell = (z * grid_dims_[1] + y) * grid_dims_[0] + x;
+          for (std::int64_t k = cell_start_[cell]; k < cell_start_[cell + 1]; ++k) {
+            const std::int32_t v = cell_vertices_[k];
+            const double d = (V.row(v).transpose() - c).norm();
+            if (d < r) f(v, d);
+          }
+        }
+  };
+  double depth = 0;  // the deepest rest penetration
+  visit(R, [&](std::int32_t, double d) { depth = std::max(depth, R - d); });
+  candidates_.clear();
+  visit(R + 2 * depth + tol, [&](std::int32_t v, double) { candidates_.push_back(v); });
+}
+
+double ContactSolver::max_penetration_near(const std::function<Eigen::Vector3d(std::int32_t)>& displacement_of) const {
+  double worst = 0;
+  const MatrixX3d& V = model_->mesh().V;
+  for (std::int32_t v : candidates_) {
+    if (model_->is_fixed(v)) continue;
+    const Eigen::Vector3d x = V.row(v).transpose() + displacement_of(v);
+    worst = std::max(worst, -gap(v, x, nullptr, nullptr));
+  }
+  return worst;
+}
+
+template <class Displacement>
+ContactSolver::ActiveSetReport ContactSolver::active_set(const std::function<void()>& solve,
+                                                         const Displacement& displacement_of,
+                                                         const Eigen::MatrixXd& traction,
+                                                         const std::vector<std::int32_t>& user_index,
+                                                         const std::vector<std::int32_t>* candidates) {
   const std::int64_t n = model_->num_vertices();
   const double tol = options_.tolerance * model_size_;
   const MatrixX3d& V = model_->mesh().V;
-  warm_start(displacement, user_index);
-  std::vector<char> in_contact(static_cast<std::size_t>(n), 0);
+  std::vector<char>& in_contact = in_contact_;
   ActiveSetReport report;
   int iteration = 0;
   const int max_iterations = std::max(1, options_.max_iterations);
+  const std::int64_t count = candidates ? static_cast<std::int64_t>(candidates->size()) : n;
   for (iteration = 1; iteration <= max_iterations; ++iteration) {
     solve();
     for (const Constraint& c : contact_) in_contact[c.vertex] = 1;
@@ -138,27 +232,31 @@ ContactSolver::ActiveSetReport ContactSolver::run_active_set(const std::function
     double max_pressure = 0;
     for (const Constraint& c : contact_)
       max_pressure = std::max(max_pressure, std::abs(c.normal.dot(traction.row(c.vertex).transpose())));
-    std::vector<std::pair<double, std::size_t>> tensile;
+    std::vector<std::pair<double, std::size_t>>& tensile = tensile_;
+    tensile.clear();
     for (std::size_t i = 0; i < contact_.size(); ++i) {
       const double lambda = contact_[i].normal.dot(traction.row(contact_[i].vertex).transpose());
       if (lambda < -1e-9 * max_pressure) tensile.push_back({lambda, i});
     }
     // Penetrating free vertices are constrained onto the obstacle.
-    std::vector<std::pair<double, std::int32_t>> penetrating;
-    for (std::int64_t v = 0; v < n; ++v) {
-      const std::int32_t vi = static_cast<std::int32_t>(v);
+    std::vector<std::pair<double, std::int32_t>>& penetrating = penetrating_;
+    penetrating.clear();
+    for (std::int64_t k = 0; k < count; ++k) {
+      const std::int32_t vi = candidates ? (*candidates)[static_cast<std::size_t>(k)] : static_cast<std::int32_t>(k);
+      const std::size_t v = static_cast<std::size_t>(vi);
       if (in_contact[v] || model_->is_fixed(vi) || user_index[v] >= 0 || !model_->has_column(vi)) continue;
-      const Eigen::Vector3d x = V.row(v).transpose() + displacement.row(v).transpose();
+      const Eigen::Vector3d x = V.row(vi).transpose() + displacement_of(vi);
       const double g = gap(vi, x, nullptr, nullptr);
       if (g < -tol) penetrating.push_back({g, vi});
     }
     // Sphere: the contact normals follow the nodes (frictionless contact pushes along the radius).
     bool normals_moved = false;
-    std::vector<std::pair<Eigen::Vector3d, double>> renormal(contact_.size());
+    std::vector<std::pair<Eigen::Vector3d, double>>& renormal = renormal_;
+    renormal.resize(contact_.size());
     if (obstacle_.kind == Obstacle::Kind::sphere) {
       for (std::size_t i = 0; i < contact_.size(); ++i) {
         const std::int32_t v = contact_[i].vertex;
-        const Eigen::Vector3d x = V.row(v).transpose() + displacement.row(v).transpose();
+        const Eigen::Vector3d x = V.row(v).transpose() + displacement_of(v);
         gap(v, x, &renormal[i].first, &renormal[i].second);
         if ((renormal[i].first - contact_[i].normal).norm() > 1e-9) normals_moved = true;
       }
@@ -181,32 +279,37 @@ ContactSolver::ActiveSetReport ContactSolver::run_active_set(const std::function
         tensile.resize(1);
       }
     }
+    if (options_.max_contacts > 0 &&
+        static_cast<std::int64_t>(contact_.size() - tensile.size() + penetrating.size()) > options_.max_contacts)
+      throw CapacityError(fmt::format("the contact needs {} vertices, more than the {} reserved (max_contact_vertices)",
+                                      contact_.size() - tensile.size() + penetrating.size(), options_.max_contacts));
     if (obstacle_.kind == Obstacle::Kind::sphere)
       for (std::size_t i = 0; i < contact_.size(); ++i) {
         contact_[i].normal = renormal[i].first;
         contact_value_[i] = renormal[i].second;
       }
-    std::vector<char> drop(contact_.size(), 0);
-    for (const auto& t : tensile) drop[t.second] = 1;
-    std::vector<Constraint> next;
-    std::vector<double> next_value;
+    // Drop the tensile ones in place (order kept), then append the penetrating ones.
+    drop_.assign(contact_.size(), 0);
+    for (const auto& t : tensile) drop_[t.second] = 1;
+    std::size_t kept = 0;
     for (std::size_t i = 0; i < contact_.size(); ++i)
-      if (!drop[i]) {
-        next.push_back(contact_[i]);
-        next_value.push_back(contact_value_[i]);
+      if (!drop_[i]) {
+        contact_[kept] = contact_[i];
+        contact_value_[kept] = contact_value_[i];
+        ++kept;
       }
+    contact_.resize(kept);
+    contact_value_.resize(kept);
     for (const auto& [g, v] : penetrating) {
       Constraint c;
       c.vertex = v;
       c.normal_only = true;
       double value = 0;
-      const Eigen::Vector3d x = V.row(v).transpose() + displacement.row(v).transpose();
+      const Eigen::Vector3d x = V.row(v).transpose() + displacement_of(v);
       gap(v, x, &c.normal, &value);
-      next.push_back(c);
-      next_value.push_back(value);
+      contact_.push_back(c);
+      contact_value_.push_back(value);
     }
-    contact_ = std::move(next);
-    contact_value_ = std::move(next_value);
   }
   report.iterations = std::min(iteration, max_iterations);
   return report;

@@ -139,8 +139,9 @@ Eigen::Matrix3d GreensOperator::block(std::int32_t row, std::int32_t column, int
 
 class DenseAccumulator final : public GreensAccumulator {
  public:
-  explicit DenseAccumulator(const DenseGreensOperator& op)
-      : op_(op), v_(Eigen::VectorXd::Zero(3 * op.num_vertices())) {}
+  explicit DenseAccumulator(const DenseGreensOperator& op) : op_(op), v_(Eigen::VectorXd::Zero(3 * op.num_vertices())) {
+    pending_.reserve(kMaxPending + 1);
+  }
 
   void clear() override {
     v_.setZero();
@@ -153,7 +154,7 @@ class DenseAccumulator final : public GreensAccumulator {
     pending_.push_back({&op_.xi(level), c, w});
     // Sums are deferred so that a few rows cost only their blocks (selective evaluation); a long
     // list is summed now, which costs what a later all() would.
-    if (pending_.size() > 256) flush();
+    if (pending_.size() > kMaxPending) flush();
   }
   void add_body_force(const Eigen::Vector3d& b) override {
     if (!op_.has_body_force()) throw Error("the model has no body-force columns (precomputed with --no-body-force)");
@@ -184,6 +185,7 @@ class DenseAccumulator final : public GreensAccumulator {
   }
 
  private:
+  static constexpr std::size_t kMaxPending = 256;
   struct Term {
     const Eigen::MatrixXd* xi;
     std::int32_t column;
@@ -279,7 +281,7 @@ struct WaveletGreensOperator::Columns {
   DomainColumns free, fixed;
 };
 // For column_blocks: a zeroed 3|D| x 3 buffer per domain and its reconstructions (not thread-safe).
-struct WaveletGreensOperator::Scratch {
+struct WaveletGreensOperator::Scratch : GreensOperator::ColumnScratch {
   std::vector<double> free, fixed;
   std::unique_ptr<SelectiveReconstruction> rec_free, rec_fixed;
 };
@@ -461,11 +463,17 @@ void WaveletGreensOperator::build_transforms(LiftingIntegrals integrals) {
   free_w_ = std::make_unique<SurfaceWaveletTransform>(mesh_, support_.free_domain(), scheme_, integrals);
   fixed_w_ = std::make_unique<SurfaceWaveletTransform>(mesh_, support_.fixed_domain(), scheme_, integrals);
   if (free_w_->size() != num_free_) throw Error("the model's free domain does not match its support");
-  scratch_ = std::make_unique<Scratch>();
-  scratch_->free.assign(static_cast<std::size_t>(9 * free_w_->size()), 0.0);
-  scratch_->fixed.assign(static_cast<std::size_t>(9 * fixed_w_->size()), 0.0);
-  scratch_->rec_free = std::make_unique<SelectiveReconstruction>(*free_w_);
-  scratch_->rec_fixed = std::make_unique<SelectiveReconstruction>(*fixed_w_);
+  scratch_.reset(static_cast<Scratch*>(column_scratch().release()));
+  scratch_mutex_ = std::make_unique<std::mutex>();
+}
+
+std::unique_ptr<GreensOperator::ColumnScratch> WaveletGreensOperator::column_scratch() const {
+  auto s = std::make_unique<Scratch>();
+  s->free.assign(static_cast<std::size_t>(9 * free_w_->size()), 0.0);
+  s->fixed.assign(static_cast<std::size_t>(9 * fixed_w_->size()), 0.0);
+  s->rec_free = std::make_unique<SelectiveReconstruction>(*free_w_);
+  s->rec_fixed = std::make_unique<SelectiveReconstruction>(*fixed_w_);
+  return s;
 }
 
 WaveletGreensOperator::WaveletGreensOperator(const formats::SparseGreensFile& s) {
@@ -532,10 +540,17 @@ std::unique_ptr<GreensAccumulator> WaveletGreensOperator::accumulator() const {
 
 void WaveletGreensOperator::column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows,
                                           Eigen::Ref<Eigen::MatrixXd> out, int level) const {
+  const std::lock_guard<std::mutex> lock(*scratch_mutex_);
+  column_blocks_with(scratch_.get(), column, rows, out, level);
+}
+
+void WaveletGreensOperator::column_blocks_with(ColumnScratch* scratch, std::int32_t column,
+                                               const std::vector<std::int32_t>& rows, Eigen::Ref<Eigen::MatrixXd> out,
+                                               int level) const {
   level = resolve_level(level);
   const std::int64_t c = column_index(column, level);
   const Columns& C = *columns_[static_cast<std::size_t>(level)];
-  Scratch& S = *scratch_;
+  Scratch& S = *static_cast<Scratch*>(scratch);
   bool scattered_free = false, scattered_fixed = false;
   for (std::size_t a = 0; a < rows.size(); ++a) {
     const std::int64_t r = row_of_vertex_[rows[a]];

@@ -24,6 +24,8 @@ namespace {
 const SimulatorOptions& checked(const SimulatorOptions& options) {
   if (!(options.density >= 0) || !std::isfinite(options.density))
     throw UsageError("the density must be a finite number >= 0");
+  if (options.max_constraints < 0 || options.max_contact_vertices < 0)
+    throw UsageError("the constraint capacities must be >= 0");
   return options;
 }
 
@@ -40,6 +42,10 @@ ContactOptions contact_options(const SimulatorOptions& options) {
   ContactOptions out;
   out.max_iterations = options.max_contact_iterations;
   out.tolerance = options.contact_tolerance;
+  if (options.max_constraints > 0)
+    out.max_contacts = options.max_contact_vertices > 0
+                           ? std::min(options.max_contact_vertices, options.max_constraints)
+                           : options.max_constraints;
   return out;
 }
 }  // namespace
@@ -70,6 +76,26 @@ Simulator::Simulator(std::shared_ptr<const GreensOperator> model, std::shared_pt
   slot_.assign(static_cast<std::size_t>(n), -1);
   field_ = Eigen::MatrixXd::Zero(n, 3);
   displacement_ = Eigen::MatrixXd::Zero(n, 3);
+  if (options_.max_constraints > 0) {
+    const std::size_t cap = static_cast<std::size_t>(std::min<std::int64_t>(options_.max_constraints, n));
+    user_.reserve(cap);
+    constraints_.reserve(cap);
+    solved_constraints_.reserve(cap);
+    prescribed_.reserve(3 * cap);
+    solved_prescribed_.reserve(3 * cap);
+    constraint_traction_.reserve(cap);
+    prescribed_offset_.reserve(cap + 1);
+    load_terms_.reserve(static_cast<std::size_t>(n));
+    field_terms_.reserve(static_cast<std::size_t>(n) + cap);
+    pbar_vertices_.reserve(static_cast<std::size_t>(n));
+    traction_vertices_.reserve(static_cast<std::size_t>(n));
+    basis_scratch_.reserve(static_cast<std::size_t>(n));
+    capacitance_.reserve_capacity(static_cast<std::int64_t>(cap), 3 * static_cast<std::int64_t>(cap));
+    rhs_.resize(3 * static_cast<Eigen::Index>(cap));
+    solved_gs_.resize(rhs_.size());
+    load_sum_.reserve(static_cast<std::size_t>(n) + cap);
+    field_sum_.reserve(static_cast<std::size_t>(n) + cap);
+  }
   // Warm up LAPACK / OpenBLAS (its first call starts threads, milliseconds) here rather than in
   // the first frame of a haptic loop.
   DenseLU warm(Eigen::MatrixXd::Identity(4, 4));
@@ -203,6 +229,12 @@ void Simulator::build_constraints(const std::vector<UserConstraint>& users) {
       prescribed_.insert(prescribed_.end(), uc.displacement.data(), uc.displacement.data() + 3);
   }
   const std::vector<Constraint>& contact = contact_.constraints();
+  if (options_.max_constraints > 0 &&
+      static_cast<std::int64_t>(users.size() + contact.size()) > options_.max_constraints)
+    throw CapacityError(
+        fmt::format("{} constrained vertices ({} user, {} contact), more than the {} reserved "
+                    "(max_constraints)",
+                    users.size() + contact.size(), users.size(), contact.size(), options_.max_constraints));
   const Eigen::Vector3d& probe = contact_.probe_displacement();
   for (std::size_t i = 0; i < contact.size(); ++i) {
     constraints_.push_back(contact[i]);
@@ -353,14 +385,18 @@ void Simulator::solve_current_set() {
   // The capacitance matrix keeps its own order of the constraints: map to ours.
   const auto& order = capacitance_.constraints();
   for (std::size_t i = 0; i < constraints_.size(); ++i) slot_[constraints_[i].vertex] = static_cast<std::int32_t>(i);
-  std::vector<std::int64_t> prescribed_offset(constraints_.size() + 1, 0);
+  std::vector<std::int64_t>& prescribed_offset = prescribed_offset_;
+  prescribed_offset.assign(constraints_.size() + 1, 0);
   for (std::size_t i = 0; i < constraints_.size(); ++i)
     prescribed_offset[i + 1] = prescribed_offset[i] + constraints_[i].size();
 
   // v0 at S: D^T (Ξ p̄ + B β) - ū (eq. 20, docs/algorithms.md §5; on wavelet GFs §8 steps 3-4).
   load_sum_.sync(load_terms_, body_force_);
   const std::int64_t m = capacitance_.scalar_size();
-  rhs_.resize(m);
+  if (rhs_.size() < m) {  // capacity, kept (reserved up front with max_constraints)
+    rhs_.resize(std::max<Eigen::Index>(m, 2 * rhs_.size()));
+    solved_gs_.resize(rhs_.size());
+  }
   for (std::size_t k = 0; k < order.size(); ++k) {
     const std::int32_t v = order[k].vertex;
     const std::size_t i = static_cast<std::size_t>(slot_[v]);
@@ -373,9 +409,10 @@ void Simulator::solve_current_set() {
       for (int a = 0; a < 3; ++a) rhs_[o + a] = x[a] - prescribed_[prescribed_offset[i] + a];
   }
   // g_S = C^-1 (D^T v0) (eq. 18, docs/algorithms.md §5): the unknown tractions at S, E-scaled.
-  solved_gs_.noalias() = capacitance_.inverse() * rhs_;
+  solved_gs_.head(m).noalias() = capacitance_.inverse() * rhs_.head(m);
   const double E = model_->youngs_modulus();
-  std::vector<Eigen::Vector3d> p(constraints_.size());
+  std::vector<Eigen::Vector3d>& p = constraint_traction_;
+  p.resize(constraints_.size());
   for (std::size_t k = 0; k < order.size(); ++k) {
     const std::size_t i = static_cast<std::size_t>(slot_[order[k].vertex]);
     const std::int64_t o = capacitance_.offset(k);
@@ -491,6 +528,21 @@ void Simulator::evaluate_field() {
 // Contact
 
 void Simulator::solve_contact() {
+  if (options_.local_contact && contact_.obstacle().kind == Obstacle::Kind::sphere) {
+    // Only near the tool: rows of the field at the vertices the contact looks at (selective
+    // evaluation, §3.2.4), never all of it.
+    auto row = [this](std::int32_t v) -> Eigen::Vector3d { return field_sum_.row(v); };
+    const ContactSolver::ActiveSetReport active = contact_.run_active_set_near(
+        [this] {
+          solve_fixed_set();
+          field_sum_.sync(field_terms_, body_force_);
+        },
+        row, traction_field_, user_index_);
+    last_.contact_converged = active.converged;
+    last_.contact_iterations = active.iterations;
+    last_.max_penetration = contact_.max_penetration_near(row);
+    return;
+  }
   const ContactSolver::ActiveSetReport active = contact_.run_active_set(
       [this] {
         solve_fixed_set();

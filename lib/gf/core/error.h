@@ -15,4 +15,10 @@ struct UsageError : Error {
   using Error::Error;
 };
 
+// A request beyond a capacity reserved up front (SimulatorOptions::max_constraints and
+// max_contact_vertices): refused rather than met by allocating in a real-time path.
+struct CapacityError : Error {
+  using Error::Error;
+};
+
 }  // namespace gf

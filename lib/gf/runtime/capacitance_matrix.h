@@ -70,6 +70,12 @@ class CapacitanceMatrix {
   // One constraint more / fewer, by bordering / downdating (O(m^2)).
   void add(const Constraint& c);
   void remove(std::int32_t vertex);
+  // Real-time use: reserves storage and every scratch for up to `nodes` constrained vertices and
+  // `scalars` scalar constraints, and from then on refactors in place (Gauss-Jordan with partial
+  // pivoting instead of LAPACK, which may lock and allocate), so that set(), add() and remove()
+  // allocate nothing for sets within the capacity when the cache is off (cache_bytes = 0). A set
+  // beyond it throws gf::CapacityError (the current set is then unchanged).
+  void reserve_capacity(std::int64_t nodes, std::int64_t scalars);
 
   const std::vector<Constraint>& constraints() const { return constraints_; }
   std::int64_t scalar_size() const { return m_; }  // m
@@ -98,6 +104,9 @@ class CapacitanceMatrix {
     }
   };
   void validate(const std::vector<Constraint>& set) const;
+  void validate_one(const Constraint& c) const;  // c alone: vertex, column, normal
+  void refactor_in_place(const std::vector<Constraint>& set);
+  void invert_in_place(std::int64_t m);  // inv_ = C^-1 of the active m x m corner; throws if singular
   void recompute_offsets();
   void reserve(std::int64_t nodes, std::int64_t scalars);  // capacity, keeping the active corners
   // C entries of constraints a (rows) and b (columns) from their node block X_ab, into out (k_a x k_b).
@@ -124,6 +133,18 @@ class CapacitanceMatrix {
   std::list<std::pair<std::string, std::shared_ptr<const State>>> lru_;
   std::unordered_map<std::string, decltype(lru_)::iterator> cache_;
   std::int64_t cached_bytes_ = 0;
+
+  // Scratch (sized by reserve_capacity, or grown as needed without it).
+  using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 3, 3>;  // k x k, k <= 3: no heap
+  mutable std::vector<char> seen_;                                               // by vertex, all 0 between calls
+  std::vector<std::int32_t> current_;  // by vertex: index into constraints_, -1 between calls
+  std::vector<char> keep_;
+  std::vector<Constraint> additions_, previous_;
+  std::vector<std::int32_t> removals_, vertices_, one_row_;
+  Eigen::MatrixXd U_, W_, US_, lu_, row_block_;             // bordering / downdating / refactoring workspace
+  std::int64_t capacity_nodes_ = 0, capacity_scalars_ = 0;  // reserve_capacity's, 0: none
+  bool restoring_ = false;
+  std::unique_ptr<GreensOperator::ColumnScratch> gather_;  // this matrix's own (thread confinement)
 };
 
 }  // namespace gf

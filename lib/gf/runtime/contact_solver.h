@@ -18,6 +18,7 @@
 // normal; run_active_set passes on what the caller's solve throws (the contact set is then the
 // one that solve was given). Nothing else throws.
 #pragma once
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -40,6 +41,10 @@ struct Obstacle {
 struct ContactOptions {
   int max_iterations = 60;  // active-set rounds per solve (at least 1 is run)
   double tolerance = 1e-9;  // penetration allowed, relative to the model's bounding-box diagonal
+  // Real-time use: the most contact vertices at once (0: no limit, storage grows as needed). With
+  // a limit all scratch is reserved at construction and a round that would exceed it throws
+  // gf::CapacityError (the contact set is then the one that round was given).
+  std::int64_t max_contacts = 0;
 };
 
 class ContactSolver {
@@ -70,6 +75,17 @@ class ContactSolver {
   };
   ActiveSetReport run_active_set(const std::function<void()>& solve, const Eigen::MatrixXd& displacement,
                                  const Eigen::MatrixXd& traction, const std::vector<std::int32_t>& user_index);
+  // The same against a sphere, looking only near it: penetration is checked at the vertices whose
+  // rest position lies within R + 2 d + tolerance of the centre (d: the deepest rest penetration
+  // into the sphere; found with a uniform grid), and displacements are asked of
+  // `displacement_of(v)` (length units) at those vertices and the contact vertices only, so that a
+  // solve never needs the whole field. It assumes what a tool pressing a free surface gives: no
+  // vertex farther away moves by more than 2 d towards the tool.
+  ActiveSetReport run_active_set_near(const std::function<void()>& solve,
+                                      const std::function<Eigen::Vector3d(std::int32_t)>& displacement_of,
+                                      const Eigen::MatrixXd& traction, const std::vector<std::int32_t>& user_index);
+  // The largest penetration among the vertices the last run_active_set_near looked at.
+  double max_penetration_near(const std::function<Eigen::Vector3d(std::int32_t)>& displacement_of) const;
   // The largest penetration (length units, >= 0) of the free vertices displaced by `displacement`
   // (n x 3) into a sphere or plane.
   double max_penetration(const Eigen::MatrixXd& displacement) const;
@@ -90,7 +106,13 @@ class ContactSolver {
   double model_size() const { return model_size_; }  // bounding-box diagonal
 
  private:
-  void warm_start(const Eigen::MatrixXd& displacement, const std::vector<std::int32_t>& user_index);
+  template <class Displacement>
+  void warm_start(const Displacement& displacement_of, const std::vector<std::int32_t>& user_index);
+  template <class Displacement>
+  ActiveSetReport active_set(const std::function<void()>& solve, const Displacement& displacement_of,
+                             const Eigen::MatrixXd& traction, const std::vector<std::int32_t>& user_index,
+                             const std::vector<std::int32_t>* candidates);
+  void gather_candidates();  // candidates_: the vertices near the sphere (run_active_set_near)
 
   std::shared_ptr<const GreensOperator> model_;
   ContactOptions options_;
@@ -106,6 +128,20 @@ class ContactSolver {
   double model_size_ = 1;
   Eigen::Vector3d centroid_ = Eigen::Vector3d::Zero();  // of the bounding box
   double bounding_radius_ = 0;                          // about centroid_
+
+  // Active-set scratch, kept between solves (reserved up front with options_.max_contacts).
+  std::vector<char> in_contact_;  // by vertex, all 0 between rounds
+  std::vector<std::pair<double, std::size_t>> tensile_;
+  std::vector<std::pair<double, std::int32_t>> penetrating_;
+  std::vector<std::pair<Eigen::Vector3d, double>> renormal_;
+  std::vector<char> drop_;
+  std::vector<std::int32_t> candidates_;
+  // Uniform grid of the rest positions (CSR by cell) for run_active_set_near.
+  Eigen::Vector3d grid_lo_ = Eigen::Vector3d::Zero();
+  double cell_ = 1;
+  std::array<std::int64_t, 3> grid_dims_{1, 1, 1};
+  std::vector<std::int64_t> cell_start_;
+  std::vector<std::int32_t> cell_vertices_;
 };
 
 }  // namespace gf

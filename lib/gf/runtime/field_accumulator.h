@@ -18,7 +18,7 @@
 #pragma once
 #include <cstdint>
 #include <memory>
-#include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -35,10 +35,15 @@ struct FieldTerm {  // one GF column of a field with its traction weight (physic
 
 class FieldAccumulator {
  public:
-  // The scratch map sync() sorts the terms in. Its bucket count, kept from call to call, fixes the
-  // order in which new terms are added and hence the sum's round-off: accumulators that should give
-  // the same bits as earlier versions of the simulator share one (Simulator's two do).
-  using Scratch = std::unordered_map<std::int64_t, Eigen::Vector3d>;
+  // The scratch sync() gathers the asked weights in: dense by key (level * n + vertex), so that a
+  // sync allocates nothing once sized (at the first sync, or reserve). Sums may share one (it is
+  // only used inside sync), as Simulator's two do; the order terms are added in is the order the
+  // caller gives them (then the order they entered the sum), so the round-off is deterministic.
+  struct Scratch {
+    std::vector<Eigen::Vector3d> goal;  // by key
+    std::vector<char> state;            // by key: 0 not asked, 1 asked, 2 asked and already in the sum
+    std::vector<std::int64_t> keys;     // the keys asked, in the order first asked
+  };
 
   // An empty sum over `model`'s GFs (non-null); `scratch` shared with other sums, or a new one.
   explicit FieldAccumulator(std::shared_ptr<const GreensOperator> model, std::shared_ptr<Scratch> scratch = nullptr);
@@ -53,6 +58,10 @@ class FieldAccumulator {
   void all(Eigen::Ref<Eigen::MatrixXd> out) { sum_->all(out); }
   void up_to_level(int level, Eigen::Ref<Eigen::MatrixXd> out) { sum_->up_to_level(level, out); }
 
+  // Sizes the scratch and the list of columns held for up to `terms` distinct columns, so that
+  // later syncs of at most that many allocate nothing.
+  void reserve(std::size_t terms);
+
   std::int64_t additions() const { return adds_; }         // column (and body force) additions since the last rebuild
   std::int64_t rebuilds() const { return rebuilds_; }      // times the rebuild rule cleared the sum
   std::size_t columns() const { return applied_.size(); }  // (level, vertex) columns tracked (the last sync's terms)
@@ -60,9 +69,10 @@ class FieldAccumulator {
  private:
   std::shared_ptr<const GreensOperator> model_;
   std::unique_ptr<GreensAccumulator> sum_;
-  std::shared_ptr<Scratch> target_;                            // the weights asked, by key (sync's scratch)
-  std::unordered_map<std::int64_t, Eigen::Vector3d> applied_;  // key level * n + vertex -> E-scaled weight inside
-  Eigen::Vector3d applied_body_ = Eigen::Vector3d::Zero();     // E-scaled body force inside
+  void size_scratch();
+  std::shared_ptr<Scratch> target_;                                // the weights asked, by key (sync's scratch)
+  std::vector<std::pair<std::int64_t, Eigen::Vector3d>> applied_;  // (key, E-scaled weight inside)
+  Eigen::Vector3d applied_body_ = Eigen::Vector3d::Zero();         // E-scaled body force inside
   std::int64_t adds_ = 0;
   std::int64_t rebuilds_ = 0;
 };

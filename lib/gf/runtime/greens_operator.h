@@ -20,6 +20,7 @@
 #pragma once
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -102,6 +103,19 @@ class GreensOperator {
   virtual void column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows,
                              Eigen::Ref<Eigen::MatrixXd> out, int level = -1) const = 0;
   Eigen::Matrix3d block(std::int32_t row, std::int32_t column, int level = -1) const;
+  // The same gather with a caller's scratch, for callers on several threads sharing one operator
+  // (column_blocks itself serialises the wavelet storage's shared scratch with a lock): make one
+  // scratch per caller with column_scratch() (null where none is needed), then this allocates,
+  // locks and shares nothing.
+  struct ColumnScratch {
+    virtual ~ColumnScratch() = default;
+  };
+  virtual std::unique_ptr<ColumnScratch> column_scratch() const { return nullptr; }
+  virtual void column_blocks_with(ColumnScratch* scratch, std::int32_t column, const std::vector<std::int32_t>& rows,
+                                  Eigen::Ref<Eigen::MatrixXd> out, int level = -1) const {
+    (void)scratch;
+    column_blocks(column, rows, out, level);
+  }
 
   // Bytes of GF storage held (for reports).
   virtual std::int64_t storage_bytes() const = 0;
@@ -167,6 +181,9 @@ class WaveletGreensOperator final : public GreensOperator {
   std::unique_ptr<GreensAccumulator> accumulator() const override;
   void column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows, Eigen::Ref<Eigen::MatrixXd> out,
                      int level = -1) const override;
+  std::unique_ptr<ColumnScratch> column_scratch() const override;
+  void column_blocks_with(ColumnScratch* scratch, std::int32_t column, const std::vector<std::int32_t>& rows,
+                          Eigen::Ref<Eigen::MatrixXd> out, int level = -1) const override;
   std::int64_t storage_bytes() const override;
   double blocks_per_column() const override;
   WaveletScheme scheme() const { return scheme_; }
@@ -182,7 +199,8 @@ class WaveletGreensOperator final : public GreensOperator {
   std::unique_ptr<SurfaceWaveletTransform> free_w_, fixed_w_;
   std::vector<std::unique_ptr<Columns>> columns_;  // [level], null where not stored
   struct Scratch;
-  std::unique_ptr<Scratch> scratch_;
+  std::unique_ptr<Scratch> scratch_;  // column_blocks', under scratch_mutex_
+  std::unique_ptr<std::mutex> scratch_mutex_;
   Eigen::MatrixXd body_force_;  // B~ (3n x 3, domain order), or empty
 };
 

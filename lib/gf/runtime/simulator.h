@@ -63,6 +63,18 @@ struct SimulatorOptions {
   // budget only capacitance.max_condition applies.
   double degrade_max_condition = 1e6;
   CapacitanceOptions capacitance;
+  // Real-time use (the C API, gf/gf.h). With max_constraints > 0, every scratch a solve against a
+  // sphere or with user constraints needs is reserved at construction for at most
+  // max_constraints constrained vertices (user and contact) of which at most max_contact_vertices
+  // (0: max_constraints) in contact, and a solve beyond them throws gf::CapacityError (the previous
+  // solution stays) instead of growing; after a warm-up such solves allocate nothing when the
+  // capacitance cache is off (capacitance.cache_bytes = 0; the cache copies factorisations).
+  std::int64_t max_constraints = 0;
+  std::int64_t max_contact_vertices = 0;
+  // Sphere obstacles: check penetration only near the sphere and evaluate the field only at those
+  // vertices (ContactSolver::run_active_set_near), never the whole field; displacements() then
+  // evaluates it on demand. Off: every vertex is checked against the whole field each round.
+  bool local_contact = false;
 };
 
 struct SolveReport {
@@ -162,6 +174,8 @@ class Simulator {
   // Constrained vertices of the last solve: user constraints first, then contact vertices.
   std::vector<Constraint> constrained() const;
   std::vector<std::int32_t> contact_vertices() const;
+  // The contact constraints of the last solve (normals, finest level), without a copy.
+  const std::vector<Constraint>& contact_constraints() const { return contact_.constraints(); }
   // Point probe: the proxy vertex (-1 when not in contact) and its deformed position.
   std::int32_t proxy_vertex() const { return contact_.proxy_vertex(); }
   Eigen::Vector3d proxy_position();
@@ -214,6 +228,8 @@ class Simulator {
   // The traction field p̄ + D g_S (physical), on traction_vertices_.
   std::vector<std::int32_t> traction_vertices_;
   Eigen::MatrixXd traction_field_;
+  std::vector<Eigen::Vector3d> constraint_traction_;  // solve_current_set's scratch, by constraint
+  std::vector<std::int64_t> prescribed_offset_;
   std::vector<char> mark_;          // scratch, all 0 between calls
   std::vector<std::int32_t> slot_;  // scratch, all -1 between calls
   Eigen::MatrixXd field_;           // n x 3: u at free vertices, p / E at fixed ones
