@@ -78,6 +78,7 @@ find_package(LAPACK REQUIRED)
 
 add_subdirectory(lib)  # sets GF_COMPONENTS, used by cmake/gfConfig.cmake.in
 add_subdirectory(tools)
+add_subdirectory(examples)  # haptic_loop, the C API's example
 
 if(GF_BUILD_TESTS)
   enable_testing()

@@ -11,6 +11,8 @@
 #                   discretisation record (nlohmann-json),
 #                   and the reference problem's direct solvers rebuilt from a model.
 #   gf::studies     measurements behind gf-stats and the benchmarks (Table II, degradation).
+#   gf::capi        the C API for real-time embedding (gf/gf.h, C linkage): links gf::runtime only,
+#                   and a C program needs neither Eigen nor fmt to use it.
 #   gf::gf          all of the above, for the tools and for programs that want everything.
 #
 # Each component is one shared library (libgf_runtime.so, ...) so that a haptics program that
@@ -94,9 +96,11 @@ gf_component(studies DIRS ${src}/studies
   PUBLIC gf_runtime PRIVATE ${HDF5_C_LIBRARIES})
 target_include_directories(gf_studies PRIVATE ${HDF5_INCLUDE_DIRS})
 
+gf_component(capi DIRS ${src}/capi PRIVATE gf_runtime)
+
 add_library(gf INTERFACE)
 add_library(gf::gf ALIAS gf)
-target_link_libraries(gf INTERFACE gf_runtime gf_mesh gf_bem gf_fem gf_precompute gf_studies)
+target_link_libraries(gf INTERFACE gf_runtime gf_mesh gf_bem gf_fem gf_precompute gf_studies gf_capi)
 install(TARGETS gf EXPORT gfTargets)
 set(GF_COMPONENTS ${GF_COMPONENTS} PARENT_SCOPE)
 

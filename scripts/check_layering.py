@@ -5,6 +5,7 @@ Each source folder belongs to a component (lib/CMakeLists.txt); a file may inclu
 of its own component and of the components below it:
 
     runtime  <-  mesh, bem, fem, studies  <-  precompute  <-  tools
+    runtime  <-  capi (the C API: lib/gf/gf.h, lib/capi/; nothing above the runtime)
 
 Inside the runtime the folders are layered too, each including only its own and lower ones:
 
@@ -28,6 +29,7 @@ ALLOWED = {
     "bem": {"runtime", "mesh", "bem"},
     "fem": {"runtime", "mesh", "fem"},
     "studies": {"runtime", "studies"},
+    "capi": {"runtime", "capi"},
     "precompute": {"runtime", "mesh", "bem", "fem", "precompute"},
 }
 RUNTIME_LAYERS = ["core", "mesh", "wavelets", "formats", "models", "runtime"]
@@ -42,6 +44,8 @@ def component_of(path):
         return "runtime"
     if parts[0] != "lib":
         return None
+    if path == "lib/gf/gf.h":
+        return "capi"
     rest = parts[2:] if len(parts) > 2 and parts[1] == "gf" else parts[1:]
     if len(rest) < 2:
         return None
@@ -66,6 +70,8 @@ def header_component(include):
     parts = include.split("/")
     if parts[0] == "formats":
         return "runtime"
+    if include == "gf/gf.h":
+        return "capi"
     return component_of("lib/gf/" + "/".join(parts[1:])) if len(parts) >= 3 else "runtime"
 
 

@@ -15,6 +15,16 @@ target_compile_definitions(gf_test_support PUBLIC
 
 # One executable per tests/<folder>/test_*.cpp; the folders mirror lib/ (and tools/).
 file(GLOB GF_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/test_*.cpp)
+# The C API's tests link only the C API and what their models need (the runtime, the BEM;
+# support/capi_models.h), so that the ThreadSanitizer preset (CMakePresets.json: tsan) compiles
+# no CGAL, TetGen or CHOLMOD code: they are added here, not with the others.
+list(FILTER GF_TEST_SOURCES EXCLUDE REGEX "/capi/test_[a-z_]*\\.cpp$")
+foreach(name test_capi test_capi_allocations test_capi_threads)
+  add_executable(${name} capi/${name}.cpp)
+  target_link_libraries(${name} PRIVATE gf_capi gf_runtime gf_bem gf_test_support GTest::gtest GTest::gtest_main
+                                        Threads::Threads)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endforeach()
 foreach(src ${GF_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
@@ -27,6 +37,8 @@ endforeach()
 # links everything, and one that links only the runtime (its link line is checked).
 add_test(NAME Install.ConsumerOfEveryComponentBuildsAndRuns
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer/run.sh ${CMAKE_BINARY_DIR} all)
+add_test(NAME Install.CapiConsumersInCAndCxxProbeWithoutCgalTetgenOrCholmod
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer/run.sh ${CMAKE_BINARY_DIR} capi)
 add_test(NAME Install.RuntimeOnlyConsumerPokesWithoutCgalTetgenOrCholmod
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer/run.sh ${CMAKE_BINARY_DIR} runtime)
 
