@@ -112,7 +112,7 @@ gf_status gf_model_open(const char* path, gf_model** out) {
   // I/O problems are told apart from format problems before the HDF5 reader sees the file.
   struct stat st;
   if (::stat(path, &st) != 0 || !S_ISREG(st.st_mode)) {
-    const std::string m = std::string(path) + ": no such file";
+    const std::string m = std::string(path) + ": no such file (or not a regular file)";
     return fail_thread(GF_ERROR_IO, m.c_str());
   }
   if (std::FILE* f = std::fopen(path, "rb")) {

@@ -141,17 +141,29 @@ class DenseAccumulator final : public GreensAccumulator {
  public:
   explicit DenseAccumulator(const DenseGreensOperator& op) : op_(op), v_(Eigen::VectorXd::Zero(3 * op.num_vertices())) {
     pending_.reserve(kMaxPending + 1);
+    slot_.resize(op.xi_.size());
+    for (std::size_t l = 0; l < op.xi_.size(); ++l)
+      if (op.xi_[l]) slot_[l].assign(static_cast<std::size_t>(op.xi_[l]->cols() / 3), -1);
   }
 
   void clear() override {
     v_.setZero();
-    pending_.clear();
+    forget_pending();
     pending_body_.setZero();
   }
   void add(std::int32_t vertex, const Eigen::Vector3d& w, int level) override {
     level = op_.resolve_level(level);
     const std::int32_t c = op_.column_index(vertex, level);
-    pending_.push_back({&op_.xi(level), c, w});
+    // A column already pending takes the new weight into its entry: the list stays as long as
+    // the distinct columns changed since the last flush, however often they change (a probe
+    // re-aims every contact normal each round), and a row costs that many blocks.
+    std::int32_t& slot = slot_[static_cast<std::size_t>(level)][static_cast<std::size_t>(c)];
+    if (slot >= 0) {
+      pending_[static_cast<std::size_t>(slot)].w += w;
+      return;
+    }
+    slot = static_cast<std::int32_t>(pending_.size());
+    pending_.push_back({&op_.xi(level), c, level, w});
     // Sums are deferred so that a few rows cost only their blocks (selective evaluation); a long
     // list is summed now, which costs what a later all() would.
     if (pending_.size() > kMaxPending) flush();
@@ -189,18 +201,24 @@ class DenseAccumulator final : public GreensAccumulator {
   struct Term {
     const Eigen::MatrixXd* xi;
     std::int32_t column;
+    int level;
     Eigen::Vector3d w;
   };
+  void forget_pending() {
+    for (const Term& t : pending_) slot_[static_cast<std::size_t>(t.level)][static_cast<std::size_t>(t.column)] = -1;
+    pending_.clear();
+  }
   void flush() {
     for (const Term& t : pending_) v_.noalias() += t.xi->middleCols<3>(3 * static_cast<Eigen::Index>(t.column)) * t.w;
     if (pending_body_.squaredNorm() > 0) v_.noalias() += *op_.body_force_ * pending_body_;
-    pending_.clear();
+    forget_pending();
     pending_body_.setZero();
   }
 
   const DenseGreensOperator& op_;
   Eigen::VectorXd v_;  // materialised sum, domain order
   std::vector<Term> pending_;
+  std::vector<std::vector<std::int32_t>> slot_;  // [level][column] -> index into pending_, -1
   Eigen::Vector3d pending_body_ = Eigen::Vector3d::Zero();
 };
 
