@@ -3,6 +3,7 @@
 // capacities that are refused rather than grown.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <vector>
@@ -52,9 +53,10 @@ TEST(SimulatorRealtime, ContactNearTheToolGivesTheForcesAndFieldOfTheWholeFieldC
     const SolveReport a = fast.solve(), b = whole.solve();
     ASSERT_EQ(a.contact_vertices, b.contact_vertices) << k;
     EXPECT_LE((a.force - b.force).norm(), 1e-9 * b.force.norm() + 1e-300) << k;
-    EXPECT_LE((fast.displacements() - whole.displacements()).cwiseAbs().maxCoeff(),
-              1e-9 * whole.displacements().cwiseAbs().maxCoeff() + 1e-300)
-        << k;
+    // Out of contact both fields are round-off (the sums' residue of released columns, ~1e-18): the
+    // scale has a floor far below any displacement of this unit-size model.
+    const double scale = std::max(whole.displacements().cwiseAbs().maxCoeff(), 1e-6);
+    EXPECT_LE((fast.displacements() - whole.displacements()).cwiseAbs().maxCoeff(), 1e-9 * scale) << k;
   }
 }
 
