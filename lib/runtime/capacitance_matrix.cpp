@@ -19,6 +19,7 @@ CapacitanceMatrix::CapacitanceMatrix(const GreensOperator& op, CapacitanceOption
   const std::size_t n = static_cast<std::size_t>(op_.num_vertices());
   seen_.assign(n, 0);
   current_.assign(n, -1);
+  old_index_.assign(n, -1);
   one_row_.assign(1, 0);
   row_block_.resize(3, 3);
   gather_ = op_.column_scratch();
@@ -40,6 +41,22 @@ void CapacitanceMatrix::reserve_capacity(std::int64_t nodes, std::int64_t scalar
   W_.resize(3, scalars);
   US_.resize(scalars, 3);
   lu_.resize(scalars, scalars);
+  Xold_.resize(3 * nodes, 3 * nodes);
+  old_.reserve(s);
+}
+
+void CapacitanceMatrix::gather_block(std::int32_t row, std::int32_t column, int level,
+                                     Eigen::Ref<Eigen::MatrixXd> out) {
+  if (reuse_) {
+    const std::int32_t r = old_index_[static_cast<std::size_t>(row)], c = old_index_[static_cast<std::size_t>(column)];
+    if (r >= 0 && c >= 0 && old_[static_cast<std::size_t>(c)].level == level) {
+      out = Xold_.block<3, 3>(3 * static_cast<Eigen::Index>(r), 3 * static_cast<Eigen::Index>(c));
+      return;
+    }
+  }
+  one_row_[0] = row;
+  op_.column_blocks_with(gather_.get(), column, one_row_, row_block_, level);
+  out = row_block_;
 }
 
 void CapacitanceMatrix::validate(const std::vector<Constraint>& set) const {
@@ -207,8 +224,15 @@ void CapacitanceMatrix::refactor_in_place(const std::vector<Constraint>& set) {
     recompute_offsets();
     vertices_.resize(set.size());
     for (std::size_t i = 0; i < set.size(); ++i) vertices_[i] = set[i].vertex;
-    for (std::int64_t b = 0; b < s; ++b)
-      op_.column_blocks_with(gather_.get(), vertices_[b], vertices_, X_.block(0, 3 * b, 3 * s, 3), set[b].level);
+    for (std::int64_t b = 0; b < s; ++b) {
+      const std::int32_t ob = reuse_ ? old_index_[static_cast<std::size_t>(vertices_[b])] : -1;
+      if (ob >= 0 && old_[static_cast<std::size_t>(ob)].level == set[b].level) {  // a column of the last set
+        for (std::int64_t a = 0; a < s; ++a)
+          gather_block(vertices_[a], vertices_[b], set[b].level, X_.block(3 * a, 3 * b, 3, 3));
+      } else {
+        op_.column_blocks_with(gather_.get(), vertices_[b], vertices_, X_.block(0, 3 * b, 3 * s, 3), set[b].level);
+      }
+    }
     for (std::int64_t b = 0; b < s; ++b)
       for (std::int64_t a = 0; a < s; ++a)
         project(set[a], set[b], X_.block<3, 3>(3 * a, 3 * b),
@@ -304,12 +328,14 @@ void CapacitanceMatrix::add(const Constraint& c) {
   vertices.resize(constraints_.size() + 1);
   for (std::size_t i = 0; i < constraints_.size(); ++i) vertices[i] = constraints_[i].vertex;
   vertices.back() = c.vertex;
-  op_.column_blocks_with(gather_.get(), c.vertex, vertices, X_.block(0, 3 * s, 3 * (s + 1), 3), c.level);
-  one_row_[0] = c.vertex;
-  for (std::int64_t b = 0; b < s; ++b) {
-    op_.column_blocks_with(gather_.get(), vertices[b], one_row_, row_block_, constraints_[b].level);
-    X_.block<3, 3>(3 * s, 3 * b) = row_block_;
+  const std::int32_t oc = reuse_ ? old_index_[static_cast<std::size_t>(c.vertex)] : -1;
+  if (oc >= 0 && old_[static_cast<std::size_t>(oc)].level == c.level) {  // a column of the last set
+    for (std::int64_t a = 0; a <= s; ++a) gather_block(vertices[a], c.vertex, c.level, X_.block(3 * a, 3 * s, 3, 3));
+  } else {
+    op_.column_blocks_with(gather_.get(), c.vertex, vertices, X_.block(0, 3 * s, 3 * (s + 1), 3), c.level);
   }
+  for (std::int64_t b = 0; b < s; ++b)
+    gather_block(c.vertex, vertices[b], constraints_[b].level, X_.block(3 * s, 3 * b, 3, 3));
   // The border of C: b = C[:, new], c = C[new, :], d = C[new, new].
   for (std::int64_t a = 0; a < s; ++a) {
     const Constraint& ca = constraints_[a];
@@ -476,6 +502,23 @@ void CapacitanceMatrix::set(const std::vector<Constraint>& set) {
     if (static_cast<std::int64_t>(set.size()) > capacity_nodes_ || m > capacity_scalars_)
       throw CapacityError(fmt::format("{} constrained vertices ({} scalar constraints), more than the {} reserved",
                                       set.size(), m, capacity_nodes_));
+  }
+
+  // Real-time mode: keep this set's node blocks for the constraints that stay or come back.
+  struct Forget {  // old_index_ is all -1 again however set() leaves
+    CapacitanceMatrix& cm;
+    ~Forget() {
+      if (!cm.reuse_) return;
+      for (const Constraint& c : cm.old_) cm.old_index_[static_cast<std::size_t>(c.vertex)] = -1;
+      cm.reuse_ = false;
+    }
+  } forget{*this};
+  if (capacity_scalars_ > 0 && s_ > 0 && !additions.empty()) {
+    Xold_.topLeftCorner(3 * s_, 3 * s_) = X_.topLeftCorner(3 * s_, 3 * s_);
+    old_ = constraints_;
+    for (std::size_t i = 0; i < old_.size(); ++i)
+      old_index_[static_cast<std::size_t>(old_[i].vertex)] = static_cast<std::int32_t>(i);
+    reuse_ = true;
   }
 
   // A factorisation reached by refactoring is worth keeping for when this set comes back.

@@ -144,6 +144,14 @@ class CapacitanceMatrix {
   Eigen::MatrixXd U_, W_, US_, lu_, row_block_;             // bordering / downdating / refactoring workspace
   std::int64_t capacity_nodes_ = 0, capacity_scalars_ = 0;  // reserve_capacity's, 0: none
   bool restoring_ = false;
+  // The last set's node blocks, kept across one set() in real-time mode: a constraint that comes
+  // back with another normal (a probe re-aims every contact normal each round) or stays takes its
+  // X entries from here instead of the GFs (bit-identical: the same blocks, copied).
+  void gather_block(std::int32_t row, std::int32_t column, int level, Eigen::Ref<Eigen::MatrixXd> out);
+  bool reuse_ = false;
+  Eigen::MatrixXd Xold_;
+  std::vector<Constraint> old_;
+  std::vector<std::int32_t> old_index_;                    // by vertex: index into old_, -1 between calls
   std::unique_ptr<GreensOperator::ColumnScratch> gather_;  // this matrix's own (thread confinement)
 };
 
