@@ -147,7 +147,8 @@ class DenseAccumulator final : public GreensAccumulator {
   }
 
   void clear() override {
-    v_.setZero();
+    if (!v_zero_) v_.setZero();  // a sum never flushed is still zero: 3n writes saved per rebuild
+    v_zero_ = true;
     forget_pending();
     pending_body_.setZero();
   }
@@ -209,6 +210,7 @@ class DenseAccumulator final : public GreensAccumulator {
     pending_.clear();
   }
   void flush() {
+    if (!pending_.empty() || pending_body_.squaredNorm() > 0) v_zero_ = false;
     for (const Term& t : pending_) v_.noalias() += t.xi->middleCols<3>(3 * static_cast<Eigen::Index>(t.column)) * t.w;
     if (pending_body_.squaredNorm() > 0) v_.noalias() += *op_.body_force_ * pending_body_;
     forget_pending();
@@ -219,6 +221,7 @@ class DenseAccumulator final : public GreensAccumulator {
   Eigen::VectorXd v_;  // materialised sum, domain order
   std::vector<Term> pending_;
   std::vector<std::vector<std::int32_t>> slot_;  // [level][column] -> index into pending_, -1
+  bool v_zero_ = true;                           // v_ is all zero (nothing flushed since clear)
   Eigen::Vector3d pending_body_ = Eigen::Vector3d::Zero();
 };
 
