@@ -139,21 +139,35 @@ Eigen::Matrix3d GreensOperator::block(std::int32_t row, std::int32_t column, int
 
 class DenseAccumulator final : public GreensAccumulator {
  public:
-  explicit DenseAccumulator(const DenseGreensOperator& op)
-      : op_(op), v_(Eigen::VectorXd::Zero(3 * op.num_vertices())) {}
+  explicit DenseAccumulator(const DenseGreensOperator& op) : op_(op), v_(Eigen::VectorXd::Zero(3 * op.num_vertices())) {
+    pending_.reserve(kMaxPending + 1);
+    slot_.resize(op.xi_.size());
+    for (std::size_t l = 0; l < op.xi_.size(); ++l)
+      if (op.xi_[l]) slot_[l].assign(static_cast<std::size_t>(op.xi_[l]->cols() / 3), -1);
+  }
 
   void clear() override {
-    v_.setZero();
-    pending_.clear();
+    if (!v_zero_) v_.setZero();  // a sum never flushed is still zero: 3n writes saved per rebuild
+    v_zero_ = true;
+    forget_pending();
     pending_body_.setZero();
   }
   void add(std::int32_t vertex, const Eigen::Vector3d& w, int level) override {
     level = op_.resolve_level(level);
     const std::int32_t c = op_.column_index(vertex, level);
-    pending_.push_back({&op_.xi(level), c, w});
+    // A column already pending takes the new weight into its entry: the list stays as long as
+    // the distinct columns changed since the last flush, however often they change (a probe
+    // re-aims every contact normal each round), and a row costs that many blocks.
+    std::int32_t& slot = slot_[static_cast<std::size_t>(level)][static_cast<std::size_t>(c)];
+    if (slot >= 0) {
+      pending_[static_cast<std::size_t>(slot)].w += w;
+      return;
+    }
+    slot = static_cast<std::int32_t>(pending_.size());
+    pending_.push_back({&op_.xi(level), c, level, w});
     // Sums are deferred so that a few rows cost only their blocks (selective evaluation); a long
     // list is summed now, which costs what a later all() would.
-    if (pending_.size() > 256) flush();
+    if (pending_.size() > kMaxPending) flush();
   }
   void add_body_force(const Eigen::Vector3d& b) override {
     if (!op_.has_body_force()) throw Error("the model has no body-force columns (precomputed with --no-body-force)");
@@ -184,21 +198,30 @@ class DenseAccumulator final : public GreensAccumulator {
   }
 
  private:
+  static constexpr std::size_t kMaxPending = 256;
   struct Term {
     const Eigen::MatrixXd* xi;
     std::int32_t column;
+    int level;
     Eigen::Vector3d w;
   };
+  void forget_pending() {
+    for (const Term& t : pending_) slot_[static_cast<std::size_t>(t.level)][static_cast<std::size_t>(t.column)] = -1;
+    pending_.clear();
+  }
   void flush() {
+    if (!pending_.empty() || pending_body_.squaredNorm() > 0) v_zero_ = false;
     for (const Term& t : pending_) v_.noalias() += t.xi->middleCols<3>(3 * static_cast<Eigen::Index>(t.column)) * t.w;
     if (pending_body_.squaredNorm() > 0) v_.noalias() += *op_.body_force_ * pending_body_;
-    pending_.clear();
+    forget_pending();
     pending_body_.setZero();
   }
 
   const DenseGreensOperator& op_;
   Eigen::VectorXd v_;  // materialised sum, domain order
   std::vector<Term> pending_;
+  std::vector<std::vector<std::int32_t>> slot_;  // [level][column] -> index into pending_, -1
+  bool v_zero_ = true;                           // v_ is all zero (nothing flushed since clear)
   Eigen::Vector3d pending_body_ = Eigen::Vector3d::Zero();
 };
 
@@ -279,7 +302,7 @@ struct WaveletGreensOperator::Columns {
   DomainColumns free, fixed;
 };
 // For column_blocks: a zeroed 3|D| x 3 buffer per domain and its reconstructions (not thread-safe).
-struct WaveletGreensOperator::Scratch {
+struct WaveletGreensOperator::Scratch : GreensOperator::ColumnScratch {
   std::vector<double> free, fixed;
   std::unique_ptr<SelectiveReconstruction> rec_free, rec_fixed;
 };
@@ -461,11 +484,17 @@ void WaveletGreensOperator::build_transforms(LiftingIntegrals integrals) {
   free_w_ = std::make_unique<SurfaceWaveletTransform>(mesh_, support_.free_domain(), scheme_, integrals);
   fixed_w_ = std::make_unique<SurfaceWaveletTransform>(mesh_, support_.fixed_domain(), scheme_, integrals);
   if (free_w_->size() != num_free_) throw Error("the model's free domain does not match its support");
-  scratch_ = std::make_unique<Scratch>();
-  scratch_->free.assign(static_cast<std::size_t>(9 * free_w_->size()), 0.0);
-  scratch_->fixed.assign(static_cast<std::size_t>(9 * fixed_w_->size()), 0.0);
-  scratch_->rec_free = std::make_unique<SelectiveReconstruction>(*free_w_);
-  scratch_->rec_fixed = std::make_unique<SelectiveReconstruction>(*fixed_w_);
+  scratch_.reset(static_cast<Scratch*>(column_scratch().release()));
+  scratch_mutex_ = std::make_unique<std::mutex>();
+}
+
+std::unique_ptr<GreensOperator::ColumnScratch> WaveletGreensOperator::column_scratch() const {
+  auto s = std::make_unique<Scratch>();
+  s->free.assign(static_cast<std::size_t>(9 * free_w_->size()), 0.0);
+  s->fixed.assign(static_cast<std::size_t>(9 * fixed_w_->size()), 0.0);
+  s->rec_free = std::make_unique<SelectiveReconstruction>(*free_w_);
+  s->rec_fixed = std::make_unique<SelectiveReconstruction>(*fixed_w_);
+  return s;
 }
 
 WaveletGreensOperator::WaveletGreensOperator(const formats::SparseGreensFile& s) {
@@ -532,10 +561,17 @@ std::unique_ptr<GreensAccumulator> WaveletGreensOperator::accumulator() const {
 
 void WaveletGreensOperator::column_blocks(std::int32_t column, const std::vector<std::int32_t>& rows,
                                           Eigen::Ref<Eigen::MatrixXd> out, int level) const {
+  const std::lock_guard<std::mutex> lock(*scratch_mutex_);
+  column_blocks_with(scratch_.get(), column, rows, out, level);
+}
+
+void WaveletGreensOperator::column_blocks_with(ColumnScratch* scratch, std::int32_t column,
+                                               const std::vector<std::int32_t>& rows, Eigen::Ref<Eigen::MatrixXd> out,
+                                               int level) const {
   level = resolve_level(level);
   const std::int64_t c = column_index(column, level);
   const Columns& C = *columns_[static_cast<std::size_t>(level)];
-  Scratch& S = *scratch_;
+  Scratch& S = *static_cast<Scratch*>(scratch);
   bool scattered_free = false, scattered_fixed = false;
   for (std::size_t a = 0; a < rows.size(); ++a) {
     const std::int64_t r = row_of_vertex_[rows[a]];
