@@ -25,6 +25,10 @@ int main(int argc, char** argv) {
   std::vector<std::string> paths;
   gf::ViewServerOptions options;
   int port = 8080;
+  // A probe is a sphere: check penetration near it only and evaluate the field there (the page then
+  // asks for the whole field once per frame), as the C API does (SimulatorOptions::local_contact).
+  options.simulator.local_contact = true;
+  bool whole_field_contact = false;
   app.add_option("models", paths,
                  "Model files (gf-greens, gf-wavelet-greens, gf-sparse-greens, gf-hier-greens): "
                  "one, or a dense and a compressed one to switch between")
@@ -38,7 +42,11 @@ int main(int argc, char** argv) {
   app.add_option("--budget-us", options.simulator.budget_us,
                  "Per-solve time budget in microseconds for hierarchical models (0: none)")
       ->check(gf::tool::finite_non_negative);
+  app.add_flag("--whole-field-contact", whole_field_contact,
+               "Check every vertex against the sphere in every active-set round (as gf-simulate does) instead of "
+               "only the vertices near it");
   return gf::tool::run(app, argc, argv, [&] {
+    options.simulator.local_contact = !whole_field_contact;
     std::signal(SIGPIPE, SIG_IGN);  // a page closed mid-frame is an error of that connection, not of the server
     options.port = static_cast<std::uint16_t>(port);
     std::vector<gf::ViewModel> models = gf::load_view_models(paths);
