@@ -103,12 +103,15 @@ try {
     const c = window.gfView.probeCentre();
     return c ? window.gfView.screenOf([c.x, c.y, c.z]) : null;
   });
+  // The surface alone: the probe and the arrow hidden while the pixels are read.
+  await page.evaluate(() => window.gfView.surfaceOnly(true));
   const after = await pixels(x0, y0, 24);
+  await page.evaluate(() => window.gfView.surfaceOnly(false));
   let changed = 0;
   for (let i = 0; i < before.length; i += 4)
     if (Math.abs(before[i] - after[i]) + Math.abs(before[i + 1] - after[i + 1]) + Math.abs(before[i + 2] - after[i + 2]) > 24)
       changed++;
-  check(changed > before.length / 4 / 10, 'the pixels under the probe changed', `${changed} of ${before.length / 4}`);
+  check(changed > before.length / 4 / 10, 'the surface pixels under the probe changed (probe hidden)', `${changed} of ${before.length / 4}`);
   check(centre !== null && Math.hypot(centre[0] - x0, centre[1] - y0) < 60, 'the probe is drawn where the mouse pressed');
 
   // Force mode: the page asks for the force just shown; the server finds the depth.

@@ -379,6 +379,7 @@ async function start() {
 
 // For tests and benchmarks (tests/view/, bench/view_latency.mjs): the page's own entry points.
 const gl = renderer.getContext();
+let toolsHidden = null; // surfaceOnly: the probe's and the arrow's visibility while hidden
 window.gfView = {
   ready,
   webgl: typeof WebGL2RenderingContext !== 'undefined' && gl instanceof WebGL2RenderingContext ? 2 : gl ? 1 : 0,
@@ -389,6 +390,19 @@ window.gfView = {
   connect,
   command: (text) => request(text, (text.match(/^solve\s*$/gm) || []).length, performance.now()),
   probeCentre: () => (probe.visible ? probe.position.clone() : null),
+  // Draws the surface alone (probe and force arrow hidden), or everything again: the browser test
+  // compares the surface's own pixels under the probe before and after a poke, so the translucent
+  // probe cannot stand in for the deformation.
+  surfaceOnly: (on) => {
+    if (on && !toolsHidden) {
+      toolsHidden = [probe.visible, arrow.visible];
+      probe.visible = arrow.visible = false;
+    } else if (!on && toolsHidden) {
+      [probe.visible, arrow.visible] = toolsHidden;
+      toolsHidden = null;
+    }
+    render();
+  },
   // The canvas pixel where a world point shows (CSS pixels, from the top left).
   screenOf: (p) => {
     const v = new THREE.Vector3(...p).project(camera);
