@@ -55,7 +55,7 @@ typedef enum gf_status {
 
 /* A static English name of a status ("ok", "invalid argument", ...); "unknown status" otherwise. */
 const char* gf_status_string(gf_status status);
-/* The library version, e.g. "0.9.0" (static). */
+/* The library version, the project's (CMakeLists.txt), e.g. "0.1.0" (static). */
 const char* gf_version(void);
 /* The message of the last failing call on this thread that had no simulator to keep it (see
  * above); "" when there was none. Valid until the next such failure on this thread. */
