@@ -59,6 +59,33 @@ void CapacitanceMatrix::gather_block(std::int32_t row, std::int32_t column, int 
   out = row_block_;
 }
 
+namespace {
+
+// The checks of one constraint, in the order their messages take precedence: vertex in range, not
+// fixed, a GF column of its level, not constrained twice (`is_repeat`, asked only of a vertex in
+// range), a unit normal. validate (a whole set) and validate_one (a join) differ only in how they
+// tell a repeat.
+template <class IsRepeat>
+void check_constraint(const GreensOperator& op, const Constraint& c, IsRepeat&& is_repeat) {
+  const std::int64_t n = op.num_vertices();
+  if (c.vertex < 0 || c.vertex >= n)
+    throw Error(fmt::format("vertex {} is not in the mesh ({} vertices)", c.vertex, n));
+  if (op.is_fixed(c.vertex))
+    throw Error(fmt::format("vertex {} is fixed by the support; only free vertices can be constrained", c.vertex));
+  if (!op.has_column(c.vertex, c.level)) {
+    if (!op.has_level(c.level))
+      throw Error(
+          fmt::format("the model has no GFs of constraint level {} (levels stored: {})", c.level, op.levels_text()));
+    throw Error(
+        fmt::format("vertex {} has no GF column of level {} in this model", c.vertex, op.resolve_level(c.level)));
+  }
+  if (is_repeat()) throw Error(fmt::format("vertex {} is constrained twice", c.vertex));
+  if (c.normal_only && !(c.normal.allFinite() && std::abs(c.normal.norm() - 1.0) < 1e-9))
+    throw Error(fmt::format("the constraint normal at vertex {} is not a unit vector", c.vertex));
+}
+
+}  // namespace
+
 void CapacitanceMatrix::validate(const std::vector<Constraint>& set) const {
   const std::int64_t n = op_.num_vertices();
   struct Unmark {  // seen_ is all 0 again however this leaves
@@ -71,41 +98,15 @@ void CapacitanceMatrix::validate(const std::vector<Constraint>& set) const {
     }
   } unmark{set, seen_, n};
   std::vector<char>& seen = seen_;
-  for (const Constraint& c : set) {
-    if (c.vertex < 0 || c.vertex >= n)
-      throw Error(fmt::format("vertex {} is not in the mesh ({} vertices)", c.vertex, n));
-    if (op_.is_fixed(c.vertex))
-      throw Error(fmt::format("vertex {} is fixed by the support; only free vertices can be constrained", c.vertex));
-    if (!op_.has_column(c.vertex, c.level)) {
-      if (!op_.has_level(c.level))
-        throw Error(
-            fmt::format("the model has no GFs of constraint level {} (levels stored: {})", c.level, op_.levels_text()));
-      throw Error(
-          fmt::format("vertex {} has no GF column of level {} in this model", c.vertex, op_.resolve_level(c.level)));
-    }
-    if (seen[c.vertex]++) throw Error(fmt::format("vertex {} is constrained twice", c.vertex));
-    if (c.normal_only && !(c.normal.allFinite() && std::abs(c.normal.norm() - 1.0) < 1e-9))
-      throw Error(fmt::format("the constraint normal at vertex {} is not a unit vector", c.vertex));
-  }
+  for (const Constraint& c : set) check_constraint(op_, c, [&] { return seen[c.vertex]++ != 0; });
 }
 
 void CapacitanceMatrix::validate_one(const Constraint& c) const {
-  const std::int64_t n = op_.num_vertices();
-  if (c.vertex < 0 || c.vertex >= n)
-    throw Error(fmt::format("vertex {} is not in the mesh ({} vertices)", c.vertex, n));
-  if (op_.is_fixed(c.vertex))
-    throw Error(fmt::format("vertex {} is fixed by the support; only free vertices can be constrained", c.vertex));
-  if (!op_.has_column(c.vertex, c.level)) {
-    if (!op_.has_level(c.level))
-      throw Error(
-          fmt::format("the model has no GFs of constraint level {} (levels stored: {})", c.level, op_.levels_text()));
-    throw Error(
-        fmt::format("vertex {} has no GF column of level {} in this model", c.vertex, op_.resolve_level(c.level)));
-  }
-  for (const Constraint& o : constraints_)
-    if (o.vertex == c.vertex) throw Error(fmt::format("vertex {} is constrained twice", c.vertex));
-  if (c.normal_only && !(c.normal.allFinite() && std::abs(c.normal.norm() - 1.0) < 1e-9))
-    throw Error(fmt::format("the constraint normal at vertex {} is not a unit vector", c.vertex));
+  check_constraint(op_, c, [&] {
+    for (const Constraint& o : constraints_)
+      if (o.vertex == c.vertex) return true;
+    return false;
+  });
 }
 
 void CapacitanceMatrix::recompute_offsets() {
