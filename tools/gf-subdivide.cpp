@@ -7,10 +7,10 @@
 #include "gf/core/atomic_file.h"
 #include "gf/core/sha256.h"
 #include "gf/mesh/closed_manifold.h"
-#include "gf/mesh/fit_subdivision.h"
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/mesh_io.h"
 #include "gf/mesh/mesh_summary.h"
+#include "gf/mesh/subdivide_surface.h"
 #include "tool_main.h"
 
 int main(int argc, char** argv) {
@@ -50,18 +50,16 @@ int main(int argc, char** argv) {
 
     gf::formats::MeshFile file;
     const gf::TriMesh base = gf::make_closed_manifold(soup, input, &file.topology);
-    if (fit) {
-      gf::FitOptions options;
-      options.base_vertices = base_vertices;
-      options.levels = levels;
-      options.weights = gf::loop_weights_from_string(weights);
-      gf::FitResult fitted = gf::fit_subdivision_mesh(base, input, options);
-      file.mesh = std::move(fitted.mesh);
-      file.topology = fitted.topology;
-      file.fit = fitted.report;
-    } else {
-      file.mesh = gf::loop_subdivide(base, levels, gf::loop_weights_from_string(weights));
-    }
+    // Subdivided or fitted, then checked: a level that intersects itself is refused (Error).
+    gf::SubdivideOptions options;
+    options.levels = levels;
+    options.weights = gf::loop_weights_from_string(weights);
+    options.fit = fit;
+    options.base_vertices = base_vertices;
+    gf::SubdividedSurface surface = gf::subdivide_surface(base, file.topology, input, options);
+    file.mesh = std::move(surface.mesh);
+    file.topology = surface.topology;
+    file.fit = std::move(surface.fit);
     if (!fix.empty()) {
       file.support = gf::select_support(file.mesh, fix, input);
     } else {

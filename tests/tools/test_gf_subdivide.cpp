@@ -2,10 +2,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include "formats/mesh_file.h"
 #include "gf/mesh/mesh_io.h"
 #include "gf/mesh/shapes.h"
+#include "self_intersecting_shapes.h"
 #include "test_support.h"
 
 using namespace gf;
@@ -155,4 +157,46 @@ TEST(GfSubdivide, FitsAScanAndRecordsTheReport) {
   const auto bad = run(sub + " " + in + " --fit --base-vertices 3 -o " + scratch("scan_bad.h5"));
   EXPECT_EQ(bad.exit_code, 2) << bad.err;
   EXPECT_FALSE(test::file_exists(scratch("scan_bad.h5")));
+}
+
+TEST(GfSubdivide, ChecksEveryLevelOfCleanSurfacesAndReportsTheTimeWithVerbose) {
+  for (const std::string name : {"icosahedron", "torus", "double_torus"}) {
+    const std::string in = test::source_path("examples/" + name + ".obj"), out = scratch("clean_" + name + ".h5");
+    for (const std::string levels : {"0", "3"}) {
+      const auto r = run(sub + " " + in + " --levels " + levels + " --fix lowest:0.1 -v -o " + out);
+      ASSERT_EQ(r.exit_code, 0) << name << " L = " << levels << "\n" << r.err;
+      EXPECT_NE(r.err.find("self-intersection check of the base mesh and levels 0 to " + levels + ": "),
+                std::string::npos)
+          << r.err;
+      EXPECT_TRUE(test::file_exists(out));
+    }
+  }
+}
+
+TEST(GfSubdivide, RefusesAnInputThatIntersectsItselfAtLevelZero) {
+  const std::string in = write_shape("crossing.obj", test::l_block_with_sphere(0.02));
+  const std::string out = scratch("crossing.h5"), obj = scratch("crossing_fine.obj");
+  for (const std::string levels : {"0", "2"}) {
+    expect_failure(in + " --levels " + levels + " --fix lowest:0.1 --export-mesh " + obj + " -o " + out, 1,
+                   "crossing.obj", "the input mesh (level 0) intersects itself in ", out);
+    EXPECT_FALSE(test::file_exists(obj)) << "no exported mesh either";
+  }
+  const auto r = run(sub + " " + in + " --fix lowest:0.1 -o " + out);
+  EXPECT_NE(r.err.find(" pairs of faces"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(" crosses face "), std::string::npos) << r.err;
+}
+
+TEST(GfSubdivide, RefusesASurfaceThatSubdivisionPullsThroughItselfNamingTheLevel) {
+  const std::string in = write_shape("notch.obj", test::l_block_with_sphere(0.2));
+  const std::string out = scratch("notch.h5"), obj = scratch("notch_fine.obj");
+  ASSERT_EQ(run(sub + " " + in + " --levels 0 --fix lowest:0.1 -o " + out).exit_code, 0) << "clean at level 0";
+  ASSERT_EQ(std::remove(out.c_str()), 0);
+  for (const std::string levels : {"1", "3"}) {
+    expect_failure(in + " --levels " + levels + " --fix lowest:0.1 --export-mesh " + obj + " -o " + out, 1, "notch.obj",
+                   "level 1 of the subdivided surface intersects itself", out);
+    EXPECT_FALSE(test::file_exists(obj));
+  }
+  const auto r = run(sub + " " + in + " --levels 2 --fix lowest:0.1 -o " + out);
+  EXPECT_NE(r.err.find("finer input mesh"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("fewer --levels"), std::string::npos) << r.err;
 }
