@@ -2,13 +2,14 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <iterator>
 #include <limits>
 #include <utility>
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/Polygon_mesh_processing/self_intersections.h>
-#include <CGAL/Surface_mesh.h>
+#include <CGAL/box_intersection_d.h>
+#include <CGAL/intersections.h>
 #include <fmt/core.h>
 
 #include "gf/core/error.h"
@@ -20,7 +21,44 @@ namespace {
 // EPICK: exact predicates (the triangle-triangle tests decide exactly, so touching faces and
 // faces a rounding error apart are told apart correctly), double coordinates.
 using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-using Mesh = CGAL::Surface_mesh<Kernel::Point_3>;
+using Point = Kernel::Point_3;
+// One box per face, its row of F as the info; boxes are told apart by address, as in PMP.
+using Box =
+    CGAL::Box_intersection_d::Box_with_info_d<double, 3, std::int64_t, CGAL::Box_intersection_d::ID_FROM_BOX_ADDRESS>;
+struct Enough {};  // thrown by the box callback when the cap is reached
+
+// Whether faces f and g of a 2-manifold intersect other than in what they share: PMP's
+// do_faces_intersect (CGAL/Polygon_mesh_processing/self_intersections.h) on face rows instead of
+// halfedges. Sharing an edge: they intersect when coplanar and on the same side of it. Sharing a
+// vertex: when the edge of either opposite the shared vertex meets the other triangle. Sharing
+// nothing: when the triangles meet.
+bool faces_intersect(const std::vector<Point>& P, const MatrixX3i& F, std::int64_t f, std::int64_t g) {
+  const int fv[3] = {F(f, 0), F(f, 1), F(f, 2)}, gv[3] = {F(g, 0), F(g, 1), F(g, 2)};
+  int shared = 0, fi = -1, gj = -1;  // fi, gj: a shared vertex's position in f and g
+  int f_shared_mask = 0;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      if (fv[i] == gv[j]) {
+        ++shared;
+        fi = i;
+        gj = j;
+        f_shared_mask |= 1 << i;
+      }
+  if (shared >= 3) return true;  // the same triangle twice
+  if (shared == 2) {
+    const int r = (f_shared_mask == 3) ? 2 : (f_shared_mask == 5 ? 1 : 0);  // f's vertex off the edge
+    int s = 0;
+    while (gv[s] == fv[(r + 1) % 3] || gv[s] == fv[(r + 2) % 3]) ++s;  // g's vertex off the edge
+    const Point &p = P[fv[(r + 1) % 3]], &q = P[fv[(r + 2) % 3]], &a = P[fv[r]], &b = P[gv[s]];
+    return CGAL::coplanar(p, q, a, b) && CGAL::coplanar_orientation(p, q, a, b) == CGAL::POSITIVE;
+  }
+  const Kernel::Triangle_3 tf(P[fv[0]], P[fv[1]], P[fv[2]]), tg(P[gv[0]], P[gv[1]], P[gv[2]]);
+  if (shared == 1) {
+    const Kernel::Segment_3 sf(P[fv[(fi + 1) % 3]], P[fv[(fi + 2) % 3]]), sg(P[gv[(gj + 1) % 3]], P[gv[(gj + 2) % 3]]);
+    return CGAL::do_intersect(tf, sg) || CGAL::do_intersect(tg, sf);
+  }
+  return CGAL::do_intersect(tf, tg);
+}
 
 // Face and vertex numbers in messages are 1-based, like OBJ files and make_closed_manifold's.
 constexpr std::int64_t index_base = 1;
@@ -40,34 +78,42 @@ std::string describe_face(const MatrixX3d& V, const MatrixX3i& F, std::int64_t f
 
 std::vector<FacePair> self_intersecting_face_pairs(const MatrixX3d& V, const MatrixX3i& F, std::int64_t max_pairs) {
   if (max_pairs < 1) throw Error(fmt::format("self_intersecting_face_pairs: max_pairs {} is below 1", max_pairs));
-  Mesh mesh;
-  mesh.reserve(static_cast<Mesh::size_type>(V.rows()), static_cast<Mesh::size_type>(3 * F.rows()),
-               static_cast<Mesh::size_type>(F.rows()));
-  for (Eigen::Index i = 0; i < V.rows(); ++i) mesh.add_vertex(Kernel::Point_3(V(i, 0), V(i, 1), V(i, 2)));
-  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+  for (Eigen::Index f = 0; f < F.rows(); ++f)
     for (int k = 0; k < 3; ++k)
       if (F(f, k) < 0 || F(f, k) >= V.rows())
         throw Error(fmt::format("self-intersection check: face {} refers to missing vertex {}", f + index_base,
                                 F(f, k) + index_base));
-    const Mesh::Face_index added = mesh.add_face(Mesh::Vertex_index(static_cast<Mesh::size_type>(F(f, 0))),
-                                                 Mesh::Vertex_index(static_cast<Mesh::size_type>(F(f, 1))),
-                                                 Mesh::Vertex_index(static_cast<Mesh::size_type>(F(f, 2))));
-    // Surface_mesh numbers faces in insertion order, so a face's index is its row of F.
-    if (added == Mesh::null_face())
-      throw Error(fmt::format("self-intersection check: face {} makes the mesh non-manifold", f + index_base));
-  }
-
-  std::vector<std::pair<Mesh::Face_index, Mesh::Face_index>> found;
-  const auto cap =
-      static_cast<unsigned int>(std::min<std::int64_t>(max_pairs, std::numeric_limits<unsigned int>::max()));
-  CGAL::Polygon_mesh_processing::self_intersections<CGAL::Sequential_tag>(mesh, std::back_inserter(found),
-                                                                          CGAL::parameters::maximum_number(cap));
+  std::vector<Point> P;
+  P.reserve(static_cast<std::size_t>(V.rows()));
+  for (Eigen::Index i = 0; i < V.rows(); ++i) P.emplace_back(V(i, 0), V(i, 1), V(i, 2));
 
   std::vector<FacePair> pairs;
-  pairs.reserve(found.size());
-  for (const auto& [a, b] : found) {
-    const auto i = static_cast<std::int64_t>(a.idx()), j = static_cast<std::int64_t>(b.idx());
-    pairs.push_back({std::min(i, j), std::max(i, j)});
+  const auto cap = static_cast<std::size_t>(max_pairs);
+  // A degenerate face has no box (as in PMP): it is reported on its own.
+  std::vector<Box> boxes;
+  boxes.reserve(static_cast<std::size_t>(F.rows()));
+  for (Eigen::Index f = 0; f < F.rows() && pairs.size() < cap; ++f) {
+    const Point &a = P[F(f, 0)], &b = P[F(f, 1)], &c = P[F(f, 2)];
+    if (CGAL::collinear(a, b, c))
+      pairs.push_back({f, f});
+    else
+      boxes.emplace_back(a.bbox() + b.bbox() + c.bbox(), static_cast<std::int64_t>(f));
+  }
+  if (pairs.size() < cap) {
+    std::vector<const Box*> box_ptr;
+    box_ptr.reserve(boxes.size());
+    for (const Box& b : boxes) box_ptr.push_back(&b);
+    const auto callback = [&](const Box* x, const Box* y) {
+      if (!faces_intersect(P, F, x->info(), y->info())) return;
+      pairs.push_back({std::min(x->info(), y->info()), std::max(x->info(), y->info())});
+      if (pairs.size() >= cap) throw Enough{};
+    };
+    try {
+      // The cutoff below which the segment tree scans directly: PMP's value.
+      CGAL::box_self_intersection_d<CGAL::Sequential_tag>(box_ptr.begin(), box_ptr.end(), callback,
+                                                          std::ptrdiff_t{2000});
+    } catch (const Enough&) {
+    }
   }
   std::sort(pairs.begin(), pairs.end(), [](const FacePair& x, const FacePair& y) {
     return std::pair(x.first, x.second) < std::pair(y.first, y.second);
@@ -77,6 +123,7 @@ std::vector<FacePair> self_intersecting_face_pairs(const MatrixX3d& V, const Mat
 
 SelfIntersectionReport find_self_intersecting_level(const MultiresMesh& mesh, std::int64_t max_pairs) {
   const auto start = std::chrono::steady_clock::now();
+  const std::clock_t cpu_start = std::clock();
   SelfIntersectionReport report;
   report.max_pairs = max_pairs;
   // The base mesh at its control positions first: an input (or simplified base) that crosses
@@ -95,12 +142,14 @@ SelfIntersectionReport find_self_intersecting_level(const MultiresMesh& mesh, st
     if (!report.pairs.empty()) report.level = l;
   }
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  report.cpu_seconds = static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
   return report;
 }
 
 void check_no_self_intersections(const MultiresMesh& mesh, const std::string& name, bool fitted) {
   const SelfIntersectionReport r = find_self_intersecting_level(mesh);
-  detail("{}: self-intersection check of the base mesh and levels 0 to {}: {:.3f} s", name, mesh.levels, r.seconds);
+  detail("{}: self-intersection check of the base mesh and levels 0 to {}: {:.3f} s ({:.3f} s CPU)", name, mesh.levels,
+         r.seconds, r.cpu_seconds);
   if (r.level < 0) return;
 
   const MatrixX3d V = r.control_mesh ? mesh.base_control : MatrixX3d(mesh.V.topRows(mesh.level_count[r.level]));

@@ -1,7 +1,14 @@
 // Self-intersection checks of meshes and of every level of a subdivision mesh (gf-subdivide).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <set>
+#include <vector>
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Polygon_mesh_processing/self_intersections.h>
+#include <CGAL/Surface_mesh.h>
 #include <string>
 #include <utility>
 
@@ -28,6 +35,24 @@ TriMesh join(const TriMesh& a, const TriMesh& b) {
 TriMesh translated(TriMesh m, const Eigen::RowVector3d& t) {
   m.V.rowwise() += t;
   return m;
+}
+
+// CGAL's own PMP::self_intersections on a Surface_mesh (faces numbered in insertion order), sorted.
+std::vector<std::pair<std::int64_t, std::int64_t>> pmp_pairs(const MatrixX3d& V, const MatrixX3i& F) {
+  using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+  using Mesh = CGAL::Surface_mesh<Kernel::Point_3>;
+  Mesh mesh;
+  for (Eigen::Index i = 0; i < V.rows(); ++i) mesh.add_vertex({V(i, 0), V(i, 1), V(i, 2)});
+  for (Eigen::Index f = 0; f < F.rows(); ++f)
+    mesh.add_face(Mesh::Vertex_index(static_cast<Mesh::size_type>(F(f, 0))),
+                  Mesh::Vertex_index(static_cast<Mesh::size_type>(F(f, 1))),
+                  Mesh::Vertex_index(static_cast<Mesh::size_type>(F(f, 2))));
+  std::vector<std::pair<Mesh::Face_index, Mesh::Face_index>> found;
+  CGAL::Polygon_mesh_processing::self_intersections(mesh, std::back_inserter(found));
+  std::vector<std::pair<std::int64_t, std::int64_t>> pairs;
+  for (const auto& [a, b] : found) pairs.emplace_back(std::min(a.idx(), b.idx()), std::max(a.idx(), b.idx()));
+  std::sort(pairs.begin(), pairs.end());
+  return pairs;
 }
 }  // namespace
 
@@ -114,6 +139,32 @@ TEST(SelfIntersection, SubdivisionThatPullsFacesThroughEachOtherIsReportedAtTheF
       EXPECT_NE(m.find(std::to_string(r.pairs.size()) + " pair"), std::string::npos) << m;
       EXPECT_NE(m.find("face " + std::to_string(r.pairs.front().first + 1) + " "), std::string::npos) << m;
       EXPECT_NE(m.find("fewer --levels"), std::string::npos) << m;
+    }
+  }
+}
+
+TEST(SelfIntersection, FindsExactlyThePairsCgalPolygonMeshProcessingFinds) {
+  // The check runs PMP's box intersection and PMP's face-pair tests on face rows instead of a
+  // Surface_mesh (for speed); on clean and crossing meshes it must report the same pairs.
+  TriMesh noisy = make_icosphere(3);  // crumpled: many crossings, shared-edge folds, shared-vertex folds
+  for (Eigen::Index i = 0; i < noisy.V.rows(); ++i)
+    noisy.V.row(i) +=
+        0.2 * Eigen::RowVector3d(std::sin(37.0 * static_cast<double>(i)), std::sin(53.0 * static_cast<double>(i)),
+                                 std::sin(71.0 * static_cast<double>(i)));  // edges are about 0.15
+  std::vector<std::pair<std::string, TriMesh>> cases = {
+      {"crumpled sphere", noisy},
+      {"two boxes", join(make_box(2, 2, 2), translated(make_box(2, 2, 2), {1.0, 1.0, 1.0}))},
+      {"touching boxes", join(make_box(2, 2, 2), translated(make_box(2, 2, 2), {0.5, 0.0, 2.0}))},
+      {"L block crossing", test::l_block_with_sphere(0.02)},
+      {"torus", make_torus(1.0, 0.4, 12, 8)}};
+  const MultiresMesh notch = loop_subdivide(test::l_block_with_sphere(0.2), 1);
+  cases.push_back({"L block, level 1", notch.finest_mesh()});
+  for (const auto& [name, m] : cases) {
+    std::vector<std::pair<std::int64_t, std::int64_t>> ours;
+    for (const FacePair& p : self_intersecting_face_pairs(m.V, m.F, 1000000)) ours.emplace_back(p.first, p.second);
+    EXPECT_EQ(ours, pmp_pairs(m.V, m.F)) << name;
+    if (name == "crumpled sphere") {
+      EXPECT_GT(ours.size(), 100u) << "the comparison must see many crossings";
     }
   }
 }

@@ -39,6 +39,7 @@ struct SelfIntersectionReport {
   std::vector<FacePair> pairs;  // the pairs found on that surface (at most the cap)
   std::int64_t max_pairs = 0;   // the cap: pairs.size() == max_pairs means "at least"
   double seconds = 0;           // wall time of the whole check (for -v; never stored in a file)
+  double cpu_seconds = 0;       // the process's CPU time during the check (std::clock)
 };
 SelfIntersectionReport find_self_intersecting_level(const MultiresMesh& mesh, std::int64_t max_pairs = 1000);
 
