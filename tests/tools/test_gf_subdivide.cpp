@@ -200,3 +200,17 @@ TEST(GfSubdivide, RefusesASurfaceThatSubdivisionPullsThroughItselfNamingTheLevel
   EXPECT_NE(r.err.find("finer input mesh"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("fewer --levels"), std::string::npos) << r.err;
 }
+
+TEST(GfSubdivide, RefusesAFitWhoseLevelsCrossAfterProjectionOntoTheScan) {
+  // The notch scene refined flat twice stands in for a scan (10404 vertices): clean, but the
+  // sphere sits 0.2 from the concave edge. Fitted with 150 base vertices, the chords of the
+  // coarse levels (at their positions on the scan) cut through the sphere.
+  const TriMesh scan = refine_flat(refine_flat(test::l_block_with_sphere(0.2)));
+  const std::string in = write_shape("notch_scan.obj", scan), out = scratch("notch_fit.h5");
+  ASSERT_EQ(run(sub + " " + in + " --levels 0 --fix lowest:0.1 -o " + out).exit_code, 0) << "the scan is clean";
+  ASSERT_EQ(std::remove(out.c_str()), 0);
+  expect_failure(in + " --fit --base-vertices 150 --levels 2 --fix lowest:0.1 -o " + out, 1, "notch_scan.obj",
+                 "of the fitted surface intersects itself", out);
+  const auto r = run(sub + " " + in + " --fit --base-vertices 150 --levels 2 --fix lowest:0.1 -o " + out);
+  EXPECT_NE(r.err.find("--base-vertices"), std::string::npos) << r.err;
+}
