@@ -15,7 +15,8 @@
 
 int main(int argc, char** argv) {
   CLI::App app{
-      "Loop-subdivide a closed triangle mesh into a multiresolution mesh and choose its support.\n\n"
+      "Loop-subdivide a closed triangle mesh into a multiresolution mesh and choose its support.\n"
+      "Every level is checked: a surface that intersects itself is refused (exit 1, no output).\n\n"
       "Examples:\n"
       "  gf-subdivide examples/sphere.obj --levels 3 --fix 'z<-0.7' -o sphere3.h5\n"
       "  gf-subdivide base.off --levels 2 --fix lowest:0.1 -o - | gf-precompute - -o model.h5\n"
