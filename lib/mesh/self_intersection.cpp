@@ -126,18 +126,8 @@ SelfIntersectionReport find_self_intersecting_level(const MultiresMesh& mesh, st
   const std::clock_t cpu_start = std::clock();
   SelfIntersectionReport report;
   report.max_pairs = max_pairs;
-  // The base mesh at its control positions first: an input (or simplified base) that crosses
-  // itself is reported as such, before its subdivision. Level 0 at the finest positions is the
-  // same surface when L = 0 (then checked once).
-  const MatrixX3i& F0 = mesh.faces.front();
-  report.pairs = self_intersecting_face_pairs(mesh.base_control, F0, max_pairs);
-  if (!report.pairs.empty()) {
-    report.level = 0;
-    report.control_mesh = true;
-  }
   for (int l = 0; report.level < 0 && l <= mesh.levels; ++l) {
     const TriMesh m = mesh.level_mesh(l);
-    if (l == 0 && m.V.rows() == mesh.base_control.rows() && m.V == mesh.base_control) continue;
     report.pairs = self_intersecting_face_pairs(m.V, m.F, max_pairs);
     if (!report.pairs.empty()) report.level = l;
   }
@@ -148,15 +138,15 @@ SelfIntersectionReport find_self_intersecting_level(const MultiresMesh& mesh, st
 
 void check_no_self_intersections(const MultiresMesh& mesh, const std::string& name, bool fitted) {
   const SelfIntersectionReport r = find_self_intersecting_level(mesh);
-  detail("{}: self-intersection check of the base mesh and levels 0 to {}: {:.3f} s ({:.3f} s CPU)", name, mesh.levels,
-         r.seconds, r.cpu_seconds);
+  detail("{}: self-intersection check of levels 0 to {}: {:.3f} s ({:.3f} s CPU)", name, mesh.levels, r.seconds,
+         r.cpu_seconds);
   if (r.level < 0) return;
 
-  const MatrixX3d V = r.control_mesh ? mesh.base_control : MatrixX3d(mesh.V.topRows(mesh.level_count[r.level]));
+  const MatrixX3d V = mesh.V.topRows(mesh.level_count[static_cast<std::size_t>(r.level)]);
   const MatrixX3i& F = mesh.faces[static_cast<std::size_t>(r.level)];
-  const std::string where =
-      r.control_mesh ? std::string(fitted ? "the simplified base mesh (level 0)" : "the input mesh (level 0)")
-                     : fmt::format("level {} of the {} surface", r.level, fitted ? "fitted" : "subdivided");
+  const std::string where = !fitted && mesh.levels == 0
+                                ? std::string("the input mesh (level 0)")
+                                : fmt::format("level {} of the {} surface", r.level, fitted ? "fitted" : "subdivided");
   const std::string count =
       fmt::format("{}{} pair{} of faces", r.pairs.size() == static_cast<std::size_t>(r.max_pairs) ? "at least " : "",
                   r.pairs.size(), r.pairs.size() == 1 ? "" : "s");
@@ -164,11 +154,10 @@ void check_no_self_intersections(const MultiresMesh& mesh, const std::string& na
   const std::string example =
       p.first == p.second ? fmt::format("{} is degenerate", describe_face(V, F, p.first))
                           : fmt::format("{} crosses {}", describe_face(V, F, p.first), describe_face(V, F, p.second));
-  const std::string advice =
-      fitted ? "use more base vertices (a larger --base-vertices) or fewer --levels"
-             : (r.control_mesh ? "repair the input mesh, or fit it (--fit --base-vertices N)"
-                               : "use a finer input mesh (more base vertices: --fit --base-vertices N on a dense "
-                                 "scan) or fewer --levels");
+  const std::string advice = fitted ? "use more base vertices (a larger --base-vertices) or fewer --levels"
+                                    : (mesh.levels == 0 ? "repair the input mesh, or fit it (--fit --base-vertices N)"
+                                                        : "use a finer input mesh (more base vertices: --fit "
+                                                          "--base-vertices N on a dense scan) or fewer --levels");
   throw Error(fmt::format(
       "{}: {} intersects itself in {}, so it bounds no solid and its Green's functions would mean nothing; "
       "e.g. {} (faces and vertices numbered from 1 at that level, in gf's vertex order as --export-mesh writes "

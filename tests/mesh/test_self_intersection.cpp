@@ -106,17 +106,33 @@ TEST(SelfIntersection, TouchingWithoutSharingAVertexCounts) {
   EXPECT_TRUE(self_intersecting_face_pairs(apart.V, apart.F, 1000).empty()) << "a 1e-9 gap is a gap";
 }
 
-TEST(SelfIntersection, AnInputThatCrossesItselfIsReportedAtLevelZeroBeforeSubdivision) {
+TEST(SelfIntersection, AnInputThatCrossesItselfIsReportedAtLevelZero) {
   const TriMesh input = test::l_block_with_sphere(0.02);  // the sphere pokes through the notch's faces
   ASSERT_EQ(check_closed_manifold(input, "L block").components, 2);
   for (int levels : {0, 2}) {
+    // At L = 2, level 0 holds the input's connectivity at its subdivided positions: still crossing.
     const SelfIntersectionReport r = find_self_intersecting_level(loop_subdivide(input, levels));
     EXPECT_EQ(r.level, 0) << "L = " << levels;
-    EXPECT_TRUE(r.control_mesh) << "the input itself, at its own positions";
     ASSERT_FALSE(r.pairs.empty());
     EXPECT_LT(r.pairs.front().first, 20) << "a face of the L block";
     EXPECT_GE(r.pairs.front().second, 20) << "crosses a face of the sphere";
   }
+  try {
+    check_no_self_intersections(loop_subdivide(input, 0), "crossing.obj", false);
+    ADD_FAILURE() << "refused";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("crossing.obj: the input mesh (level 0) intersects itself"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(SelfIntersection, OnlyTheLevelsAreCheckedNotTheBaseBeforeSubdivision) {
+  // base_control (the input before subdivision) is stored but never solved on: a base whose
+  // control mesh crosses itself is accepted when every level, at the file's positions, is clean.
+  MultiresMesh mesh = loop_subdivide(make_torus(1.0, 0.4, 12, 8), 1);
+  mesh.base_control.row(0) << -1.4, 0.0, 0.0;  // vertex 0 (at (1.4, 0, 0)) pulled across the hole
+  ASSERT_FALSE(self_intersecting_face_pairs(mesh.base_control, mesh.faces.front(), 1).empty());
+  EXPECT_EQ(find_self_intersecting_level(mesh).level, -1);
 }
 
 TEST(SelfIntersection, SubdivisionThatPullsFacesThroughEachOtherIsReportedAtTheFirstLevelItHappens) {
@@ -127,7 +143,6 @@ TEST(SelfIntersection, SubdivisionThatPullsFacesThroughEachOtherIsReportedAtTheF
     const MultiresMesh mesh = loop_subdivide(input, levels);
     const SelfIntersectionReport r = find_self_intersecting_level(mesh);
     EXPECT_EQ(r.level, 1) << "L = " << levels;
-    EXPECT_FALSE(r.control_mesh);
     ASSERT_FALSE(r.pairs.empty());
     try {
       check_no_self_intersections(mesh, "lblock.obj", false);

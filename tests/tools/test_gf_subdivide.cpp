@@ -165,9 +165,7 @@ TEST(GfSubdivide, ChecksEveryLevelOfCleanSurfacesAndReportsTheTimeWithVerbose) {
     for (const std::string levels : {"0", "3"}) {
       const auto r = run(sub + " " + in + " --levels " + levels + " --fix lowest:0.1 -v -o " + out);
       ASSERT_EQ(r.exit_code, 0) << name << " L = " << levels << "\n" << r.err;
-      EXPECT_NE(r.err.find("self-intersection check of the base mesh and levels 0 to " + levels + ": "),
-                std::string::npos)
-          << r.err;
+      EXPECT_NE(r.err.find("self-intersection check of levels 0 to " + levels + ": "), std::string::npos) << r.err;
       EXPECT_TRUE(test::file_exists(out));
     }
   }
@@ -176,11 +174,12 @@ TEST(GfSubdivide, ChecksEveryLevelOfCleanSurfacesAndReportsTheTimeWithVerbose) {
 TEST(GfSubdivide, RefusesAnInputThatIntersectsItselfAtLevelZero) {
   const std::string in = write_shape("crossing.obj", test::l_block_with_sphere(0.02));
   const std::string out = scratch("crossing.h5"), obj = scratch("crossing_fine.obj");
-  for (const std::string levels : {"0", "2"}) {
-    expect_failure(in + " --levels " + levels + " --fix lowest:0.1 --export-mesh " + obj + " -o " + out, 1,
-                   "crossing.obj", "the input mesh (level 0) intersects itself in ", out);
-    EXPECT_FALSE(test::file_exists(obj)) << "no exported mesh either";
-  }
+  expect_failure(in + " --levels 0 --fix lowest:0.1 --export-mesh " + obj + " -o " + out, 1, "crossing.obj",
+                 "the input mesh (level 0) intersects itself in ", out);
+  EXPECT_FALSE(test::file_exists(obj)) << "no exported mesh either";
+  expect_failure(in + " --levels 2 --fix lowest:0.1 --export-mesh " + obj + " -o " + out, 1, "crossing.obj",
+                 "level 0 of the subdivided surface intersects itself in ", out);
+  EXPECT_FALSE(test::file_exists(obj));
   const auto r = run(sub + " " + in + " --fix lowest:0.1 -o " + out);
   EXPECT_NE(r.err.find(" pairs of faces"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find(" crosses face "), std::string::npos) << r.err;

@@ -29,14 +29,15 @@ struct FacePair {
 // Throws Error if F is not a triangle mesh CGAL can build (a non-manifold edge or vertex).
 std::vector<FacePair> self_intersecting_face_pairs(const MatrixX3d& V, const MatrixX3i& F, std::int64_t max_pairs);
 
-// The first surface of `mesh` that intersects itself, in the order the check visits them: the
-// base mesh at its control positions (base_control and faces[0]: the input, or the fit's
-// simplified base), then levels 0 .. L at the finest positions (level_mesh(l), what the file
-// holds and the BEM discretises). level = -1 when none does.
+// The first level of `mesh` that intersects itself, checking levels 0 .. L in order, each at the
+// positions the file holds (level_mesh(l): the finest positions of K(l)), which are the surfaces
+// gf solves on (the finest by gf-precompute, coarser ones e.g. by an error estimate on level
+// L - 1). base_control (the input, or a fit's simplified base, before subdivision) is not
+// checked: no computation uses it, and a base that crosses itself can subdivide (or fit) into
+// clean levels (dragon_100k's simplified base at 155 vertices does). level = -1 when none does.
 struct SelfIntersectionReport {
-  int level = -1;               // -1: clean; otherwise the level (0 .. L)
-  bool control_mesh = false;    // true: the base mesh at its control positions (level 0)
-  std::vector<FacePair> pairs;  // the pairs found on that surface (at most the cap)
+  int level = -1;               // -1: clean; otherwise the first level (0 .. L) that intersects itself
+  std::vector<FacePair> pairs;  // the pairs found on that level (at most the cap)
   std::int64_t max_pairs = 0;   // the cap: pairs.size() == max_pairs means "at least"
   double seconds = 0;           // wall time of the whole check (for -v; never stored in a file)
   double cpu_seconds = 0;       // the process's CPU time during the check (std::clock)
