@@ -73,7 +73,7 @@ void BM_FemGreensFunctions(benchmark::State& state) {
         "FEM order %d, %d vertices (%zu columns), volume bound %.3g: %d tets, %d nodes, %lld dofs; "
         "TetGen %.2f s, assembly %.2f s, CHOLMOD factor %.2f s (nnz(L) %.3g, %.3g GFlop, %s, peak %.2f GB), "
         "solve %.2f s; total %.2f s; peak RSS %.2f GB\n",
-        s.order, mesh.num_vertices(), g.gfs.xi.cols() + 3, opt.tets.max_volume, s.tets, s.nodes,
+        s.order, mesh.num_vertices(), g.gfs.xi.cols() + 3, opt.tets.max_volume.value_or(0), s.tets, s.nodes,
         static_cast<long long>(s.dofs), s.mesh_seconds, g.gfs.timings.assembly_seconds - s.mesh_seconds,
         g.gfs.timings.factor_seconds, static_cast<double>(s.factor_nonzeros), s.factor_flops * 1e-9, s.ordering.c_str(),
         static_cast<double>(s.factor_peak_bytes) / 1e9, g.gfs.timings.solve_seconds, total, peak_rss_gb());

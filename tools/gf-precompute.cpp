@@ -22,6 +22,7 @@ struct Flags {
   std::string hier_filter = "linear", method = "bem", orthotropic;
   std::vector<std::string> material_rules;
   gf::TetMeshOptions tets;
+  double tet_max_volume = 0;                 // --tet-max-volume, when given (else the automatic bound)
   std::vector<const CLI::Option*> fem_only;  // the flags that need --method fem
 };
 
@@ -56,9 +57,12 @@ void add_flags(CLI::App& app, Flags& f) {
   f.fem_only = {
       app.add_option("--tet-quality", f.tets.radius_edge_ratio,
                      "fem: TetGen radius-edge ratio bound (-q, >= 1; default 1.5)"),
-      app.add_option("--tet-max-volume", f.tets.max_volume,
-                     "fem: TetGen maximum tetrahedron volume (-a, mesh units^3; default 0: none)"),
-      app.add_option("--tet-order", f.tets.order, "fem: 1 (linear, default) or 2 (quadratic) tetrahedra"),
+      app.add_option("--tet-max-volume", f.tet_max_volume,
+                     "fem: TetGen maximum tetrahedron volume (-a, mesh units^3; 0: none; default: 8 regular "
+                     "tetrahedra of the mean surface edge length, so the interior is refined with the surface)"),
+      app.add_option("--tet-order", f.tets.order,
+                     "fem: 1 (linear) or 2 (quadratic, default) tetrahedra; --tet-order 1 --tet-max-volume 0 is the "
+                     "earlier, coarser default (docs/validation.md, FEM accuracy)"),
       app.add_option("--material-rule", f.material_rules,
                      "fem: REGION=E,NU or REGION=ortho:EX,EY,EZ,NUXY,NUXZ,NUYZ,GXY,GXZ,GYZ, tested at each "
                      "tetrahedron's centroid, later rules win; REGION: all, x<V (y, z; <, <=, >, >=), "
@@ -70,7 +74,7 @@ void add_flags(CLI::App& app, Flags& f) {
 
 // The library's options from the flags, checked as flags (their names in the messages). The
 // --level range needs the mesh: check_level().
-gf::PrecomputeOptions options_from_flags(const CLI::App& app, const Flags& f) {
+gf::PrecomputeOptions options_from_flags(const CLI::App& app, Flags& f) {
   gf::PrecomputeOptions o;
   o.material = gf::Material{f.youngs, f.poisson};
   gf::validate_material(o.material, "--youngs/--poisson");
@@ -79,6 +83,7 @@ gf::PrecomputeOptions options_from_flags(const CLI::App& app, const Flags& f) {
     if (o.method != gf::PrecomputeMethod::fem && opt->count() > 0)
       throw gf::UsageError(fmt::format("{} needs --method fem", opt->get_name()));
   if (o.method == gf::PrecomputeMethod::fem) {
+    if (app.count("--tet-max-volume")) f.tets.max_volume = f.tet_max_volume;
     gf::validate_tet_options(f.tets, "--tet-quality/--tet-max-volume/--tet-order");
     o.tets = f.tets;
     if (!f.orthotropic.empty()) o.base_material = gf::parse_orthotropic(f.orthotropic, "--orthotropic");
@@ -114,13 +119,14 @@ gf::h5::JsonObject parameters_json(const Flags& f, const gf::PrecomputeOptions& 
   p.add("youngs", f.youngs).add("poisson", f.poisson).add("columns", f.columns).add("body_force", !f.no_body_force);
   p.add("float32", f.float32).add("rhs", f.rhs_file);
   if (o.level >= 0 && o.level < finest) p.add("level", o.level).add("filter", f.hier_filter);
-  if (o.method == gf::PrecomputeMethod::fem)
-    p.add("method", f.method)
-        .add("tet_quality", f.tets.radius_edge_ratio)
-        .add("tet_max_volume", f.tets.max_volume)
-        .add("tet_order", f.tets.order)
-        .add("material_rules", f.material_rules)
-        .add("orthotropic", f.orthotropic);
+  if (o.method == gf::PrecomputeMethod::fem) {
+    p.add("method", f.method).add("tet_quality", f.tets.radius_edge_ratio);
+    if (f.tets.max_volume)
+      p.add("tet_max_volume", *f.tets.max_volume);
+    else
+      p.add("tet_max_volume", "automatic");  // the bound itself is in the discretisation record
+    p.add("tet_order", f.tets.order).add("material_rules", f.material_rules).add("orthotropic", f.orthotropic);
+  }
   return p;
 }
 
@@ -160,7 +166,7 @@ int main(int argc, char** argv) {
       "  gf-precompute rabbit4.mesh.h5 --youngs 1e5 --poisson 0.45 --float32 -o rabbit4.greens.h5\n"
       "  gf-subdivide base.obj -l 2 --fix 'z<0' -o - | gf-precompute - -o model.greens.h5\n"
       "  gf-precompute dragon3.mesh.h5 --max-memory 20G --threads 2 -o dragon3.greens.h5\n"
-      "  gf-precompute sphere3.mesh.h5 --method fem --tet-order 2 -o sphere3.fem.greens.h5\n"
+      "  gf-precompute sphere3.mesh.h5 --method fem -o sphere3.fem.greens.h5\n"
       "  gf-precompute sphere3.mesh.h5 --method fem --material-rule 'sphere:0,0,0,0.5=100,0.3' -o core.greens.h5",
       "gf-precompute"};
   Flags f;

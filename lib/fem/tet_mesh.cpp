@@ -8,6 +8,7 @@
 #include <map>
 #include <mutex>
 #include <numbers>
+#include <set>
 #include <string>
 #include <utility>
 
@@ -138,9 +139,12 @@ void validate_tet_options(const TetMeshOptions& o, const std::string& source) {
         fmt::format("{}: the radius-edge ratio bound must be a number >= 1 (TetGen -q; 1.5 is a good "
                     "value, smaller may not terminate), not {}",
                     source, o.radius_edge_ratio));
-  if (!std::isfinite(o.max_volume) || o.max_volume < 0)
+  if (o.max_volume && (!std::isfinite(*o.max_volume) || *o.max_volume < 0))
     throw UsageError(
-        fmt::format("{}: the maximum tetrahedron volume must be >= 0 (0: no bound), not {}", source, o.max_volume));
+        fmt::format("{}: the maximum tetrahedron volume must be >= 0 (0: no bound), not {}", source, *o.max_volume));
+  if (!o.max_volume && (!std::isfinite(o.volume_factor) || o.volume_factor <= 0))
+    throw UsageError(
+        fmt::format("{}: the automatic volume bound's factor must be > 0, not {}", source, o.volume_factor));
   if (o.order != 1 && o.order != 2)
     throw UsageError(
         fmt::format("{}: the tetrahedron order must be 1 (linear) or 2 (quadratic), not {}", source, o.order));
@@ -149,9 +153,32 @@ void validate_tet_options(const TetMeshOptions& o, const std::string& source) {
 std::string tetgen_switches(const TetMeshOptions& o) {
   // p: piecewise linear complex (the surface), Y: no Steiner points on the surface, z: 0-based
   // output, Q: quiet, q: quality bound, a: volume bound.
+  if (!o.max_volume) throw Error("tetgen_switches: the automatic volume bound is not resolved (resolve_tet_options)");
   std::string s = fmt::format("pYzQq{:.6g}", o.radius_edge_ratio);
-  if (o.max_volume > 0) s += fmt::format("a{:.6g}", o.max_volume);
+  if (*o.max_volume > 0) s += fmt::format("a{:.6g}", *o.max_volume);
   return s;
+}
+
+double mean_edge_length(const TriMesh& surface) {
+  std::set<std::pair<int, int>> edges;
+  double sum = 0;
+  for (int f = 0; f < surface.num_faces(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int a = surface.F(f, k), b = surface.F(f, (k + 1) % 3);
+      if (edges.insert(std::minmax(a, b)).second) sum += (surface.V.row(a) - surface.V.row(b)).norm();
+    }
+  return edges.empty() ? 0.0 : sum / static_cast<double>(edges.size());
+}
+
+double regular_tet_volume(double edge) { return edge * edge * edge / (6.0 * std::sqrt(2.0)); }
+
+TetMeshOptions resolve_tet_options(const TetMeshOptions& options, const TriMesh& surface) {
+  validate_tet_options(options);
+  TetMeshOptions o = options;
+  // Rounded as the switches print it, so that the record and TetGen's -a hold the same number.
+  if (!o.max_volume)
+    o.max_volume = std::stod(fmt::format("{:.6g}", o.volume_factor * regular_tet_volume(mean_edge_length(surface))));
+  return o;
 }
 
 TetMesh tetrahedralise(const TriMesh& surface, const TetMeshOptions& options, const std::string& name) {
@@ -219,7 +246,7 @@ TetMesh tetrahedralise(const TriMesh& surface, const TetMeshOptions& options, co
                       name, found.numberoftrifaces, examples, found.numberoftrifaces > 6 ? ", ..." : ""));
     }
   }
-  const std::string switches = tetgen_switches(options);
+  const std::string switches = tetgen_switches(resolve_tet_options(options, surface));
   std::vector<char> sw(switches.begin(), switches.end());
   sw.push_back('\0');
   std::string printed;

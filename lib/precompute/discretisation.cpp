@@ -35,6 +35,8 @@ class RecordReader {
     return *it;
   }
   std::string text(const char* key) const { return at(key, &nlohmann::json::is_string, "a string").get<std::string>(); }
+  // A key that older records lack: empty when absent.
+  std::string text_if_present(const char* key) const { return object_.contains(key) ? text(key) : std::string(); }
   std::int64_t integer(const char* key) const {
     return at(key, &nlohmann::json::is_number_integer, "an integer").get<std::int64_t>();
   }
@@ -62,9 +64,10 @@ class RecordReader {
 }  // namespace
 
 FemDiscretisation fem_discretisation(const FemStatistics& stats, const TetMeshOptions& tets,
-                                     double reference_youngs_modulus) {
+                                     double reference_youngs_modulus, std::string max_volume_from) {
   FemDiscretisation d;
   d.tets = tets;
+  d.max_volume_from = std::move(max_volume_from);
   d.tets.order = stats.order;
   d.tetgen_switches = tetgen_switches(tets);
   d.tetrahedra = stats.tets;
@@ -107,13 +110,15 @@ std::string to_json(const BemDiscretisation& d) {
 }
 
 std::string to_json(const FemDiscretisation& d) {
-  return h5::JsonObject()
-      .add("elements", fem_elements[d.tets.order == 2 ? 1 : 0])
+  if (!d.tets.max_volume) throw Error("to_json: the FEM record's volume bound is not resolved (resolve_tet_options)");
+  h5::JsonObject o;
+  o.add("elements", fem_elements[d.tets.order == 2 ? 1 : 0])
       .add("mesher", "TetGen 1.5 (surface kept: no Steiner points on the boundary)")
       .add("tetgen_switches", d.tetgen_switches)
       .add("radius_edge_ratio_bound", d.tets.radius_edge_ratio)
-      .add("max_volume_bound", d.tets.max_volume)
-      .add("tetrahedra", d.tetrahedra)
+      .add("max_volume_bound", *d.tets.max_volume);
+  if (!d.max_volume_from.empty()) o.add("max_volume_from", d.max_volume_from);
+  return o.add("tetrahedra", d.tetrahedra)
       .add("nodes", d.nodes)
       .add("dofs", d.dofs)
       .add("constrained_dofs", d.constrained_dofs)
@@ -158,6 +163,7 @@ FemDiscretisation read_fem_discretisation(const std::string& json, const std::st
   d.tetgen_switches = r.text("tetgen_switches");
   d.tets.radius_edge_ratio = r.number("radius_edge_ratio_bound");
   d.tets.max_volume = r.number("max_volume_bound");
+  d.max_volume_from = r.text_if_present("max_volume_from");
   d.tetrahedra = r.integer("tetrahedra");
   d.nodes = r.integer("nodes");
   d.dofs = r.integer("dofs");

@@ -99,6 +99,16 @@ PrecomputeResult precompute(formats::MeshFile mesh_file, PrecomputeOptions optio
     throw UsageError("the hierarchical columns are those of the free vertices: only with the free columns");
   const Support& support = *mesh_file.support;
   const TriMesh mesh = mesh_file.mesh.finest_mesh();
+  // The FEM's automatic volume bound, from this surface's spacing (recorded as resolved).
+  std::string max_volume_from;
+  if (options.method == PrecomputeMethod::fem) {
+    if (!options.tets.max_volume)
+      max_volume_from = fmt::format("automatic: {:.6g} regular tetrahedra of the mean surface edge length {:.6g}",
+                                    options.tets.volume_factor, mean_edge_length(mesh));
+    else
+      max_volume_from = *options.tets.max_volume > 0 ? "given" : "none (0 given)";
+    options.tets = resolve_tet_options(options.tets, mesh);
+  }
 
   GreensRequest request;
   request.columns = options.columns;
@@ -119,7 +129,8 @@ PrecomputeResult precompute(formats::MeshFile mesh_file, PrecomputeOptions optio
     FemGreensFunctions r =
         compute_fem_greens_functions(mesh, support.fixed, options.material, request, fem_options(options, plan));
     gfs = std::move(r.gfs);
-    discretisation = to_json(fem_discretisation(r.stats, options.tets, options.material.youngs_modulus));
+    discretisation =
+        to_json(fem_discretisation(r.stats, options.tets, options.material.youngs_modulus, max_volume_from));
     result.fem = std::move(r.stats);
   } else {
     gfs = compute_greens_functions(mesh, support.fixed, options.material, request, bem);

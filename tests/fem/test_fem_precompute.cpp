@@ -3,6 +3,8 @@
 // message for a self-intersecting surface, bad flags and materials: exit codes, no output).
 #include <gtest/gtest.h>
 
+#include <fmt/core.h>
+
 #include "formats/greens_file.h"
 #include "formats/mesh_file.h"
 #include "gf/fem/fem_greens_functions.h"
@@ -11,6 +13,7 @@
 #include "gf/mesh/mesh_io.h"
 #include "gf/mesh/shapes.h"
 #include "gf/mesh/support.h"
+#include "gf/precompute/discretisation.h"
 #include "precompute_fixtures.h"
 
 using namespace gf;
@@ -22,8 +25,9 @@ const std::string& pre = precompute_tool();
 
 TEST(GfPrecomputeFem, WritesTheSameKindOfFileAsTheBem) {
   const std::string out = scratch("fem.greens.h5"), again = scratch("fem_again.greens.h5");
-  const auto r = run(pre + " " + mesh_file() + " --method fem --tet-max-volume 0.02 --youngs 5 -o " + out +
-                     " --timings-json " + scratch("fem.json"));
+  // The earlier default's linear tetrahedra, asked for explicitly (the default is quadratic).
+  const auto r = run(pre + " " + mesh_file() + " --method fem --tet-order 1 --tet-max-volume 0.02 --youngs 5 -o " +
+                     out + " --timings-json " + scratch("fem.json"));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   std::printf("%s", r.err.c_str());
   const formats::GreensFile g = formats::read_greens_file(out);
@@ -41,7 +45,7 @@ TEST(GfPrecomputeFem, WritesTheSameKindOfFileAsTheBem) {
   // The file holds what the library computes, rows in domain order (the free-free block first).
   const TriMesh mesh = g.mesh.mesh.finest_mesh();
   FemGreensOptions opt;
-  opt.tets.max_volume = 0.02;
+  opt.tets = TetMeshOptions{1.5, 0.02, 1};
   const FemGreensFunctions lib = compute_fem_greens_functions(mesh, g.mesh.support->fixed, Material{5, 0.3}, {}, opt);
   Eigen::MatrixXd xi = lib.gfs.xi;
   formats::permute_rows_to(g.row_vertices, xi);
@@ -55,6 +59,33 @@ TEST(GfPrecomputeFem, WritesTheSameKindOfFileAsTheBem) {
   const std::string bem = scratch("bem.greens.h5");
   ASSERT_EQ(run(pre + " " + mesh_file() + " -q -o " + bem).exit_code, 0);
   EXPECT_EQ(formats::read_greens_file(bem, false).method, "bem-linear-collocation");
+}
+
+// No --tet-* flag: quadratic tetrahedra with the volume bound from the surface spacing (8 regular
+// tetrahedra of the mean edge length; docs/validation.md "FEM accuracy"), and the file says so.
+// --tet-order 1 --tet-max-volume 0 still gives the earlier default's mesh.
+TEST(GfPrecomputeFem, DefaultIsQuadraticWithTheSpacingVolumeBoundAndIsRecorded) {
+  const std::string out = scratch("default_fem.greens.h5"), old = scratch("old_fem.greens.h5");
+  const auto r = run(pre + " " + mesh_file() + " --method fem -q -o " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const formats::GreensFile g = formats::read_greens_file(out, false);
+  EXPECT_EQ(g.method, "fem-quadratic-tet");
+  const FemDiscretisation d = read_fem_discretisation(g.discretisation, out);
+  const double bound = *resolve_tet_options(TetMeshOptions{}, g.mesh.mesh.finest_mesh()).max_volume;
+  EXPECT_EQ(d.tets.order, 2);
+  EXPECT_EQ(d.tets.radius_edge_ratio, 1.5);
+  ASSERT_TRUE(d.tets.max_volume.has_value());
+  EXPECT_EQ(*d.tets.max_volume, bound);
+  EXPECT_EQ(d.tetgen_switches, fmt::format("pYzQq1.5a{:.6g}", bound));
+  EXPECT_NE(g.discretisation.find("\"max_volume_from\": \"automatic: 8 regular tetrahedra"), std::string::npos)
+      << g.discretisation;
+  const auto o = run(pre + " " + mesh_file() + " --method fem --tet-order 1 --tet-max-volume 0 -q -o " + old);
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  const formats::GreensFile l = formats::read_greens_file(old, false);
+  EXPECT_EQ(l.method, "fem-linear-tet");
+  const FemDiscretisation dl = read_fem_discretisation(l.discretisation, old);
+  EXPECT_EQ(dl.tetgen_switches, "pYzQq1.5");
+  EXPECT_GT(d.tetrahedra, dl.tetrahedra) << "the bound refines the interior";
 }
 
 TEST(GfPrecomputeFem, LaterToolsRunUnchanged) {

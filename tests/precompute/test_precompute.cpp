@@ -163,7 +163,7 @@ TEST(Precompute, HierarchicalColumnsOfOneLevel) {
 TEST(Precompute, FemRecordsItsMeshAndReadsBack) {
   PrecomputeOptions options;
   options.method = PrecomputeMethod::fem;
-  options.tets.max_volume = 0.05;
+  options.tets = TetMeshOptions{1.5, 0.05, 1};  // linear (the default is quadratic)
   const PrecomputeResult r = precompute(sphere_mesh_file(), options);
   ASSERT_TRUE(r.fem);
   EXPECT_EQ(r.greens.method, "fem-linear-tet");

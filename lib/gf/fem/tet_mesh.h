@@ -11,6 +11,7 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -20,14 +21,31 @@
 
 namespace gf {
 
+// The defaults are the option of scripts/fem_accuracy.py that is closer to its extrapolated limit
+// than the BEM on the same surface and converges to the BEM's limit (docs/validation.md, "FEM
+// accuracy"): quadratic tetrahedra, the interior refined with the surface (volume bound
+// `volume_factor` regular tetrahedra of the mean surface edge length, halving h divides it by 8).
+// The earlier default (linear, no volume bound) is TetMeshOptions{1.5, 0, 1}.
 struct TetMeshOptions {
   double radius_edge_ratio = 1.5;  // TetGen -q: bound on circumradius / shortest edge (> 1; 2 is TetGen's default)
-  double max_volume = 0;           // TetGen -a: bound on any tetrahedron's volume (model units³); 0 = none
-  int order = 1;                   // 1: 4-node tetrahedra, 2: 10-node tetrahedra
+  // TetGen -a: bound on any tetrahedron's volume (model units³); 0 = none; unset (the default):
+  // automatic, volume_factor * regular_tet_volume(mean_edge_length(surface)) (resolve_tet_options()).
+  std::optional<double> max_volume;
+  int order = 2;             // 1: 4-node tetrahedra, 2: 10-node tetrahedra
+  double volume_factor = 8;  // the automatic bound in regular tetrahedra of the mean edge (> 0)
 };
 
 // Checks the options; throws gf::UsageError naming `source` (e.g. "--tet-quality").
 void validate_tet_options(const TetMeshOptions& options, const std::string& source = "tet mesh options");
+
+// The mean edge length of a closed triangle mesh (each edge once; length units), and the volume
+// h³ / (6 √2) of the regular tetrahedron of edge h (length³).
+double mean_edge_length(const TriMesh& surface);
+double regular_tet_volume(double edge);
+
+// The options with the automatic volume bound made explicit for `surface` (unchanged when
+// max_volume is set). Throws gf::UsageError for bad options.
+TetMeshOptions resolve_tet_options(const TetMeshOptions& options, const TriMesh& surface);
 
 struct TetMesh {
   int order = 1;
@@ -54,18 +72,19 @@ struct TetQuality {
 };
 TetQuality tet_quality(const TetMesh& mesh);
 
-// Tetrahedralises the interior of `surface`. Throws gf::UsageError for bad options, gf::Error
-// naming `name` (the surface's file) with TetGen's own message when TetGen cannot mesh the
-// surface (self-intersections, too small features, ...), and gf::Error when TetGen's result does
-// not keep the surface exactly (checked: the first n nodes are the input vertices, the boundary
-// faces of the tetrahedra are exactly the input triangles).
+// Tetrahedralises the interior of `surface` (the automatic volume bound resolved for it). Throws gf::UsageError for bad
+// options, gf::Error naming `name` (the surface's file) with TetGen's own message when TetGen cannot mesh the surface
+// (self-intersections, too small features, ...), and gf::Error when TetGen's result does not keep the surface exactly
+// (checked: the first n nodes are the input vertices, the boundary faces of the tetrahedra are exactly the input
+// triangles).
 TetMesh tetrahedralise(const TriMesh& surface, const TetMeshOptions& options, const std::string& name = "surface");
 
 // A linear mesh with the mid-edge nodes of quadratic tetrahedra added (edge midpoints, numbered
 // in order of first appearance over the tetrahedra). Throws gf::Error if `linear` is not order 1.
 TetMesh make_quadratic(const TetMesh& linear);
 
-// The TetGen switches tetrahedralise() uses for these options (recorded in GF files).
+// The TetGen switches tetrahedralise() uses for these resolved options (recorded in GF files);
+// throws gf::Error when the volume bound is still automatic (resolve_tet_options() first).
 std::string tetgen_switches(const TetMeshOptions& options);
 
 }  // namespace gf

@@ -5,7 +5,8 @@
 //
 //   BEM  elements, collocation, duffy_points, skinny_ratio, near_factor, max_near_depth, far_rule,
 //        solver
-//   FEM  elements, mesher, tetgen_switches, radius_edge_ratio_bound, max_volume_bound, tetrahedra,
+//   FEM  elements, mesher, tetgen_switches, radius_edge_ratio_bound, max_volume_bound,
+//        max_volume_from (only in files since the automatic bound), tetrahedra,
 //        nodes, dofs, constrained_dofs, max_radius_edge_ratio, min_dihedral_degrees, volume,
 //        materials, reference_youngs_modulus, loads, support_tractions, solver, ordering,
 //        factor_nonzeros, rcond
@@ -33,6 +34,9 @@ struct BemDiscretisation {
 struct FemDiscretisation {
   TetMeshOptions tets;          // radius_edge_ratio_bound, max_volume_bound (TetGen -q, -a); order from `elements`
   std::string tetgen_switches;  // as passed to TetGen
+  // How max_volume_bound was chosen (written when not empty; empty for older files): "automatic:
+  // F regular tetrahedra of the mean surface edge length H", "given", or "none (0 given)".
+  std::string max_volume_from;
   std::int64_t tetrahedra = 0, nodes = 0, dofs = 0, constrained_dofs = 0;
   double max_radius_edge_ratio = 0, min_dihedral_degrees = 0, volume = 0;  // the mesh's quality; volume in length³
   // Per material, base first: "NAME: DESCRIPTION (N tetrahedra)", NAME `base` or a region as the
@@ -44,8 +48,9 @@ struct FemDiscretisation {
 };
 
 // The record of a FEM run: its statistics, tetrahedral mesh options and reference modulus.
+// `tets` resolved (resolve_tet_options()); `max_volume_from` as FemDiscretisation's.
 FemDiscretisation fem_discretisation(const FemStatistics& stats, const TetMeshOptions& tets,
-                                     double reference_youngs_modulus);
+                                     double reference_youngs_modulus, std::string max_volume_from = "");
 // One entry of FemDiscretisation::materials: a FemStatistics::material_descriptions entry
 // ("NAME: DESCRIPTION") and its tetrahedra.
 std::string fem_material_entry(const std::string& description, std::int64_t tetrahedra);

@@ -47,8 +47,10 @@ struct PrecomputeOptions {
   std::string max_memory_name = "the memory limit";  // how messages name max_memory_bytes (a tool: its flag)
   bool progress = false;                             // progress bars on stderr
   std::string name = "mesh";                         // for messages: the mesh file
-  // FEM only: the tetrahedral mesh; the base material (default: isotropic with `material`) and the
-  // regions that override it (later ones win). Moduli in the unit of material.youngs_modulus.
+  // FEM only: the tetrahedral mesh (an unset max_volume is resolved from the finest mesh's mean
+  // edge length, resolve_tet_options(), and the discretisation record holds the bound used and
+  // `max_volume_from`); the base material (default: isotropic with `material`) and the regions
+  // that override it (later ones win). Moduli in the unit of material.youngs_modulus.
   TetMeshOptions tets;
   std::optional<FemMaterial> base_material;
   std::vector<MaterialRegion> material_regions;
