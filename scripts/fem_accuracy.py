@@ -2,22 +2,26 @@
 """Accuracy of the FEM options against the BEM on the Loop sphere family (python3, standard library
 plus the HDF5 command-line tools h5import and h5dump).
 
-The models: examples/icosahedron.obj subdivided by `gf-subdivide --levels L --fix lowest:0.125`
-(L = 2, 3, 4: 162, 642, 2562 vertices), clamped below z = -0.75 R (the lowest eighth of the
-height; the Loop surface of the unit icosahedron has radius R ~ 0.72, so 'z<-0.75' fixes nothing). The load: a smooth traction patch
-on top, t(x) = -e_z (1 - (r/a)^2)^2 for r = sqrt(x^2 + y^2) < a = 0.5 at the vertices with z > 0,
-given to `gf-precompute --columns none --rhs FILE` as one specified-value field (E = 1, nu = 0.3),
-so that no GF column is computed and the 2562-vertex FEM is cheap. Observables: the top vertex's
-u_z and the load-weighted mean u_z (weights t_i * nodal area_i).
+The models: examples/icosahedron.obj subdivided by `gf-subdivide --levels L` (L = 2, 3, 4: 162,
+642, 2562 vertices) with one of two clamps (--clamp): `cut`, below z = -0.75 R (--fix
+lowest:0.125, the lowest eighth of the height; the Loop surface of the unit icosahedron has radius
+R ~ 0.72, so 'z<-0.75' fixes nothing), whose jagged edge changes irregularly from level to level;
+`faces`, the vertices in the Loop domains of the two base faces beside the lowest base edge
+(--fix file:), whose edge is the image of base edges, the same curve at every level. The load: a
+smooth traction patch on top, t(x) = -e_z (1 - (r/a)^2)^2 for r = sqrt(x^2 + y^2) < a = 0.35 at
+the free vertices with z > 0, given to `gf-precompute --columns none --rhs FILE` as one
+specified-value field (E = 1, nu = 0.3), so that no GF column is computed and the 2562-vertex
+FEM is cheap. Observables: the top vertex's u_z and the load-weighted mean u_z (weights t_i *
+nodal area_i).
 
 Each option's three levels are Richardson-extrapolated to its own limit (observed order
 p = log2((f2 - f1) / (f3 - f2)) when it lies in [0.5, 4], else p = 1, the O(h) error of the
 Dirichlet/Neumann junction at the clamp's edge, and the table says so). The report gives, per option
 and level, the value, the relative distance to the option's own limit and to the BEM's limit, and
-tetrahedra, nodes, seconds (gf-precompute's own assembly + factor + solve figures) and the peak
-resident memory of the gf-precompute process; then the FEM-BEM limit differences and the
-acceptance of issue 20 (the default FEM's distance to its limit <= the BEM's at 642 and 2562
-vertices; FEM and BEM limits within 0.5%).
+tetrahedra, nodes, seconds (gf-precompute's own assembly + factor + solve figures, from
+--timings-json) and the peak resident memory of the gf-precompute process (wait4's ru_maxrss);
+then the FEM-BEM limit differences and the acceptance of issue 20 (the default FEM's distance to
+its limit <= the BEM's at 642 and 2562 vertices; FEM and BEM limits within 0.5%).
 
 Options (--options, comma-free names separated by spaces):
   bem             the boundary element method
@@ -33,11 +37,16 @@ Options (--options, comma-free names separated by spaces):
 The measured seconds and memory depend on the machine; everything else is deterministic. With
 --update FILE the report replaces the text between the markers
   <!-- fem_accuracy.py --clamp CLAMP begin --> and <!-- fem_accuracy.py --clamp CLAMP end -->
-in FILE (docs/validation.md; CLAMP is cut or faces, --clamp); the seconds and memory columns are left out there (--no-timings is
-implied) so that a rerun on another machine gives the same bytes.
+in FILE (docs/validation.md; CLAMP is cut or faces, --clamp); the seconds and memory columns are
+left out there (--no-timings is implied) so that a rerun on another machine gives the same bytes.
 
 Usage: scripts/fem_accuracy.py [--tools DIR] [--levels 2,3,4] [--options 'bem default fem:o1 ...']
-                               [-o FILE | -] [--update docs/validation.md] [--keep DIR] [--no-timings]
+                               [--clamp cut|faces] [-o FILE | -] [--update docs/validation.md]
+                               [--keep DIR] [--no-timings]
+--keep DIR keeps the models and each run's figures there, and a rerun reuses the figures of runs
+with the same flags (delete them after rebuilding gf-precompute with other defaults). The default
+--options take a few minutes per clamp on one core (the BEM at 2562 vertices, one dense LU, and
+the FEM runs at 2562 vertices dominate).
 Exit 0 on success (the acceptance is reported, not enforced); 1 with a message naming the tool or
 command that failed.
 """
@@ -57,7 +66,7 @@ REPO = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)),
 FIX = "lowest:0.125"  # below z = -0.75 R: the Loop sphere's radius R is about 0.72, not 1
 PATCH_RADIUS = 0.35
 YOUNGS, POISSON = 1.0, 0.3
-DEFAULT_OPTIONS = "bem default fem:o1 fem:o2 fem:o1:c1 fem:o1:c0.125 fem:o2:c1 fem:o1:q1.2 fem:o2:q1.2"
+DEFAULT_OPTIONS = "bem default fem:o1 fem:o2 fem:o1:q1.2 fem:o2:q1.2 fem:o1:c1"
 # Observed orders outside [MIN_ORDER, MAX_ORDER] are not trusted (a sequence not yet in its
 # asymptotic range: the extrapolation would amplify the irregular O(h) clamp-edge error); p = 1 then.
 MIN_ORDER, MAX_ORDER = 0.5, 4.0
