@@ -105,6 +105,7 @@ void BM_FemReferenceFrame(benchmark::State& state) {
   MaterialLayout layout;
   TetMeshOptions tets;
   tets.order = static_cast<int>(state.range(1));
+  tets.max_volume = 0;  // surface kept, no interior bound (the frames timed before the automatic bound)
   const FemReferenceSolver solver(mesh, tets, layout, "icosphere");
   BoundaryConditions bc = BoundaryConditions::traction_free(mesh.num_vertices());
   for (int i = 0; i < mesh.num_vertices(); ++i) {
