@@ -11,6 +11,7 @@
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/mesh_io.h"
 #include "gf/mesh/mesh_summary.h"
+#include "gf/mesh/scan_repair.h"
 #include "tool_main.h"
 
 int main(int argc, char** argv) {
@@ -49,7 +50,9 @@ int main(int argc, char** argv) {
     const gf::PolygonSoup soup = gf::parse_polygon_soup(bytes, input);
 
     gf::formats::MeshFile file;
-    const gf::TriMesh base = gf::make_closed_manifold(soup, input, &file.topology);
+    // A fit uses the scan only as its target surface: its defects are repaired (scan_repair.h).
+    const gf::TriMesh base =
+        fit ? gf::repair_scan(soup, input, &file.topology) : gf::make_closed_manifold(soup, input, &file.topology);
     if (fit) {
       gf::FitOptions options;
       options.base_vertices = base_vertices;

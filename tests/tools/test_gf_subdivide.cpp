@@ -156,3 +156,47 @@ TEST(GfSubdivide, FitsAScanAndRecordsTheReport) {
   EXPECT_EQ(bad.exit_code, 2) << bad.err;
   EXPECT_FALSE(test::file_exists(scratch("scan_bad.h5")));
 }
+
+// A scan is only a fit's target: under --fit its zero-area faces are repaired (with a notice), and
+// the same file stays refused without --fit; an open scan is refused under --fit with the reason.
+TEST(GfSubdivide, FitRepairsZeroAreaFacesThatTheStrictReaderRefuses) {
+  TriMesh torus = make_torus(2.0, 0.7, 16, 8);  // 128 vertices
+  // The edge (a, b) of face 0 gets a second vertex at a's position: two zero-area triangles.
+  const int a = torus.F(0, 0), b = torus.F(0, 1), c = torus.F(0, 2);
+  int other = -1, d = -1;
+  for (int f = 1; f < torus.num_faces(); ++f)
+    for (int k = 0; k < 3; ++k)
+      if (torus.F(f, k) == b && torus.F(f, (k + 1) % 3) == a) {
+        other = f;
+        d = torus.F(f, (k + 2) % 3);
+      }
+  ASSERT_GE(other, 0);
+  const int m = torus.num_vertices();
+  torus.V.conservativeResize(m + 1, 3);
+  torus.V.row(m) = torus.V.row(a);
+  const int faces = torus.num_faces();
+  torus.F.conservativeResize(faces + 2, 3);
+  torus.F.row(0) << m, b, c;
+  torus.F.row(other) << b, m, d;
+  torus.F.row(faces) << a, m, c;
+  torus.F.row(faces + 1) << m, a, d;
+  const std::string in = write_shape("hand_zero_area.obj", torus);
+  expect_failure(in + " --levels 1 -o " + scratch("hand_strict.h5"), 1, in, "has zero area", scratch("hand_strict.h5"));
+  const std::string out = scratch("hand_fit.h5");
+  const auto r = run(sub + " " + in + " --fit --base-vertices 40 --levels 2 -o " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("repaired the scan for the fit: merged 1 point at the same position, removed 2 faces"),
+            std::string::npos)
+      << r.err;
+  const auto fitted = formats::read_mesh_file(out);
+  ASSERT_TRUE(fitted.fit);
+  EXPECT_EQ(fitted.fit->scan_vertices, 128);
+  EXPECT_EQ(fitted.fit->flipped_triangles, 0);
+  EXPECT_LT(fitted.fit->max_vertex_distance, 1e-3);
+
+  TriMesh open = make_torus(2.0, 0.7, 16, 8);
+  open.F.conservativeResize(open.F.rows() - 1, 3);
+  const std::string open_in = write_shape("hand_open.obj", open);
+  expect_failure(open_in + " --fit --base-vertices 40 --levels 2 -o " + scratch("hand_open.h5"), 1, open_in,
+                 "the scan is open after repair (3 border edges)", scratch("hand_open.h5"));
+}
