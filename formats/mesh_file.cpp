@@ -69,6 +69,7 @@ void write_mesh_groups(h5::Writer& w, const MeshFile& m) {
     w.attr("/fit", "worst_radius_ratio", f.worst_radius_ratio);
     w.attr("/fit", "flipped_triangles", f.flipped_triangles);
     w.attr("/fit", "vertices_held_back", f.vertices_held_back);
+    w.attr("/fit", "vertices_relaxed", f.vertices_relaxed);
   }
 }
 
@@ -155,6 +156,8 @@ MeshFile read_mesh_groups(const h5::Reader& r) {
     f.worst_radius_ratio = r.attr_double("/fit", "worst_radius_ratio");
     f.flipped_triangles = r.attr_int("/fit", "flipped_triangles");
     f.vertices_held_back = r.attr_int("/fit", "vertices_held_back");
+    // Files written before the relaxation (scan_repair.h, fit_subdivision.h) do not have it.
+    if (r.has_attr("/fit", "vertices_relaxed")) f.vertices_relaxed = r.attr_int("/fit", "vertices_relaxed");
     m.fit = f;
   }
   m.provenance = r.provenance();

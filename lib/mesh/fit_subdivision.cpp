@@ -7,6 +7,9 @@
 #include <numbers>
 #include <vector>
 
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
+
 #include <CGAL/AABB_traits.h>
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
@@ -52,6 +55,24 @@ constexpr double ray_reach_in_base_edges = 1.0;
 // 0.6-degree needle) and caps (about 2 x the small angle squared: 0.02 is a 5.7-degree cap), which
 // a smallest-angle test would pass.
 constexpr double fitted_radius_ratio_floor = 0.02;
+// Relaxation (step 4a): rounds of local umbrella smoothing on the scan, each over the bad faces'
+// vertices grown by a few rings (a fold is resolved by spreading it over its neighbourhood; the ring
+// count grows when a round did not resolve it), with a few Jacobi sweeps per round. On the shared
+// scans (scripts/fit_scans.py, docs/fit.md) it resolves the folds of some fits fully (bunny) and of
+// others only in part (thin parts: homer's fingers, the dragon's claws), where hold_back remains.
+constexpr int relax_rounds = 40;
+constexpr int relax_sweeps = 3;
+constexpr int relax_rings_first = 1;
+constexpr int relax_rounds_per_ring = 4;
+constexpr int relax_rings_most = 6;
+// Control-point fit (step 2b): rounds of projection and least squares, the weight of the
+// smoothness term per fine vertex (0.1 and 4 rounds were tried: homer's scan-to-fit max 1.27%,
+// more folds left; 0.01 and 10 rounds resolve the bunny's folds), and the most work spent
+// building the subdivision matrix (n_0 / 3 subdivisions of n_L vertices each): above it, the
+// control points stay the simplified base's (a notice says so).
+constexpr int control_fit_rounds = 10;
+constexpr double control_fit_smoothing = 0.01;
+constexpr double control_fit_work_limit = 3e8;
 // Halving rounds before a still-flipped triangle's vertices are put back on the smooth surface.
 constexpr int halving_rounds = 30;
 
@@ -207,6 +228,33 @@ class TriangleSurface {
   double distance(const Eigen::Vector3d& p) const { return std::sqrt(tree_.squared_distance(to_point(p))); }
   Eigen::Vector3d closest_point(const Eigen::Vector3d& p) const { return to_eigen(tree_.closest_point(to_point(p))); }
 
+  // The scan point for a relaxed position q whose surface side is given by the unit normal n (of
+  // the smooth surface): the closest point when its triangle faces the same way as n; otherwise
+  // (q lies nearer the other side of a thin part) the nearest hit along q + t n, |t| <= reach, on a
+  // triangle facing that way; the closest point when there is none.
+  Eigen::Vector3d project_on_side(const Eigen::Vector3d& q, const Eigen::Vector3d& n, double reach) const {
+    const auto [closest, id] = tree_.closest_point_and_primitive(to_point(q));
+    if (facing(id - triangles_.begin(), n)) return to_eigen(closest);
+    const Kernel::Segment_3 segment(to_point(q - reach * n), to_point(q + reach * n));
+    hits_.clear();
+    tree_.all_intersections(segment, std::back_inserter(hits_));
+    double best = std::numeric_limits<double>::infinity();
+    std::ptrdiff_t best_face = std::numeric_limits<std::ptrdiff_t>::max();
+    Eigen::Vector3d result = to_eigen(closest);
+    for (const auto& h : hits_) {
+      const std::ptrdiff_t face = h.second - triangles_.begin();
+      const Point* p = boost::get<Point>(&h.first);
+      if (p == nullptr || !facing(face, n)) continue;
+      const double t = std::abs((to_eigen(*p) - q).dot(n));
+      if (t < best || (t == best && face < best_face)) {
+        best = t;
+        best_face = face;
+        result = to_eigen(*p);
+      }
+    }
+    return result;
+  }
+
   // Where the line p + t n, |t| <= reach, first meets the surface: the hit with the smallest |t|
   // (ties: the first triangle). False when it misses.
   bool nearest_hit_on_line(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double reach,
@@ -238,6 +286,11 @@ class TriangleSurface {
   }
 
  private:
+  bool facing(std::ptrdiff_t face, const Eigen::Vector3d& n) const {
+    const Kernel::Triangle_3& t = triangles_[static_cast<std::size_t>(face)];
+    const Eigen::Vector3d m = area_normal(to_eigen(t[0]), to_eigen(t[1]), to_eigen(t[2]));
+    return m.dot(n) > 0;
+  }
   using Triangles = std::vector<Kernel::Triangle_3>;
   using Primitive = CGAL::AABB_triangle_primitive<Kernel, Triangles::const_iterator>;
   using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
@@ -299,6 +352,86 @@ MatrixX3d project_onto(const TriangleSurface& scan, const MatrixX3d& smooth, con
   return target;
 }
 
+// The one-ring neighbours of every vertex, sorted.
+std::vector<std::vector<int>> vertex_neighbours(Eigen::Index vertices, const MatrixX3i& F) {
+  std::vector<std::vector<int>> ring(static_cast<std::size_t>(vertices));
+  for (Eigen::Index f = 0; f < F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      ring[F(f, k)].push_back(F(f, (k + 1) % 3));
+      ring[F(f, k)].push_back(F(f, (k + 2) % 3));
+    }
+  for (auto& r : ring) {
+    std::sort(r.begin(), r.end());
+    r.erase(std::unique(r.begin(), r.end()), r.end());
+  }
+  return ring;
+}
+
+// ---- Step 2b: control points fitted to the scan ------------------------------------------------
+
+// The finest positions are linear in the base positions: P_L = A P_0. A (sparse, n_L x n_0), column
+// by column: three unit columns per subdivision (x, y and z carry one base vertex each).
+Eigen::SparseMatrix<double> subdivision_matrix(const TriMesh& base, int levels, LoopWeights weights) {
+  std::vector<SubdivisionStep> steps;
+  std::vector<MatrixX3i> faces{base.F};
+  Eigen::Index n = base.V.rows();
+  for (int l = 0; l < levels; ++l) {
+    steps.push_back(subdivide_connectivity(faces.back(), n));
+    n += static_cast<Eigen::Index>(steps.back().odd.size());
+    faces.push_back(steps.back().faces);
+  }
+  const Eigen::Index n0 = base.V.rows();
+  std::vector<Eigen::Triplet<double>> entries;
+  for (Eigen::Index j = 0; j < n0; j += 3) {
+    MatrixX3d P = MatrixX3d::Zero(n0, 3);
+    for (int d = 0; d < 3 && j + d < n0; ++d) P(j + d, d) = 1;
+    for (int l = 0; l < levels; ++l) P = loop_positions(P, faces[static_cast<std::size_t>(l)], steps[l], weights);
+    for (Eigen::Index i = 0; i < P.rows(); ++i)
+      for (int d = 0; d < 3 && j + d < n0; ++d)
+        if (P(i, d) != 0) entries.emplace_back(i, j + d, P(i, d));
+  }
+  Eigen::SparseMatrix<double> A(n, n0);
+  A.setFromTriplets(entries.begin(), entries.end());
+  return A;
+}
+
+// Loop subdivision smooths and shrinks: the subdivided simplified base lies inside the scan where
+// it curves, by far the most on thin parts (ears, fingers, legs), whose projection then folds.
+// The control points are moved so that the subdivided surface follows the scan (as Hoppe et al.
+// 1994 fit subdivision surfaces): a few rounds of: project the finest vertices onto the scan
+// (project_onto), then the least-squares control points for those targets,
+//   min |A C - T|^2 + lambda |D (C - C_0)|^2,
+// with D the base mesh's umbrella operator (the change of the control mesh is kept smooth; it also
+// makes the problem well posed) and lambda = control_fit_smoothing 4^L (A has about 4^L rows per
+// column). Returns the fitted control points.
+MatrixX3d fit_control_points(const TriMesh& base, const Eigen::SparseMatrix<double>& A, const TriangleSurface& scan,
+                             const MatrixX3i& F, int levels) {
+  const Eigen::Index n0 = base.V.rows();
+  std::vector<Eigen::Triplet<double>> entries;
+  const std::vector<std::vector<int>> ring = vertex_neighbours(n0, base.F);
+  for (Eigen::Index i = 0; i < n0; ++i) {
+    entries.emplace_back(i, i, 1.0);
+    for (int j : ring[static_cast<std::size_t>(i)])
+      entries.emplace_back(i, j, -1.0 / static_cast<double>(ring[static_cast<std::size_t>(i)].size()));
+  }
+  Eigen::SparseMatrix<double> D(n0, n0);
+  D.setFromTriplets(entries.begin(), entries.end());
+  const double lambda = control_fit_smoothing * std::ldexp(1.0, 2 * levels);
+  const Eigen::SparseMatrix<double> At = A.transpose();
+  const Eigen::SparseMatrix<double> DtD = Eigen::SparseMatrix<double>(D.transpose()) * D;
+  const Eigen::SparseMatrix<double> M = Eigen::SparseMatrix<double>(At * A) + lambda * DtD;
+  const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(M);
+  if (solver.info() != Eigen::Success) throw Error("fit: the control-point least-squares system is singular");
+  const MatrixX3d prior = lambda * (DtD * base.V);
+  MatrixX3d C = base.V;
+  for (int round = 0; round < control_fit_rounds; ++round) {
+    std::int64_t fallbacks = 0;
+    const MatrixX3d target = project_onto(scan, A * C, F, levels, &fallbacks);
+    C = solver.solve(At * target + prior);
+  }
+  return C;
+}
+
 // ---- Step 4: the flip guard ----------------------------------------------------------------------
 
 // Faces whose fitted triangle is flipped or degenerate with respect to the smooth one.
@@ -355,6 +488,79 @@ std::vector<Eigen::Index> self_intersecting_faces(const MatrixX3d& P, const Matr
   std::sort(faces.begin(), faces.end());
   faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
   return faces;
+}
+
+// The faces the fit may not keep: bad ones (FlipGuard), and, when `avoid_self_intersections`, once
+// there is none, those crossing another face (the costlier test).
+std::vector<Eigen::Index> faces_to_resolve(const MatrixX3d& P, const MatrixX3i& F, const FlipGuard& guard,
+                                           bool avoid_self_intersections) {
+  std::vector<Eigen::Index> bad;
+  for (Eigen::Index f = 0; f < F.rows(); ++f)
+    if (guard.bad(P, f)) bad.push_back(f);
+  if (bad.empty() && avoid_self_intersections) bad = self_intersecting_faces(P, F);
+  return bad;
+}
+
+// Step 4a: where projected triangles are bad, relaxes the parameterisation locally and keeps the
+// vertices on the scan. Each round takes the bad faces' vertices and their neighbourhood
+// (relax_rings_first rings, one more every relax_rounds_per_ring rounds, at most relax_rings_most),
+// and moves each vertex, relax_sweeps times, to the scan point of the mean of its neighbours
+// (project_on_side: on the side of the smooth surface's normal there): an umbrella (Laplacian)
+// smoothing of the map from the smooth surface to the scan, which unfolds it and evens the
+// triangles out, while the vertices stay on the scan. Jacobi sweeps (new positions from the old
+// ones), so the result does not depend on the order of visits. Returns the vertices so moved;
+// `*fitted` enters with the projected positions and leaves with the relaxed ones (some faces may
+// still be bad after relax_rounds: hold_back resolves those).
+std::int64_t relax(const TriangleSurface& scan, const MatrixX3d& smooth, const MatrixX3i& F, const FlipGuard& guard,
+                   bool avoid_self_intersections, int levels, MatrixX3d* fitted) {
+  const Eigen::Index n = smooth.rows();
+  const std::vector<std::vector<int>> ring = vertex_neighbours(n, F);
+  const MatrixX3d N = vertex_normals(smooth, F);
+  const Eigen::VectorXd h = mean_edge_lengths(smooth, F);
+  const double reach_per_edge = ray_reach_in_base_edges * std::ldexp(1.0, levels);
+  std::vector<char> relaxed(static_cast<std::size_t>(n), 0), in_region(static_cast<std::size_t>(n), 0);
+  std::vector<int> region, frontier;
+  std::vector<Eigen::Vector3d> next;
+  for (int round = 0; round < relax_rounds; ++round) {
+    const std::vector<Eigen::Index> bad = faces_to_resolve(*fitted, F, guard, avoid_self_intersections);
+    detail("fit: relaxation round {}: {} faces to resolve", round, bad.size());
+    if (bad.empty()) break;
+    std::fill(in_region.begin(), in_region.end(), 0);
+    region.clear();
+    for (Eigen::Index f : bad)
+      for (int k = 0; k < 3; ++k)
+        if (!in_region[F(f, k)]) {
+          in_region[F(f, k)] = 1;
+          region.push_back(F(f, k));
+        }
+    const int rings = std::min(relax_rings_most, relax_rings_first + round / relax_rounds_per_ring);
+    for (int r = 0; r < rings; ++r) {
+      frontier.clear();
+      for (int v : region)
+        for (int u : ring[v])
+          if (!in_region[u]) {
+            in_region[u] = 1;
+            frontier.push_back(u);
+          }
+      region.insert(region.end(), frontier.begin(), frontier.end());
+    }
+    std::sort(region.begin(), region.end());
+    next.resize(region.size());
+    for (int sweep = 0; sweep < relax_sweeps; ++sweep) {
+      for (std::size_t i = 0; i < region.size(); ++i) {
+        const int v = region[i];
+        Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+        for (int u : ring[v]) centre += row3(*fitted, u);
+        centre /= static_cast<double>(ring[v].size());
+        next[i] = scan.project_on_side(centre, row3(N, v), reach_per_edge * h[v]);
+      }
+      for (std::size_t i = 0; i < region.size(); ++i) {
+        fitted->row(region[i]) = next[i].transpose();
+        relaxed[static_cast<std::size_t>(region[i])] = 1;
+      }
+    }
+  }
+  return std::count(relaxed.begin(), relaxed.end(), 1);
 }
 
 // Positions smooth + alpha (target - smooth) with per-vertex alpha in [0, 1], alpha halved for the
@@ -467,9 +673,33 @@ FitResult fit_subdivision_mesh(const TriMesh& scan, const std::string& name, con
         "the triangles valid",
         name, base.num_vertices(), options.base_vertices);
 
-  // 2. Smooth subdivision surface.
+  // 2. Smooth subdivision surface, its control points fitted to the scan.
+  const TriangleSurface scan_surface(scan);
   FitResult result;
   result.mesh = loop_subdivide(base, options.levels, options.weights);
+  if (static_cast<double>(base.num_vertices()) * static_cast<double>(result.mesh.V.rows()) / 3 >
+      control_fit_work_limit) {
+    notice(
+        "{}: {} base vertices at L = {}: the control points are not fitted to the scan (too costly); the fit "
+        "follows thin parts less closely",
+        name, base.num_vertices(), options.levels);
+  } else {
+    const Eigen::SparseMatrix<double> A = subdivision_matrix(base, options.levels, options.weights);
+    TriMesh control = base;
+    control.V = fit_control_points(base, A, scan_surface, result.mesh.faces.back(), options.levels);
+    MultiresMesh fitted_control = loop_subdivide(control, options.levels, options.weights);
+    // Kept unless it makes the smooth surface cross itself where the simplified base's does not
+    // (thin parts close to each other can be pulled through one another).
+    const MatrixX3i& fine = fitted_control.faces.back();
+    if (!self_intersecting_faces(fitted_control.V, fine).empty() &&
+        self_intersecting_faces(result.mesh.V, fine).empty())
+      notice(
+          "{}: fitting the control points to the scan would make the surface cross itself; they stay the "
+          "simplified base's",
+          name);
+    else
+      result.mesh = std::move(fitted_control);
+  }
   const MatrixX3d smooth = result.mesh.V;
   const MatrixX3i& F = result.mesh.faces.back();
   const FlipGuard guard(smooth, F);
@@ -481,7 +711,6 @@ FitResult fit_subdivision_mesh(const TriMesh& scan, const std::string& name, con
                       name, f + 1));
 
   // 3. Projection, 4. flip guard.
-  const TriangleSurface scan_surface(scan);
   std::int64_t fallbacks = 0;
   const MatrixX3d target = project_onto(scan_surface, smooth, F, options.levels, &fallbacks);
   FitReport& report = result.report;
@@ -492,7 +721,9 @@ FitResult fit_subdivision_mesh(const TriMesh& scan, const std::string& name, con
         "{}: the subdivided base mesh intersects itself; the fit keeps triangles from flipping but cannot keep "
         "the surface from crossing itself (try another --base-vertices)",
         name);
-  report.vertices_held_back = hold_back(smooth, target, F, guard, !smooth_self_intersects, &result.mesh.V);
+  MatrixX3d relaxed = target;
+  report.vertices_relaxed = relax(scan_surface, smooth, F, guard, !smooth_self_intersects, options.levels, &relaxed);
+  report.vertices_held_back = hold_back(smooth, relaxed, F, guard, !smooth_self_intersects, &result.mesh.V);
   for (Eigen::Index f = 0; f < F.rows(); ++f) report.flipped_triangles += guard.flipped(result.mesh.V, f);
   if (report.flipped_triangles != 0)
     throw Error(fmt::format("{}: {} fitted triangles are flipped", name, report.flipped_triangles));

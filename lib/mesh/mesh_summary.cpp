@@ -46,8 +46,10 @@ std::string fit_summary(const FitReport& f) {
                    f.scan_faces, f.base_vertices, f.base_faces);
   s += fmt::format("fit: scan to fitted surface: max {:.3g}%, mean {:.3g}% of the bounding-box diagonal ({:.4g})\n",
                    100 * f.max_scan_distance, 100 * f.mean_scan_distance, f.bbox_diagonal);
-  s += fmt::format("fit: fitted vertices to scan: max {:.3g}%, mean {:.3g}%; {} vertices held back to avoid flips\n",
-                   100 * f.max_vertex_distance, 100 * f.mean_vertex_distance, f.vertices_held_back);
+  s += fmt::format(
+      "fit: fitted vertices to scan: max {:.3g}%, mean {:.3g}%; {} vertices relaxed along the scan, {} "
+      "held back to avoid flips\n",
+      100 * f.max_vertex_distance, 100 * f.mean_vertex_distance, f.vertices_relaxed, f.vertices_held_back);
   s += fmt::format("fit: triangles: min angle {:.3g} deg, worst radius ratio {:.3g}, flipped {}\n", f.min_angle_degrees,
                    f.worst_radius_ratio, f.flipped_triangles);
   return s;

@@ -110,10 +110,10 @@ void expect_valid_fit(const FitResult& fit, const TriMesh& scan, const FitOption
 void print(const FitReport& r, int levels) {
   std::printf(
       "[ fit      ] %s: base %lld, L %d: vertex->scan max %.2e mean %.2e, scan->fit max %.2e mean %.2e "
-      "(of the bbox diagonal), min angle %.2f deg, radius ratio %.3f, held back %lld\n",
+      "(of the bbox diagonal), min angle %.2f deg, radius ratio %.3f, relaxed %lld, held back %lld\n",
       r.scan_name.c_str(), static_cast<long long>(r.base_vertices), levels, r.max_vertex_distance,
       r.mean_vertex_distance, r.max_scan_distance, r.mean_scan_distance, r.min_angle_degrees, r.worst_radius_ratio,
-      static_cast<long long>(r.vertices_held_back));
+      static_cast<long long>(r.vertices_relaxed), static_cast<long long>(r.vertices_held_back));
 }
 
 }  // namespace
@@ -263,6 +263,7 @@ struct SharedScanFit {
   int base_vertices, levels, genus;
   std::int64_t vertices;  // expected at the finest level
   double max_scan_distance, mean_scan_distance, mean_vertex_distance;
+  double max_vertex_distance;  // every fitted vertex on the scan (issue 20: within 0.1%)
 };
 
 // - Bunny, 12-vertex base: the paper's Rabbit 2 and 3 (162 and 642 vertices). A 12-vertex base
@@ -272,11 +273,16 @@ struct SharedScanFit {
 //   2.7e-4).
 // - Dragon, 155-vertex base: the paper's Dragon 3, genus 1, 9920 vertices (measured mean 2.0e-3,
 //   max 5.6e-2: the claws and horns are finer than 155 base vertices).
+// - Bunny, 150-vertex base (issue 20): the projection folds at the ears; before the control-point
+//   fit and the relaxation, 93 vertices were held back, up to 2.5% of the diagonal off the scan.
+//   Now every vertex is on it (measured 2.0e-16) and the scan is within 2.4% (measured 2.37e-2:
+//   an ear tip; the 2% of the issue is not met here, scripts/fit_scans.py says so).
 const SharedScanFit shared_scan_fits[] = {
-    {"BunnyLikeThePaperL2", "bunny_closed.obj", 12, 2, 0, 162, 0.3, 3e-2, 1e-3},
-    {"BunnyLikeThePaperL3", "bunny_closed.obj", 12, 3, 0, 642, 0.3, 3e-2, 1e-3},
-    {"BunnyWithALargerBase", "bunny_closed.obj", 200, 3, 0, 64 * 198 + 2, 1e-2, 5e-4, 1e-4},
-    {"DragonLikeThePaper", "dragon_100k.obj", 155, 3, 1, 9920, 0.1, 4e-3, 1e-3},
+    {"BunnyLikeThePaperL2", "bunny_closed.obj", 12, 2, 0, 162, 0.3, 3e-2, 1e-3, 1e-3},
+    {"BunnyLikeThePaperL3", "bunny_closed.obj", 12, 3, 0, 642, 0.3, 3e-2, 1e-3, 1e-3},
+    {"BunnyWithALargerBase", "bunny_closed.obj", 200, 3, 0, 64 * 198 + 2, 1e-2, 5e-4, 1e-4, 1e-3},
+    {"BunnyAt150BaseVerticesStaysOnTheScan", "bunny_closed.obj", 150, 3, 0, 64 * 148 + 2, 2.5e-2, 5e-4, 1e-4, 1e-3},
+    {"DragonLikeThePaper", "dragon_100k.obj", 155, 3, 1, 9920, 0.1, 4e-3, 1e-3, 1e-3},
 };
 
 // For gtest's listing: a case by its name, not its bytes.
@@ -299,6 +305,8 @@ TEST_P(FitSubdivisionSharedModels, FitsWithinItsBounds) {
   EXPECT_LT(fit.report.max_scan_distance, c.max_scan_distance);
   EXPECT_LT(fit.report.mean_scan_distance, c.mean_scan_distance);
   EXPECT_LT(fit.report.mean_vertex_distance, c.mean_vertex_distance);
+  EXPECT_LT(fit.report.max_vertex_distance, c.max_vertex_distance);
+  EXPECT_EQ(fit.report.vertices_held_back, 0);
 }
 
 INSTANTIATE_TEST_SUITE_P(Scans, FitSubdivisionSharedModels, ::testing::ValuesIn(shared_scan_fits),

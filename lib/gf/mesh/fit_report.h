@@ -18,6 +18,7 @@ struct FitReport {
   double min_angle_degrees = 0;         // smallest triangle angle of the finest fitted mesh
   double worst_radius_ratio = 0;        // min over triangles of 2 r_in / r_circ (1 = equilateral)
   std::int64_t flipped_triangles = 0;   // against the smooth subdivision surface: must be 0
+  std::int64_t vertices_relaxed = 0;    // vertices moved along the scan to resolve flips (still on it)
   std::int64_t vertices_held_back = 0;  // vertices not moved fully onto the scan, to avoid flips
 };
 

@@ -6,16 +6,26 @@
 //      vertices; collapses that would flip or nearly degenerate a triangle are refused, and the
 //      link condition keeps the topology, so the base mesh has the scan's genus (checked);
 //   2. Loop-subdivide the base `levels` times (loop_subdivide): a smooth surface near the scan;
+//      then fit its control points to the scan (a few rounds of: project the finest vertices as in
+//      step 3, least-squares control points for those targets with a smoothness term), since
+//      subdivision shrinks the simplified base most on thin parts (ears, fingers, legs);
 //   3. move every finest vertex onto the scan along the smooth surface's vertex normal (the
 //      nearest hit in either direction, within about one base edge length), or to the closest
 //      scan point when the normal line misses;
 //   4. where a moved triangle flips or degenerates with respect to the same triangle of the
-//      smooth surface, or crosses another triangle (when the smooth surface does not), halve its
-//      vertices' displacements, and repeat until none does (report.vertices_held_back counts the
-//      vertices so left off the scan).
+//      smooth surface, or crosses another triangle (when the smooth surface does not), relax the
+//      map locally: the bad faces' vertices and a few rings around them are moved, by umbrella
+//      smoothing, to the scan point (on the smooth normal's side) of their neighbours' mean, in
+//      bounded rounds (report.vertices_relaxed counts them; they stay on the scan);
+//   5. where a triangle is still bad, halve its vertices' displacements from the smooth surface,
+//      and repeat until none is (report.vertices_held_back counts the vertices so left off the
+//      scan; 0 on most scans, not on all: docs/fit.md).
+//
+// The scan may have been repaired first (scan_repair.h, gf-subdivide --fit).
 //
 // The result keeps MultiresMesh's conventions: V holds the fitted finest positions (coarser levels
-// reuse them), base_control the simplified base mesh. Deterministic: no randomness, and every
+// reuse them), base_control the fitted control points of the simplified base mesh (their Loop
+// subdivision is the smooth surface of step 2). Deterministic: no randomness, and every
 // step visits vertices and faces in index order.
 #pragma once
 #include <cstdint>
