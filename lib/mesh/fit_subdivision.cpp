@@ -58,8 +58,9 @@ constexpr double fitted_radius_ratio_floor = 0.02;
 // Relaxation (step 4a): rounds of local umbrella smoothing on the scan, each over the bad faces'
 // vertices grown by a few rings (a fold is resolved by spreading it over its neighbourhood; the ring
 // count grows when a round did not resolve it), with a few Jacobi sweeps per round. On the shared
-// scans (scripts/fit_scans.py, docs/fit.md) it resolves the folds of some fits fully (bunny) and of
-// others only in part (thin parts: homer's fingers, the dragon's claws), where hold_back remains.
+// scans (scripts/fit_scans.py, docs/fit.md) it resolves every fold of most fits, not all of those
+// whose thin parts 150 base vertices do not resolve (dragon_20k's claws, cow.obj), where
+// hold_back remains.
 constexpr int relax_rounds = 40;
 constexpr int relax_sweeps = 3;
 constexpr int relax_rings_first = 1;
@@ -228,13 +229,15 @@ class TriangleSurface {
   double distance(const Eigen::Vector3d& p) const { return std::sqrt(tree_.squared_distance(to_point(p))); }
   Eigen::Vector3d closest_point(const Eigen::Vector3d& p) const { return to_eigen(tree_.closest_point(to_point(p))); }
 
-  // The scan point for a relaxed position q whose surface side is given by the unit normal n (of
-  // the smooth surface): the closest point when its triangle faces the same way as n; otherwise
-  // (q lies nearer the other side of a thin part) the nearest hit along q + t n, |t| <= reach, on a
-  // triangle facing that way; the closest point when there is none.
-  Eigen::Vector3d project_on_side(const Eigen::Vector3d& q, const Eigen::Vector3d& n, double reach) const {
+  // The scan point for a position q whose surface side is given by the unit normal n (of the
+  // smooth surface): the closest point when its triangle faces the same way as n; otherwise (q
+  // lies nearer the other side of a thin part) the nearest hit along q + t n, |t| <= reach, on a
+  // triangle facing that way; the closest point when there is none. ray_first: the facing hit
+  // first, the closest point when there is none.
+  Eigen::Vector3d project_on_side(const Eigen::Vector3d& q, const Eigen::Vector3d& n, double reach,
+                                  bool ray_first = false) const {
     const auto [closest, id] = tree_.closest_point_and_primitive(to_point(q));
-    if (facing(id - triangles_.begin(), n)) return to_eigen(closest);
+    if (!ray_first && facing(id - triangles_.begin(), n)) return to_eigen(closest);
     const Kernel::Segment_3 segment(to_point(q - reach * n), to_point(q + reach * n));
     hits_.clear();
     tree_.all_intersections(segment, std::back_inserter(hits_));
@@ -252,6 +255,7 @@ class TriangleSurface {
         result = to_eigen(*p);
       }
     }
+    if (ray_first && best_face == std::numeric_limits<std::ptrdiff_t>::max()) return to_eigen(closest);
     return result;
   }
 
@@ -330,9 +334,19 @@ Eigen::VectorXd mean_edge_lengths(const MatrixX3d& V, const MatrixX3i& F) {
   return sum;
 }
 
-// Targets on the scan for the smooth surface's vertices: along the normal, else the closest point.
+// How a smooth vertex finds its target on the scan (n: its unit normal, reach: the ray's half
+// length):
+//   any_hit: the nearest hit of the normal line, else the closest point (the control-point fit:
+//            it must reach across thin parts to pull the surface out to them);
+//   facing_hit: the nearest hit on a triangle facing the way n does, else the closest point;
+//   facing_closest: the closest point when its triangle faces the way n does, else facing_hit.
+// The final projection tries facing_hit, then facing_closest (fit_subdivision_mesh): the facing
+// ones do not put a vertex on the far side of a thin part, where its triangles fold.
+enum class Projection { any_hit, facing_hit, facing_closest };
+
+// Targets on the scan for the smooth surface's vertices.
 MatrixX3d project_onto(const TriangleSurface& scan, const MatrixX3d& smooth, const MatrixX3i& F, int levels,
-                       std::int64_t* closest_point_fallbacks) {
+                       std::int64_t* closest_point_fallbacks, Projection how = Projection::any_hit) {
   const MatrixX3d N = vertex_normals(smooth, F);
   const Eigen::VectorXd h = mean_edge_lengths(smooth, F);
   const double base_edges_per_fine_edge = std::ldexp(1.0, levels);  // each level halves the edges
@@ -342,7 +356,9 @@ MatrixX3d project_onto(const TriangleSurface& scan, const MatrixX3d& smooth, con
     const Eigen::Vector3d p = row3(smooth, static_cast<int>(i)), n = row3(N, static_cast<int>(i));
     Eigen::Vector3d hit;
     const double reach = ray_reach_in_base_edges * base_edges_per_fine_edge * h[i];
-    if (n.squaredNorm() > 0 && scan.nearest_hit_on_line(p, n, reach, &hit)) {
+    if (n.squaredNorm() > 0 && how != Projection::any_hit) {
+      target.row(i) = scan.project_on_side(p, n, reach, how == Projection::facing_hit).transpose();
+    } else if (n.squaredNorm() > 0 && scan.nearest_hit_on_line(p, n, reach, &hit)) {
       target.row(i) = hit.transpose();
     } else {
       target.row(i) = scan.closest_point(p).transpose();
@@ -710,9 +726,8 @@ FitResult fit_subdivision_mesh(const TriMesh& scan, const std::string& name, con
                       "--base-vertices",
                       name, f + 1));
 
-  // 3. Projection, 4. flip guard.
-  std::int64_t fallbacks = 0;
-  const MatrixX3d target = project_onto(scan_surface, smooth, F, options.levels, &fallbacks);
+  // 3. Projection, 4. relaxation, 5. flip guard: facing_hit first; if it leaves a vertex held
+  // back, facing_closest too, and the one with fewer held back is kept (ties: the first).
   FitReport& report = result.report;
   // Self-intersections can only be avoided when the smooth surface itself has none (the fallback).
   const bool smooth_self_intersects = !self_intersecting_faces(smooth, F).empty();
@@ -721,14 +736,24 @@ FitResult fit_subdivision_mesh(const TriMesh& scan, const std::string& name, con
         "{}: the subdivided base mesh intersects itself; the fit keeps triangles from flipping but cannot keep "
         "the surface from crossing itself (try another --base-vertices)",
         name);
-  MatrixX3d relaxed = target;
-  report.vertices_relaxed = relax(scan_surface, smooth, F, guard, !smooth_self_intersects, options.levels, &relaxed);
-  report.vertices_held_back = hold_back(smooth, relaxed, F, guard, !smooth_self_intersects, &result.mesh.V);
+  for (const Projection how : {Projection::facing_hit, Projection::facing_closest}) {
+    std::int64_t fallbacks = 0;
+    MatrixX3d relaxed = project_onto(scan_surface, smooth, F, options.levels, &fallbacks, how);
+    const std::int64_t moved = relax(scan_surface, smooth, F, guard, !smooth_self_intersects, options.levels, &relaxed);
+    MatrixX3d fitted;
+    const std::int64_t held = hold_back(smooth, relaxed, F, guard, !smooth_self_intersects, &fitted);
+    detail("{}: projection {}: {} vertices relaxed, {} held back", name, how == Projection::facing_hit ? 1 : 2, moved,
+           held);
+    if (how == Projection::facing_hit || held < report.vertices_held_back) {
+      report.vertices_relaxed = moved;
+      report.vertices_held_back = held;
+      result.mesh.V = std::move(fitted);
+    }
+    if (report.vertices_held_back == 0) break;
+  }
   for (Eigen::Index f = 0; f < F.rows(); ++f) report.flipped_triangles += guard.flipped(result.mesh.V, f);
   if (report.flipped_triangles != 0)
     throw Error(fmt::format("{}: {} fitted triangles are flipped", name, report.flipped_triangles));
-  detail("{}: {} of {} vertices projected to the closest scan point (the normal line missed)", name, fallbacks,
-         smooth.rows());
 
   // The fitted mesh must be what the rest of gf expects.
   const TriMesh fitted = result.mesh.finest_mesh();

@@ -275,13 +275,13 @@ struct SharedScanFit {
 //   max 5.6e-2: the claws and horns are finer than 155 base vertices).
 // - Bunny, 150-vertex base (issue 20): the projection folds at the ears; before the control-point
 //   fit and the relaxation, 93 vertices were held back, up to 2.5% of the diagonal off the scan.
-//   Now every vertex is on it (measured 2.0e-16) and the scan is within 2.4% (measured 2.37e-2:
-//   an ear tip; the 2% of the issue is not met here, scripts/fit_scans.py says so).
+//   Now every vertex is on it (measured 2.0e-16) and the scan is within the issue's 2% (measured
+//   1.39e-2, an ear tip; mean 3.3e-4).
 const SharedScanFit shared_scan_fits[] = {
     {"BunnyLikeThePaperL2", "bunny_closed.obj", 12, 2, 0, 162, 0.3, 3e-2, 1e-3, 1e-3},
     {"BunnyLikeThePaperL3", "bunny_closed.obj", 12, 3, 0, 642, 0.3, 3e-2, 1e-3, 1e-3},
     {"BunnyWithALargerBase", "bunny_closed.obj", 200, 3, 0, 64 * 198 + 2, 1e-2, 5e-4, 1e-4, 1e-3},
-    {"BunnyAt150BaseVerticesStaysOnTheScan", "bunny_closed.obj", 150, 3, 0, 64 * 148 + 2, 2.5e-2, 5e-4, 1e-4, 1e-3},
+    {"BunnyAt150BaseVerticesStaysOnTheScan", "bunny_closed.obj", 150, 3, 0, 64 * 148 + 2, 2e-2, 5e-4, 1e-4, 1e-3},
     {"DragonLikeThePaper", "dragon_100k.obj", 155, 3, 1, 9920, 0.1, 4e-3, 1e-3, 1e-3},
 };
 

@@ -10,8 +10,10 @@
 //      step 3, least-squares control points for those targets with a smoothness term), since
 //      subdivision shrinks the simplified base most on thin parts (ears, fingers, legs);
 //   3. move every finest vertex onto the scan along the smooth surface's vertex normal (the
-//      nearest hit in either direction, within about one base edge length), or to the closest
-//      scan point when the normal line misses;
+//      nearest hit in either direction, within about one base edge length, on a scan triangle
+//      facing the way the normal does), or to the closest scan point when the normal line misses;
+//      if steps 4-5 then hold a vertex back, they are tried again from the closest facing scan
+//      points, and the fit with fewer held back is kept;
 //   4. where a moved triangle flips or degenerates with respect to the same triangle of the
 //      smooth surface, or crosses another triangle (when the smooth surface does not), relax the
 //      map locally: the bad faces' vertices and a few rings around them are moved, by umbrella
