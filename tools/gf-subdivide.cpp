@@ -10,6 +10,7 @@
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/mesh_io.h"
 #include "gf/mesh/mesh_summary.h"
+#include "gf/mesh/scan_repair.h"
 #include "gf/mesh/subdivide_surface.h"
 #include "tool_main.h"
 
@@ -50,7 +51,9 @@ int main(int argc, char** argv) {
     const gf::PolygonSoup soup = gf::parse_polygon_soup(bytes, input);
 
     gf::formats::MeshFile file;
-    const gf::TriMesh base = gf::make_closed_manifold(soup, input, &file.topology);
+    // A fit uses the scan only as its target surface: its defects are repaired (scan_repair.h).
+    const gf::TriMesh base =
+        fit ? gf::repair_scan(soup, input, &file.topology) : gf::make_closed_manifold(soup, input, &file.topology);
     // Subdivided or fitted, then checked: a level that intersects itself is refused (Error).
     gf::SubdivideOptions options;
     options.levels = levels;
