@@ -64,6 +64,43 @@ Eigen::MatrixXd read_columns(const h5::Reader& r, const std::string& path, std::
   if (!m.allFinite()) throw Error(fmt::format("{}: {} holds a value that is not finite", r.name(), path));
   return m;
 }
+
+// The error estimate's group (formats/gf-greens.md "Error estimate").
+constexpr const char* error_estimate_group = "/greens/error_estimate";
+
+void write_error_estimate(h5::Writer& w, const GreensErrorEstimate& e) {
+  const std::string g = error_estimate_group;
+  w.create_group(g);
+  w.attr(g, "level", static_cast<std::int64_t>(e.level));
+  w.attr(g, "coarsest_level", static_cast<std::int64_t>(e.coarsest_level));
+  w.attr(g, "free_free", e.free_free);
+  w.attr(g, "support", e.support);
+  w.attr(g, "change_free_free", e.change_free_free);
+  w.attr(g, "change_support", e.change_support);
+  w.attr(g, "order_free_free", e.order_free_free);
+  w.attr(g, "order_support", e.order_support);
+  w.attr(g, "order", std::string(e.order_observed ? "observed" : "assumed"));
+}
+
+GreensErrorEstimate read_error_estimate(const h5::Reader& r) {
+  const std::string g = error_estimate_group;
+  GreensErrorEstimate e;
+  e.level = static_cast<int>(r.attr_int(g, "level"));
+  e.coarsest_level = static_cast<int>(r.attr_int(g, "coarsest_level"));
+  e.free_free = r.attr_double(g, "free_free");
+  e.support = r.attr_double(g, "support");
+  e.change_free_free = r.attr_double(g, "change_free_free");
+  e.change_support = r.attr_double(g, "change_support");
+  e.order_free_free = r.attr_double(g, "order_free_free");
+  e.order_support = r.attr_double(g, "order_support");
+  const std::string order = r.attr_string(g, "order");
+  if (order != "observed" && order != "assumed")
+    throw Error(fmt::format("{}: {} order is '{}' (observed or assumed)", r.name(), g, order));
+  e.order_observed = order == "observed";
+  if (e.coarsest_level < 0 || e.coarsest_level >= e.level || e.level > 64)
+    throw Error(fmt::format("{}: {} has levels {}..{}", r.name(), g, e.coarsest_level, e.level));
+  return e;
+}
 }  // namespace
 
 void write_greens_groups(h5::Writer& w, const GreensFile& g, bool with_xi, bool with_responses) {
@@ -85,6 +122,7 @@ void write_greens_groups(h5::Writer& w, const GreensFile& g, bool with_xi, bool 
     w.attr("/greens", "level", static_cast<std::int64_t>(g.level));
     w.attr("/greens", "filter", std::string(to_string(g.filter)));
   }
+  if (g.error_estimate) write_error_estimate(w, *g.error_estimate);
   w.write("/greens/row_vertices", g.row_vertices);
   w.write("/greens/column_vertices", g.column_vertices);
   w.write("/greens/nodal_area", g.nodal_area.data(), h5::Dims{static_cast<std::uint64_t>(g.nodal_area.size())});
@@ -142,6 +180,12 @@ GreensFile read_greens_groups(const h5::Reader& r, bool read_xi, bool xi_require
     if (g.column_vertices != expected)
       throw Error(fmt::format("{}: /greens/column_vertices are not the {} free vertices of level {}", path,
                               expected.size(), level));
+  }
+  if (r.exists(error_estimate_group)) {
+    g.error_estimate = read_error_estimate(r);
+    if (g.error_estimate->level != L)
+      throw Error(fmt::format("{}: {} is of level {}, the mesh's finest is {}", path, error_estimate_group,
+                              g.error_estimate->level, L));
   }
   if (r.exists("/greens/xi") || xi_required) {
     const h5::Dims xdims = r.dims("/greens/xi");

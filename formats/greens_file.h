@@ -7,6 +7,7 @@
 // Values are in E-scaled units (tractions and body forces divided by E; see greens_functions.h).
 #pragma once
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,19 @@ namespace gf::formats {
 
 inline constexpr const char* greens_format = "gf-greens";
 inline constexpr std::int64_t greens_format_version = 1;
+
+// The discretisation-error estimate of the GFs (formats/gf-greens.md "Error estimate",
+// docs/algorithms.md §4 "Error estimate"): relative RMS figures (dimensionless) of the responses to
+// smooth loads, Richardson-extrapolated from the same loads solved on levels L - 1 (and L - 2).
+struct GreensErrorEstimate {
+  int level = 0;           // L, the level whose error is estimated
+  int coarsest_level = 0;  // L - 1 or L - 2: the coarsest level solved
+  double free_free = 0;    // estimated error of the free vertices' displacements
+  double support = 0;      // estimated error of the support's tractions (weak, against level L - 1's hats)
+  double change_free_free = 0, change_support = 0;  // the same figures of u_L - u_(L-1) (not extrapolated)
+  double order_free_free = 1, order_support = 1;    // the convergence orders p used
+  bool order_observed = false;                      // p observed from three levels (else assumed 1)
+};
 
 struct GreensFile {
   MeshFile mesh;  // /mesh, /support (support required)
@@ -43,8 +57,9 @@ struct GreensFile {
   Eigen::MatrixXd responses;   // 3n x k responses to given right-hand sides, or empty
   Eigen::VectorXd nodal_area;  // n, by vertex index (finest level)
   double rcond_1 = 0;
-  GreensTimings timings;  // not stored (files stay byte-identical): see --timings-json
-  bool float32 = false;   // stored precision of xi / body_force / responses
+  std::optional<GreensErrorEstimate> error_estimate;  // /greens/error_estimate, when computed
+  GreensTimings timings;                              // not stored (files stay byte-identical): see --timings-json
+  bool float32 = false;                               // stored precision of xi / body_force / responses
 };
 
 // Free vertices ascending, then fixed vertices ascending.

@@ -16,7 +16,7 @@ namespace {
 struct Flags {
   std::string input, output, columns = "free", max_memory, rhs_file, timings_json;
   double youngs = 1.0, poisson = 0.3;
-  bool float32 = false, no_body_force = false;
+  bool float32 = false, no_body_force = false, error_estimate = false, no_error_estimate = false;
   int threads = 0,
       level = -1;  // --level l < L: only the hierarchical columns of level l (docs/algorithms.md §10, paper §7.3)
   std::string hier_filter = "linear", method = "bem", orthotropic;
@@ -44,6 +44,11 @@ void add_flags(CLI::App& app, Flags& f) {
       ->check(CLI::IsMember({"linear", "butterfly"}));
   app.add_flag("--no-body-force", f.no_body_force, "Skip the body-force (gravity) sensitivity B");
   app.add_flag("--float32", f.float32, "Store the GFs in float32 (half the size)");
+  app.add_flag("--error-estimate", f.error_estimate,
+               "Require the discretisation-error estimate (made by default when L >= 1: the same smooth loads solved "
+               "on levels L-1 and L-2, Richardson; /greens/error_estimate): refuse a mesh with L = 0");
+  app.add_flag("--no-error-estimate", f.no_error_estimate, "Skip the discretisation-error estimate")
+      ->excludes("--error-estimate");
   app.add_option("--threads", f.threads, "Threads for assembly and LAPACK (0: all cores)")->check(CLI::Range(0, 1024));
   app.add_option("--timings-json", f.timings_json,
                  "Write the assembly, factorisation and solve times (s) and the predicted memory to this JSON file "
@@ -90,6 +95,9 @@ gf::PrecomputeOptions options_from_flags(const CLI::App& app, const Flags& f) {
   o.level = app.count("--level") ? f.level : -1;
   o.filter = gf::hierarchical_filter_from_string(f.hier_filter);
   o.float32 = f.float32;
+  o.error_estimate = f.no_error_estimate ? gf::ErrorEstimateMode::off
+                     : f.error_estimate  ? gf::ErrorEstimateMode::required
+                                         : gf::ErrorEstimateMode::automatic;
   o.threads = f.threads;
   if (!f.max_memory.empty()) o.max_memory_bytes = gf::parse_byte_size(f.max_memory, "--max-memory");
   o.max_memory_name = "--max-memory";
@@ -137,6 +145,14 @@ void report_tetrahedra(const gf::PrecomputeResult& r, const Flags& f) {
 
 void report_columns(const gf::PrecomputeResult& r, const Flags& f) {
   const gf::formats::GreensFile& g = r.greens;
+  if (g.error_estimate) {
+    const gf::formats::GreensErrorEstimate& e = *g.error_estimate;
+    gf::notice(
+        "{}: discretisation error estimate (levels {}..{}, order {}): free-free {:.3g}, support {:.3g} (relative RMS); "
+        "coarse solves {:.2f} s",
+        f.output, e.coarsest_level, e.level, e.order_observed ? "observed" : "assumed 1", e.free_free, e.support,
+        r.error_estimate_seconds);
+  }
   if (r.fem)
     gf::notice("{}: {} GF columns; mesh and assembly {:.2f} s, Cholesky {:.2f} s, solve {:.2f} s", f.output,
                g.column_vertices.size() * 3, g.timings.assembly_seconds, g.timings.factor_seconds,

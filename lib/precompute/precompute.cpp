@@ -11,6 +11,7 @@
 #include "gf/core/log.h"
 #include "gf/core/memory.h"
 #include "gf/precompute/discretisation.h"
+#include "gf/precompute/error_estimate.h"
 
 namespace gf {
 
@@ -108,6 +109,19 @@ PrecomputeResult precompute(formats::MeshFile mesh_file, PrecomputeOptions optio
   std::optional<HierarchicalBasis> basis;
   if (hierarchical) basis.emplace(mesh_file.mesh, support, options.filter);
   const std::int64_t hier_columns = hierarchical ? add_hierarchical_fields(request, *basis, options.level) : 0;
+  // The error estimate's loads on level L are solved with the GFs, after the caller's fields.
+  const bool estimate = error_estimate_wanted(mesh_file, options, hierarchical);
+  const Eigen::Index caller_fields = request.specified.cols();
+  if (estimate) {
+    const Eigen::MatrixXd loads = error_estimate_loads(mesh_file.mesh, support, finest);
+    if (caller_fields == 0) {
+      request.specified = loads;
+    } else {
+      Eigen::MatrixXd fields(loads.rows(), caller_fields + loads.cols());
+      fields << request.specified, loads;
+      request.specified = std::move(fields);
+    }
+  }
 
   const GreensOptions bem = bem_options(options);
   PrecomputeResult result;
@@ -126,9 +140,19 @@ PrecomputeResult precompute(formats::MeshFile mesh_file, PrecomputeOptions optio
     discretisation = to_json(BemDiscretisation{bem.assembly.quadrature});
   }
   if (hierarchical) take_hierarchical_columns(gfs, *basis, options.level, hier_columns);
+  std::optional<formats::GreensErrorEstimate> error_estimate;
+  if (estimate) {
+    const Eigen::MatrixXd u_finest = gfs.responses.rightCols(error_estimate_num_loads);
+    if (caller_fields > 0)
+      gfs.responses = gfs.responses.leftCols(caller_fields).eval();
+    else
+      gfs.responses.resize(0, 0);
+    error_estimate = estimate_discretisation_error(mesh_file, u_finest, options, result.error_estimate_seconds);
+  }
   result.greens = formats::make_greens_file(std::move(mesh_file), std::move(gfs),
                                             hierarchical ? "hierarchical" : to_string(options.columns), options.float32,
                                             discretisation);
+  result.greens.error_estimate = error_estimate;
   if (hierarchical) {
     result.greens.level = options.level;
     result.greens.filter = options.filter;
@@ -158,6 +182,7 @@ std::string precompute_timings_json(const PrecomputeResult& result) {
              .add("factor_seconds", g.timings.factor_seconds)
              .add("solve_seconds", g.timings.solve_seconds)
              .add("predicted_bytes", predicted)
+             .add("error_estimate_seconds", result.error_estimate_seconds)
              .str() +
          "\n";
 }

@@ -48,6 +48,33 @@ void set_greens_stats(ModelStats& s, const formats::GreensFile& g) {
   set_mesh_stats(s, g.mesh.mesh, &*g.mesh.support);
   s.block_columns = static_cast<std::int64_t>(g.column_vertices.size());
   s.body_force = g.body_force.size() > 0;
+  s.error_estimate = g.error_estimate;
+}
+
+// The error estimate's line of the text summary.
+std::string error_estimate_text(const formats::GreensErrorEstimate& e) {
+  return fmt::format(
+      "discretisation error estimate of level {} (levels {}..{} solved, order {}): free-free {:.4g}, support "
+      "{:.4g} (relative RMS of the responses to smooth loads; formats/gf-greens.md)\n",
+      e.level, e.coarsest_level, e.level,
+      e.order_observed ? fmt::format("observed {:.3g}/{:.3g}", e.order_free_free, e.order_support)
+                       : std::string("assumed 1"),
+      e.free_free, e.support);
+}
+
+std::string error_estimate_json(const std::optional<formats::GreensErrorEstimate>& e) {
+  if (!e) return "null";
+  return h5::JsonObject()
+      .add("level", static_cast<std::int64_t>(e->level))
+      .add("coarsest_level", static_cast<std::int64_t>(e->coarsest_level))
+      .add("free_free", e->free_free)
+      .add("support", e->support)
+      .add("change_free_free", e->change_free_free)
+      .add("change_support", e->change_support)
+      .add("order_free_free", e->order_free_free)
+      .add("order_support", e->order_support)
+      .add("order", e->order_observed ? "observed" : "assumed")
+      .str();
 }
 
 formats::GreensFile read_against(const std::string& against) {
@@ -206,6 +233,8 @@ std::string stats_text(const ModelStats& s) {
     if (!s.sparse) t += fmt::format(", {}", s.precision);
     t += fmt::format(", body force: {}\n", s.body_force ? "yes" : "no");
   }
+  const bool estimate_after_errors = s.error_estimate && s.figures.has_errors;
+  if (s.error_estimate && !estimate_after_errors) t += error_estimate_text(*s.error_estimate);
   if (!s.scheme.empty()) t += fmt::format("wavelet scheme: {}\n", s.scheme);
   if (s.sparse) {
     const BlockFigures& ff = s.figures.free_free;
@@ -229,6 +258,7 @@ std::string stats_text(const ModelStats& s) {
       t += fmt::format("against {} ({})\n", s.against, bytes_text(s.against_bytes));
       t += fmt::format("free-free block (eq. 70-71): RMS error {:.6g}, MAX error {:.6g}\n", ff.rms_error, ff.max_error);
       t += fmt::format("fixed rows: RMS error {:.6g}, MAX error {:.6g}\n", fx.rms_error, fx.max_error);
+      if (estimate_after_errors) t += error_estimate_text(*s.error_estimate);
       if (s.file_bytes > 0 && s.against_bytes > 0)
         t += fmt::format("file size ratio: {:.4g} (dense file / sparse file)\n",
                          static_cast<double>(s.against_bytes) / static_cast<double>(s.file_bytes));
@@ -252,6 +282,7 @@ std::string stats_text(const ModelStats& s) {
       t += "\n";
     }
     if (e) t += fmt::format("against {} ({})\n", s.against, bytes_text(s.against_bytes));
+    if (estimate_after_errors) t += error_estimate_text(*s.error_estimate);
   }
   return t;
 }
@@ -267,6 +298,7 @@ std::string stats_json(const ModelStats& s) {
   j.add("dense_free_free_float32_bytes", dense_free_free_float32_bytes(s));
   j.add("block_columns", s.block_columns);
   j.add_raw("scheme", s.scheme.empty() ? "null" : h5::json_quote(s.scheme));
+  j.add_raw("error_estimate", error_estimate_json(s.error_estimate));
   if (s.sparse) {
     const bool e = s.figures.has_errors;
     j.add("epsilon", s.epsilon).add("quantize_bits", static_cast<std::int64_t>(s.quantize_bits)).add("nnz", s.nnz);

@@ -29,6 +29,10 @@ namespace gf {
 
 enum class PrecomputeMethod { bem, fem };
 
+// The discretisation-error estimate (gf/precompute/error_estimate.h): automatic (every normal run
+// with L >= 1 whose level L - 1 can be solved), required (refused where it cannot be made), off.
+enum class ErrorEstimateMode { automatic, required, off };
+
 struct PrecomputeOptions {
   Material material{1.0, 0.3};  // the reference E (any pressure unit: the file is E-scaled) and ν
   PrecomputeMethod method = PrecomputeMethod::bem;
@@ -41,7 +45,8 @@ struct PrecomputeOptions {
   int level = -1;
   HierarchicalFilter filter = HierarchicalFilter::linear;
   bool float32 = false;  // store the GFs in float32
-  int threads = 0;       // assembly, LAPACK and solve threads (0: all cores)
+  ErrorEstimateMode error_estimate = ErrorEstimateMode::automatic;
+  int threads = 0;  // assembly, LAPACK and solve threads (0: all cores)
   // Refuse a run predicted to need more than this (bytes); none: the machine's available memory.
   std::optional<std::int64_t> max_memory_bytes;
   std::string max_memory_name = "the memory limit";  // how messages name max_memory_bytes (a tool: its flag)
@@ -57,7 +62,8 @@ struct PrecomputeOptions {
 struct PrecomputeResult {
   formats::GreensFile greens;      // the gf-greens content, with its discretisation record
   std::int64_t planned_bytes = 0;  // the memory plan made before the run (the FEM also checks its own, with the factor)
-  std::optional<FemStatistics> fem;  // the FEM's mesh, factor and timing figures
+  std::optional<FemStatistics> fem;   // the FEM's mesh, factor and timing figures
+  double error_estimate_seconds = 0;  // the coarse solves of the error estimate (0: none made)
 };
 
 // "free", "all", "none" (the gf-greens `columns` attribute; "hierarchical" is for level < L).
@@ -67,12 +73,14 @@ GreensColumns greens_columns_from_string(const std::string& text);  // throws gf
 // Computes the GFs of `mesh`'s reference problem (`options.specified` is moved from). Throws
 // gf::Error for a mesh without a support, a level outside -1..L, a predicted memory above the
 // limit, and as compute_greens_functions() / compute_fem_greens_functions() (gf::UsageError for
-// hierarchical columns other than the free ones, bad materials or tetrahedral mesh options).
+// hierarchical columns other than the free ones, bad materials or tetrahedral mesh options), and
+// as error_estimate_wanted() for the error estimate (greens.error_estimate when made).
 PrecomputeResult precompute(formats::MeshFile mesh, PrecomputeOptions options);
 
 // The run's figures as one JSON object (gf-precompute --timings-json): vertices, free, gf_columns,
 // assembly/factor/solve seconds, predicted_bytes; FEM runs first "method": "fem", tetrahedra,
-// nodes, factor_nonzeros, factor_peak_bytes and mesh_seconds. Times in seconds.
+// nodes, factor_nonzeros, factor_peak_bytes and mesh_seconds; error_estimate_seconds (the coarse
+// solves, 0 without an estimate). Times in seconds.
 std::string precompute_timings_json(const PrecomputeResult& result);
 
 // The specified-value fields of an HDF5 file's dataset /specified, shape (k, 3n) (gf-precompute

@@ -4,9 +4,11 @@
 // (Fig. 14-15) as text, JSON and CSV.
 #pragma once
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "formats/greens_file.h"
 #include "gf/mesh/multires_mesh.h"
 #include "gf/mesh/support.h"
 #include "gf/wavelets/wavelet_greens.h"
@@ -32,6 +34,8 @@ struct ModelStats {
   std::string precision;           // of the dense columns
   bool body_force = false;
   std::string scheme;  // wavelet and sparse kinds
+  // The discretisation-error estimate the GF file carries (gf-precompute), if any.
+  std::optional<formats::GreensErrorEstimate> error_estimate;
   // Sparse kind.
   bool sparse = false;
   double epsilon = 0;
@@ -72,8 +76,11 @@ void set_mesh_stats(ModelStats& s, const MultiresMesh& mesh, const Support* supp
 // Dense free-free GF in float32: 9 * 4 * n_free^2 bytes (the paper's Table I "size" column).
 double dense_free_free_float32_bytes(const ModelStats& s);
 
+// The text summary; a file with an error estimate prints it after the compression errors (or
+// after the GF columns when there are none), so the two errors are read together.
 std::string stats_text(const ModelStats& s);
-// One JSON object (one line); keys in formats/gf-sparse-greens.md ("gf-stats --json").
+// One JSON object (one line); keys in formats/gf-sparse-greens.md ("gf-stats --json"), and
+// "error_estimate" (formats/gf-greens.md "Error estimate") or null.
 std::string stats_json(const ModelStats& s);
 
 // Sweep tables: one row per (scheme, ε), free-free figures plus the fixed rows' errors.
