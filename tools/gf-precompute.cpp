@@ -8,13 +8,14 @@
 #include "formats/mesh_file.h"
 #include "gf/core/atomic_file.h"
 #include "gf/core/memory.h"
+#include "gf/precompute/error_estimate.h"
 #include "gf/precompute/precompute.h"
 #include "tool_main.h"
 
 namespace {
 
 struct Flags {
-  std::string input, output, columns = "free", max_memory, rhs_file, timings_json;
+  std::string input, output, columns = "free", max_memory, rhs_file, timings_json, check_error_estimate;
   double youngs = 1.0, poisson = 0.3;
   bool float32 = false, no_body_force = false, error_estimate = false, no_error_estimate = false;
   int threads = 0,
@@ -49,6 +50,10 @@ void add_flags(CLI::App& app, Flags& f) {
                "on levels L-1 and L-2, Richardson; /greens/error_estimate): refuse a mesh with L = 0");
   app.add_flag("--no-error-estimate", f.no_error_estimate, "Skip the discretisation-error estimate")
       ->excludes("--error-estimate");
+  app.add_option("--check-error-estimate", f.check_error_estimate,
+                 "Validation (scripts/error_estimate.py): also solve the estimate's loads on every level 0..L (L >= 3) "
+                 "and write to this JSON file each level's estimate and its true error against the Richardson limit "
+                 "of levels L-1 and L");
   app.add_option("--threads", f.threads, "Threads for assembly and LAPACK (0: all cores)")->check(CLI::Range(0, 1024));
   app.add_option("--timings-json", f.timings_json,
                  "Write the assembly, factorisation and solve times (s) and the predicted memory to this JSON file "
@@ -197,10 +202,14 @@ int main(int argc, char** argv) {
     check_level(app, f, finest);
     const gf::h5::JsonObject parameters = parameters_json(f, options, finest);
 
+    std::string checks;
+    if (!f.check_error_estimate.empty())
+      checks = gf::error_estimate_checks_json(gf::check_error_estimates(mesh, options));
     const gf::PrecomputeResult result = gf::precompute(std::move(mesh), std::move(options));
     report_tetrahedra(result, f);
     gf::formats::write_greens_file(f.output, result.greens, gf::tool::provenance(app, argc, argv, parameters, inputs));
     if (!f.timings_json.empty()) gf::write_file_atomic(f.timings_json, gf::precompute_timings_json(result));
+    if (!checks.empty()) gf::write_file_atomic(f.check_error_estimate, checks);
     report_columns(result, f);
   });
 }

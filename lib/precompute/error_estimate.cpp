@@ -6,6 +6,7 @@
 
 #include <fmt/core.h>
 
+#include "formats/hdf5_file.h"
 #include "gf/core/error.h"
 #include "gf/core/log.h"
 
@@ -31,6 +32,18 @@ MatrixX3d finest_vertex_normals(const MultiresMesh& mesh) {
 
 double relative_rms(double numerator, double denominator) {
   return denominator > 0 ? std::sqrt(numerator / denominator) : 0.0;
+}
+
+// Relative RMS of a - b over the 3-row blocks selected by `keep`.
+double relative_rms(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, const std::vector<std::uint8_t>& keep) {
+  double num = 0, den = 0;
+  for (std::size_t v = 0; v < keep.size(); ++v)
+    if (keep[v]) {
+      const Eigen::Index r = 3 * static_cast<Eigen::Index>(v);
+      num += (a.middleRows(r, 3) - b.middleRows(r, 3)).squaredNorm();
+      den += b.middleRows(r, 3).squaredNorm();
+    }
+  return relative_rms(num, den);
 }
 
 // `mesh` cut to its levels 0..level (the vertices of K(level) keep their indices and positions).
@@ -112,7 +125,7 @@ bool error_estimate_level_solvable(const MultiresMesh& mesh, const Support& supp
   const std::int64_t n = mesh.level_count[static_cast<std::size_t>(level)];
   std::int64_t fixed = 0;
   for (std::int64_t v = 0; v < n; ++v) fixed += support.fixed[static_cast<std::size_t>(v)] ? 1 : 0;
-  return fixed > 0 && fixed < n;
+  return fixed >= 3 && fixed < n;
 }
 
 LevelChange level_change(const MultiresMesh& mesh, const Support& support, int fine, int coarse,
@@ -213,7 +226,7 @@ bool error_estimate_wanted(const formats::MeshFile& mesh, const PrecomputeOption
   }
   if (!error_estimate_level_solvable(mesh.mesh, *mesh.support, L - 1)) {
     const std::string why = fmt::format(
-        "{}: no error estimate: level {} has no fixed vertex or no free vertex, so it cannot be solved "
+        "{}: no error estimate: level {} fixes fewer than 3 vertices or all of them, so it cannot be solved "
         "for the comparison",
         options.name, L - 1);
     if (required) throw Error(why + " (widen the support)");
@@ -233,15 +246,82 @@ formats::GreensErrorEstimate estimate_discretisation_error(const formats::MeshFi
   const LevelChange d = level_change(mesh.mesh, support, L, L - 1, u_finest, u1);
   detail("{}: levels {}..{}: relative RMS change free-free {:.4g}, support {:.4g}", options.name, L - 1, L, d.free_free,
          d.support);
-  std::optional<LevelChange> d_previous;
+  // Level L - 2 only sharpens the order: when its solver refuses it (a FEM stiffness that its
+  // few fixed vertices leave singular, say), the estimate is made from two levels.
+  std::optional<Eigen::MatrixXd> u2;
   if (error_estimate_level_solvable(mesh.mesh, support, L - 2)) {
-    const Eigen::MatrixXd u2 = error_estimate_responses(mesh, L - 2, options);
-    d_previous = level_change(mesh.mesh, support, L - 1, L - 2, u1, u2);
+    try {
+      u2 = error_estimate_responses(mesh, L - 2, options);
+    } catch (const Error& e) {
+      notice("{}: level {} left out of the error estimate: {}", options.name, L - 2, e.what());
+    }
+  }
+  std::optional<LevelChange> d_previous;
+  if (u2) {
+    d_previous = level_change(mesh.mesh, support, L - 1, L - 2, u1, *u2);
     detail("{}: levels {}..{}: relative RMS change free-free {:.4g}, support {:.4g}", options.name, L - 2, L - 1,
            d_previous->free_free, d_previous->support);
   }
   seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return richardson_estimate(L, d, d_previous);
+}
+
+std::vector<ErrorEstimateCheck> check_error_estimates(const formats::MeshFile& mesh, const PrecomputeOptions& options) {
+  const int L = mesh.mesh.levels;
+  const Support& s = *mesh.support;
+  if (L < 3)
+    throw Error(fmt::format("{}: checking the error estimate needs levels 0..3 or more, not 0..{}", options.name, L));
+  std::vector<Eigen::MatrixXd> u(static_cast<std::size_t>(L + 1));
+  std::vector<bool> solved(static_cast<std::size_t>(L + 1), false);
+  for (int l = 0; l <= L; ++l) {
+    if (!error_estimate_level_solvable(mesh.mesh, s, l)) {
+      if (l >= L - 2) throw Error(fmt::format("{}: level {} fixes fewer than 3 vertices or all", options.name, l));
+      continue;
+    }
+    u[static_cast<std::size_t>(l)] = error_estimate_responses(mesh, l, options);
+    solved[static_cast<std::size_t>(l)] = true;
+  }
+  auto at = [&u](int l) -> const Eigen::MatrixXd& { return u[static_cast<std::size_t>(l)]; };
+  auto change = [&](int fine) { return level_change(mesh.mesh, s, fine, fine - 1, at(fine), at(fine - 1)); };
+  const formats::GreensErrorEstimate finest = richardson_estimate(L, change(L), change(L - 1));
+  const double ff_factor = 1 / (std::exp2(finest.order_free_free) - 1);
+  const double support_factor = 1 / (std::exp2(finest.order_support) - 1);
+  std::vector<ErrorEstimateCheck> checks;
+  for (int l = 1; l <= L - 2; ++l) {
+    if (!solved[static_cast<std::size_t>(l - 1)]) continue;  // no estimate for that level
+    ErrorEstimateCheck c;
+    const bool three = l >= 2 && solved[static_cast<std::size_t>(l - 2)];
+    c.estimate = richardson_estimate(l, change(l), three ? std::optional<LevelChange>(change(l - 1)) : std::nullopt);
+    const int k = l - 1;  // compared on K(l - 1)
+    const std::int64_t n = mesh.mesh.level_count[static_cast<std::size_t>(k)];
+    std::vector<std::uint8_t> free(static_cast<std::size_t>(n));
+    for (std::int64_t v = 0; v < n; ++v)
+      free[static_cast<std::size_t>(v)] = s.fixed[static_cast<std::size_t>(v)] ? 0 : 1;
+    const Eigen::MatrixXd uL = at(L).topRows(3 * n), uL1 = at(L - 1).topRows(3 * n);
+    c.true_free_free = relative_rms(at(l).topRows(3 * n), uL + (uL - uL1) * ff_factor, free);
+    const Eigen::MatrixXd tL = weak_boundary_tractions(mesh.mesh, s, L, k, at(L));
+    const Eigen::MatrixXd tL1 = weak_boundary_tractions(mesh.mesh, s, L - 1, k, at(L - 1));
+    c.true_support = relative_rms(weak_boundary_tractions(mesh.mesh, s, l, k, at(l)), tL + (tL - tL1) * support_factor,
+                                  near_support(mesh.mesh, s, k));
+    checks.push_back(c);
+  }
+  return checks;
+}
+
+std::string error_estimate_checks_json(const std::vector<ErrorEstimateCheck>& checks) {
+  std::string levels = "[";
+  for (std::size_t i = 0; i < checks.size(); ++i) {
+    const ErrorEstimateCheck& c = checks[i];
+    levels += (i ? ", " : "") + h5::JsonObject()
+                                    .add("level", static_cast<std::int64_t>(c.estimate.level))
+                                    .add("estimate_free_free", c.estimate.free_free)
+                                    .add("estimate_support", c.estimate.support)
+                                    .add("order", c.estimate.order_observed ? "observed" : "assumed")
+                                    .add("true_free_free", c.true_free_free)
+                                    .add("true_support", c.true_support)
+                                    .str();
+  }
+  return h5::JsonObject().add_raw("levels", levels + "]").str() + "\n";
 }
 
 }  // namespace gf

@@ -147,7 +147,12 @@ PrecomputeResult precompute(formats::MeshFile mesh_file, PrecomputeOptions optio
       gfs.responses = gfs.responses.leftCols(caller_fields).eval();
     else
       gfs.responses.resize(0, 0);
-    error_estimate = estimate_discretisation_error(mesh_file, u_finest, options, result.error_estimate_seconds);
+    try {
+      error_estimate = estimate_discretisation_error(mesh_file, u_finest, options, result.error_estimate_seconds);
+    } catch (const Error& e) {  // the model is still good: say why it comes without an estimate
+      if (options.error_estimate == ErrorEstimateMode::required) throw;
+      notice("{}: no error estimate: {}", options.name, e.what());
+    }
   }
   result.greens = formats::make_greens_file(std::move(mesh_file), std::move(gfs),
                                             hierarchical ? "hierarchical" : to_string(options.columns), options.float32,

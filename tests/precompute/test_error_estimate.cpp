@@ -29,48 +29,14 @@ formats::MeshFile model(const TriMesh& base, int levels, const std::string& fix)
   return m;
 }
 
-// Relative RMS of a - b over the rows selected by `keep` (3-row blocks), as the estimate's figures.
-double relative_rms(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, const std::vector<std::uint8_t>& keep) {
-  double num = 0, den = 0;
-  for (std::size_t v = 0; v < keep.size(); ++v)
-    if (keep[v]) {
-      const Eigen::Index r = 3 * static_cast<Eigen::Index>(v);
-      num += (a.middleRows(r, 3) - b.middleRows(r, 3)).squaredNorm();
-      den += b.middleRows(r, 3).squaredNorm();
-    }
-  return std::sqrt(num / den);
-}
-
-struct Check {
-  formats::GreensErrorEstimate estimate;  // of level 2, from levels 0..2
-  double true_free_free = 0, true_support = 0;
-};
-
-// The estimate of level 2 (from the responses of levels 0, 1, 2) and its true error: level 2
-// against the Richardson limit of levels 3 and 4 (order observed from levels 2, 3, 4, as the
-// estimate of level 4 would), on the vertices of level 1 (free: displacements; near the
-// support: weak tractions against level 1's hats), the figures of the estimate.
-Check check_level_2(const formats::MeshFile& m, const PrecomputeOptions& options) {
-  const Support& s = *m.support;
-  std::vector<Eigen::MatrixXd> u;
-  for (int l = 0; l <= 4; ++l) u.push_back(error_estimate_responses(m, l, options));
-  Check c;
-  c.estimate =
-      richardson_estimate(2, level_change(m.mesh, s, 2, 1, u[2], u[1]), level_change(m.mesh, s, 1, 0, u[1], u[0]));
-  const formats::GreensErrorEstimate e4 =
-      richardson_estimate(4, level_change(m.mesh, s, 4, 3, u[4], u[3]), level_change(m.mesh, s, 3, 2, u[3], u[2]));
-  const std::int64_t n1 = m.mesh.level_count[1];
-  std::vector<std::uint8_t> free1(static_cast<std::size_t>(n1));
-  for (std::int64_t v = 0; v < n1; ++v)
-    free1[static_cast<std::size_t>(v)] = s.fixed[static_cast<std::size_t>(v)] ? 0 : 1;
-  const Eigen::MatrixXd u3 = u[3].topRows(3 * n1), u4 = u[4].topRows(3 * n1);
-  const Eigen::MatrixXd u_limit = u4 + (u4 - u3) / (std::exp2(e4.order_free_free) - 1);
-  c.true_free_free = relative_rms(u[2].topRows(3 * n1), u_limit, free1);
-  const Eigen::MatrixXd t3 = weak_boundary_tractions(m.mesh, s, 3, 1, u[3]);
-  const Eigen::MatrixXd t4 = weak_boundary_tractions(m.mesh, s, 4, 1, u[4]);
-  const Eigen::MatrixXd t_limit = t4 + (t4 - t3) / (std::exp2(e4.order_support) - 1);
-  c.true_support = relative_rms(weak_boundary_tractions(m.mesh, s, 2, 1, u[2]), t_limit, near_support(m.mesh, s, 1));
-  return c;
+// The estimate of level 2 (from levels 0..2, or 1..2 where level 0 fixes fewer than 3 vertices)
+// and its true error, against the Richardson limit
+// of levels 3 and 4 (check_error_estimates()).
+ErrorEstimateCheck check_level_2(const formats::MeshFile& m, const PrecomputeOptions& options) {
+  const std::vector<ErrorEstimateCheck> checks = check_error_estimates(m, options);
+  EXPECT_FALSE(checks.empty());
+  EXPECT_EQ(checks.back().estimate.level, 2);
+  return checks.back();
 }
 
 PrecomputeOptions one_thread() {
@@ -143,7 +109,7 @@ TEST(ErrorEstimate, RichardsonIsExactForAGeometricSequenceAndClampsTheOrder) {
 
 TEST(ErrorEstimate, SphereFamilyEstimateOfLevel2IsWithinAFactor2OfItsTrueError) {
   const formats::MeshFile m = model(make_icosahedron(), 4, "lowest:0.15");
-  const Check c = check_level_2(m, one_thread());
+  const ErrorEstimateCheck c = check_level_2(m, one_thread());
   std::printf("sphere: estimate %g %g (order %s) true %g %g\n", c.estimate.free_free, c.estimate.support,
               c.estimate.order_observed ? "observed" : "assumed", c.true_free_free, c.true_support);
   EXPECT_GE(c.estimate.free_free / c.true_free_free, 0.5);
@@ -160,7 +126,7 @@ TEST(ErrorEstimate, SphereFamilyEstimateOfLevel2IsWithinAFactor2OfItsTrueError) 
 // side: it does not under-state the error.
 TEST(ErrorEstimate, ThinPlateFreeFreeEstimateOfLevel2IsWithinAFactor2AndTheSupportsIsNotBelowItsTrueError) {
   const formats::MeshFile m = model(make_box(3, 1, 0.25), 4, "lowest:0.2,x");
-  const Check c = check_level_2(m, one_thread());
+  const ErrorEstimateCheck c = check_level_2(m, one_thread());
   std::printf("plate: estimate %g %g (order %s) true %g %g\n", c.estimate.free_free, c.estimate.support,
               c.estimate.order_observed ? "observed" : "assumed", c.true_free_free, c.true_support);
   EXPECT_GE(c.estimate.free_free / c.true_free_free, 0.5);

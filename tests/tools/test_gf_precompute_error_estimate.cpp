@@ -24,12 +24,15 @@ TEST(GfPrecomputeErrorEstimate, ByDefaultTheFileHoldsTheEstimateOfItsFinestLevel
   const std::string out = scratch("ee_default.greens.h5");
   const auto r = run(precompute_tool() + " " + mesh_file() + " --threads 1 -o " + out);
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_TRUE(contains(r.err, "discretisation error estimate (levels 0..2")) << r.err;
+  // Level 0 of this support fixes 2 vertices, too few: levels 1 and 2, the order assumed.
+  EXPECT_TRUE(contains(r.err, "discretisation error estimate (levels 1..2, order assumed 1)")) << r.err;
   const formats::GreensFile g = formats::read_greens_file(out, false);
   ASSERT_TRUE(g.error_estimate.has_value());
   const formats::GreensErrorEstimate& e = *g.error_estimate;
   EXPECT_EQ(e.level, 2);
-  EXPECT_EQ(e.coarsest_level, 0);
+  EXPECT_EQ(e.coarsest_level, 1);
+  EXPECT_FALSE(e.order_observed);
+  EXPECT_EQ(e.free_free, e.change_free_free) << "p = 1: the estimate is the change";
   EXPECT_GT(e.free_free, 0);
   EXPECT_GT(e.support, 0);
   EXPECT_GE(e.order_free_free, 0.5);
@@ -84,4 +87,21 @@ TEST(GfPrecomputeErrorEstimate, WaveletAndSparseFilesCarryItAndGfStatsPrintsItBe
   EXPECT_TRUE(contains(stats.out, fmt::format("free-free {:.4g}", e.free_free))) << stats.out;
   const auto wstats = run(tool("gf-stats") + " " + wav);
   EXPECT_TRUE(contains(wstats.out, "discretisation error estimate of level 2")) << wstats.out;
+}
+
+TEST(GfPrecomputeErrorEstimate, CheckErrorEstimateWritesTheEstimateAndTrueErrorOfTheCoarseLevels) {
+  const std::string out = scratch("ee_check.greens.h5"), json = scratch("ee_check.json");
+  const std::string obj = scratch("ico.obj"), mesh = scratch("ee_half3.mesh.h5");
+  (void)test::sphere_mesh_file(2);  // writes ico.obj
+  ASSERT_EQ(run(tool("gf-subdivide") + " " + obj + " -l 3 --fix lowest:0.5 -q -o " + mesh).exit_code, 0);
+  const auto r = run(precompute_tool() + " " + mesh +
+                     " --columns none --no-body-force --threads 1 -q --check-error-estimate " + json + " -o " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string text = test::read_text(json);
+  EXPECT_TRUE(contains(text, "{\"levels\": [{\"level\": 1, \"estimate_free_free\": ")) << text;
+  EXPECT_TRUE(contains(text, "\"true_support\": ")) << text;
+  // Levels 0..2 leave no finer pair to extrapolate from.
+  const std::string out2 = scratch("ee_check2.greens.h5");
+  expect_failure(mesh_file() + " --check-error-estimate " + scratch("ee_check2.json") + " -o " + out2, 1,
+                 "needs levels 0..3 or more", out2);
 }

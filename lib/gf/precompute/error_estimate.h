@@ -15,11 +15,13 @@
 // Both are relative RMS figures (dimensionless). Richardson: e_L = d_L / (2^p - 1), with p =
 // log2(d_{L-1} / d_L) from three levels, clamped to [0.5, 2] (levels that do not converge
 // monotonically, d_L >= d_{L-1}, give p = 0.5: e_L = 2.4 d_L); with two levels (L = 1, a level
-// L - 2 without a fixed or a free vertex, or one whose change d_{L-1} is 1 or more in either
-// figure: too coarse to show an order) p is assumed to be 1 (the O(h) of the support's edge).
+// L - 2 with fewer than 3 fixed vertices or no free one, one its solver refuses, or one whose
+// change d_{L-1} is 1 or more in either figure: too coarse to show an order) p is assumed to be 1
+// (the O(h) of the support's edge).
 #pragma once
 #include <cstdint>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -51,7 +53,8 @@ Eigen::MatrixXd weak_boundary_tractions(const MultiresMesh& mesh, const Support&
 // level `level` with a fixed vertex (1), others 0.
 std::vector<std::uint8_t> near_support(const MultiresMesh& mesh, const Support& support, int level);
 
-// Whether level l can be solved for the estimate: K(l) holds at least one fixed and one free vertex.
+// Whether level l can be solved for the estimate: K(l) holds at least 3 fixed vertices (two leave
+// the rotation about their line free: a singular FEM stiffness, a nearly singular BEM) and one free.
 bool error_estimate_level_solvable(const MultiresMesh& mesh, const Support& support, int level);
 
 // The relative RMS changes d (see above) between the responses of level `fine` (3 n_fine x k)
@@ -85,10 +88,29 @@ Eigen::MatrixXd error_estimate_responses(const formats::MeshFile& mesh, int leve
 bool error_estimate_wanted(const formats::MeshFile& mesh, const PrecomputeOptions& options, bool hierarchical);
 
 // The estimate of `mesh`'s finest level L from its responses u_L (3 n_L x 4, vertex order) and
-// the coarse solves of levels L - 1 and L - 2 (the latter when solvable); `seconds` gets the
-// coarse solves' wall time.
+// the coarse solves of levels L - 1 and L - 2 (the latter when solvable and its solver accepts
+// it; a notice says why not); `seconds` gets the coarse solves' wall time. Throws as
+// error_estimate_responses() for level L - 1.
 formats::GreensErrorEstimate estimate_discretisation_error(const formats::MeshFile& mesh,
                                                            const Eigen::MatrixXd& u_finest,
                                                            const PrecomputeOptions& options, double& seconds);
+
+// The validation of the estimate on one surface (gf-precompute --check-error-estimate,
+// scripts/error_estimate.py): the loads solved on every level 0..L of `mesh`; for every level
+// 1 <= l <= L - 2, the estimate of level l from levels l - 2..l (what a model of that level gets,
+// here on the finest surface's positions) and its true error against the Richardson limit of
+// levels L - 1 and L (u_L + (u_L - u_{L-1}) / (2^p - 1), p observed from levels L - 2..L as the
+// estimate of level L would), in the estimate's figures: on K(l - 1), the free displacements and
+// the weak boundary tractions near the support against level l - 1's hats. Levels l whose level
+// l - 1 is not solvable are left out (and level l - 2 as for the estimate). Needs L >= 3 and levels
+// L - 2..L solvable (gf::Error otherwise). Solves cost those of columns none on each level.
+struct ErrorEstimateCheck {
+  formats::GreensErrorEstimate estimate;
+  double true_free_free = 0, true_support = 0;
+};
+std::vector<ErrorEstimateCheck> check_error_estimates(const formats::MeshFile& mesh, const PrecomputeOptions& options);
+// One JSON object: {"levels": [{"level", "estimate_free_free", "estimate_support", "order",
+// "true_free_free", "true_support"}, ...]}.
+std::string error_estimate_checks_json(const std::vector<ErrorEstimateCheck>& checks);
 
 }  // namespace gf
