@@ -64,11 +64,12 @@ std::string error_estimate_text(const formats::GreensErrorEstimate& e) {
 
 std::string error_estimate_json(const std::optional<formats::GreensErrorEstimate>& e) {
   if (!e) return "null";
+  // The figures first: an object opening with "level" reads as one of the hierarchy's levels.
   return h5::JsonObject()
-      .add("level", static_cast<std::int64_t>(e->level))
-      .add("coarsest_level", static_cast<std::int64_t>(e->coarsest_level))
       .add("free_free", e->free_free)
       .add("support", e->support)
+      .add("level", static_cast<std::int64_t>(e->level))
+      .add("coarsest_level", static_cast<std::int64_t>(e->coarsest_level))
       .add("change_free_free", e->change_free_free)
       .add("change_support", e->change_support)
       .add("order_free_free", e->order_free_free)

@@ -43,7 +43,7 @@ TEST(GfPrecomputeErrorEstimate, ByDefaultTheFileHoldsTheEstimateOfItsFinestLevel
   ASSERT_EQ(stats.exit_code, 0) << stats.err;
   EXPECT_TRUE(contains(stats.out, "discretisation error estimate of level 2")) << stats.out;
   const auto json = run(tool("gf-stats") + " " + out + " --json");
-  EXPECT_TRUE(contains(json.out, "\"error_estimate\": {\"level\": 2")) << json.out;
+  EXPECT_TRUE(contains(json.out, fmt::format("\"error_estimate\": {{\"free_free\": {}", e.free_free))) << json.out;
 }
 
 TEST(GfPrecomputeErrorEstimate, NoErrorEstimateWritesNone) {
