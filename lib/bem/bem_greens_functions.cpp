@@ -1,5 +1,6 @@
 #include "gf/bem/bem_greens_functions.h"
 
+#include <algorithm>
 #include <chrono>
 
 #include <fmt/core.h>
@@ -8,6 +9,7 @@
 #include "gf/core/dense_lu.h"
 #include "gf/core/error.h"
 #include "gf/core/log.h"
+#include "gf/core/support_sensitivity.h"
 
 namespace gf {
 
@@ -108,6 +110,24 @@ GreensFunctions compute_greens_functions(const TriMesh& mesh, const std::vector<
   Eigen::MatrixXd minus_particular_data;
   RbvpRequest rbvp;
   rbvp.r_column_nodes = out.column_nodes;
+  // The conditioning check's rim columns (unit displacements at the support's rim), appended
+  // unless the request has them: 3 |rim| more solves with the same LU.
+  std::vector<std::int32_t> rim;
+  std::vector<Eigen::Index> free_columns, rim_columns;
+  for (std::size_t c = 0; c < out.column_nodes.size(); ++c)
+    if (!fixed[static_cast<std::size_t>(out.column_nodes[c])]) free_columns.push_back(static_cast<Eigen::Index>(c));
+  if (!free_columns.empty()) {
+    rim = support_rim(mesh, fixed);
+    for (std::int32_t v : rim) {
+      const auto it = std::lower_bound(out.column_nodes.begin(), out.column_nodes.end(), v);
+      if (it != out.column_nodes.end() && *it == v) {
+        rim_columns.push_back(it - out.column_nodes.begin());
+      } else {
+        rim_columns.push_back(static_cast<Eigen::Index>(rbvp.r_column_nodes.size()));
+        rbvp.r_column_nodes.push_back(v);
+      }
+    }
+  }
   if (request.specified.size() > 0) rbvp.specified.emplace_back(request.specified);
   if (request.body_force) {
     out.body_force_origin = vertex_centroid(mesh);
@@ -130,14 +150,20 @@ GreensFunctions compute_greens_functions(const TriMesh& mesh, const std::vector<
   for (Eigen::MatrixXd& block : sys.r_specified) lu.solve_in_place(block);
   out.timings.solve_seconds = seconds_since(t0);
 
+  if (!free_columns.empty()) {
+    out.rim_change = rim_release_change(sys.r_columns, free_columns, rim_columns, rim, fixed);
+    out.rim_vertices = static_cast<std::int64_t>(rim.size());
+  }
+  sys.r_columns.conservativeResize(Eigen::NoChange, 3 * static_cast<Eigen::Index>(out.column_nodes.size()));
   out.xi = std::move(sys.r_columns);
   std::size_t b = 0;
   if (request.specified.size() > 0) out.responses = std::move(sys.r_specified[b++]);
   if (request.body_force) out.body_force = std::move(sys.r_specified[b++]) + particular.unknowns;
   detail(
-      "BEM Green's functions: {} vertices, {} columns, rcond_1(A) {:.3g}; assembly {:.2f} s, LU {:.2f} s, "
+      "BEM Green's functions: {} vertices, {} columns, rcond_1(A) {:.3g}, rim change {:.3g}; assembly {:.2f} s, LU "
+      "{:.2f} s, "
       "solve {:.2f} s",
-      n, out.xi.cols(), out.rcond_1, out.timings.assembly_seconds, out.timings.factor_seconds,
+      n, out.xi.cols(), out.rcond_1, out.rim_change, out.timings.assembly_seconds, out.timings.factor_seconds,
       out.timings.solve_seconds);
   return out;
 }

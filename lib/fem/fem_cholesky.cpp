@@ -7,6 +7,7 @@
 #include <fmt/core.h>
 
 #include "gf/core/error.h"
+#include "gf/core/norm1_estimate.h"
 
 namespace gf {
 
@@ -55,9 +56,15 @@ SparseCholesky::SparseCholesky(const Eigen::SparseMatrix<double>& A, const char*
   if (n_ == 0) return;
   cholmod_common* c = &impl_->common;
   std::int64_t nnz = 0;
+  // ||A||_1 of the symmetric A from its lower triangle: each off-diagonal entry counts in two columns.
+  Eigen::VectorXd column_sums = Eigen::VectorXd::Zero(n_);
   for (Eigen::Index j = 0; j < A.outerSize(); ++j)
     for (Eigen::SparseMatrix<double>::InnerIterator it(A, j); it; ++it)
-      if (it.row() >= j) ++nnz;
+      if (it.row() >= j) {
+        ++nnz;
+        column_sums[j] += std::abs(it.value());
+        if (it.row() > j) column_sums[it.row()] += std::abs(it.value());
+      }
   cholmod_sparse* a = cholmod_l_allocate_sparse(static_cast<std::size_t>(n_), static_cast<std::size_t>(n_),
                                                 static_cast<std::size_t>(nnz), 1, 1, -1, CHOLMOD_REAL, c);
   if (!a) throw Error(fmt::format("{}: CHOLMOD could not allocate the matrix (status {})", what, c->status));
@@ -95,8 +102,15 @@ SparseCholesky::SparseCholesky(const Eigen::SparseMatrix<double>& A, const char*
   factor_nnz_ = static_cast<std::int64_t>(c->lnz);
   flops_ = c->fl;
   peak_bytes_ = static_cast<std::int64_t>(c->memory_usage);
-  rcond_ = cholmod_l_rcond(impl_->factor, c);
-  rcond_ *= rcond_;
+  // 1 / cond_1(A): ||A^-1||_1 by Hager/Higham's estimator with solves (A symmetric: Aᵀ = A).
+  const Norm1Estimate inverse = estimate_norm1(n_, [&](Eigen::VectorXd& v, bool) {
+    Eigen::MatrixXd b = v;
+    solve_in_place(b);
+    v = b.col(0);
+  });
+  const double norm = column_sums.maxCoeff();
+  rcond_ = norm > 0 && inverse.norm > 0 ? 1.0 / (norm * inverse.norm) : 0.0;
+  rcond_solves_ = inverse.products;
   ordering_ = ordering_name(impl_->factor->ordering);
 }
 

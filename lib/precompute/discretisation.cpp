@@ -127,7 +127,7 @@ std::string to_json(const FemDiscretisation& d) {
       .add("solver", "CHOLMOD supernodal Cholesky of the reduced stiffness (multi-RHS solves)")
       .add("ordering", d.ordering)
       .add("factor_nonzeros", d.factor_nonzeros)
-      .add("rcond", "CHOLMOD estimate (min diag L / max diag L)^2")
+      .add("rcond", "1 / (||K||_1 est ||K^-1||_1), Hager-Higham estimator (LAPACK dlacn2) with solves")
       .str();
 }
 

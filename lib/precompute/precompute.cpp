@@ -10,6 +10,7 @@
 #include "gf/core/error.h"
 #include "gf/core/log.h"
 #include "gf/core/memory.h"
+#include "gf/core/support_sensitivity.h"
 #include "gf/precompute/discretisation.h"
 
 namespace gf {
@@ -126,6 +127,10 @@ PrecomputeResult precompute(formats::MeshFile mesh_file, PrecomputeOptions optio
     discretisation = to_json(BemDiscretisation{bem.assembly.quadrature});
   }
   if (hierarchical) take_hierarchical_columns(gfs, *basis, options.level, hier_columns);
+  // The conditioning check (gf/core/support_sensitivity.h): warn when the support is too small.
+  for (const std::string& w :
+       support_warnings(SupportConditioning{gfs.rcond_1, gfs.rim_change, gfs.rim_vertices}, options.name))
+    notice("{}", w);
   result.greens = formats::make_greens_file(std::move(mesh_file), std::move(gfs),
                                             hierarchical ? "hierarchical" : to_string(options.columns), options.float32,
                                             discretisation);

@@ -41,8 +41,8 @@ const std::string bem_record =
 const std::string fem_record_tail =
     R"j("reference_youngs_modulus": 1, "loads": "consistent nodal forces of hat tractions (free columns), of the body force (B)", )j"
     R"j("support_tractions": "M_ff p = reactions (hat-projected), M the boundary mass matrix", "solver": "CHOLMOD supernodal Cholesky )j"
-    R"j(of the reduced stiffness (multi-RHS solves)", "ordering": "AMD", "factor_nonzeros": 19740, "rcond": "CHOLMOD estimate )j"
-    R"j((min diag L / max diag L)^2"})j";
+    R"j(of the reduced stiffness (multi-RHS solves)", "ordering": "AMD", "factor_nonzeros": 19740, "rcond": "1 / (||K||_1 est )j"
+    R"j(||K^-1||_1), Hager-Higham estimator (LAPACK dlacn2) with solves"})j";
 const std::string fem_record_head =
     R"j({"elements": "4-node linear tetrahedra", "mesher": "TetGen 1.5 (surface kept: no Steiner points on the boundary)", )j"
     R"j("tetgen_switches": "pYzQq1.5a0.05", "radius_edge_ratio_bound": 1.5, "max_volume_bound": 0.05, "tetrahedra": 470, )j"

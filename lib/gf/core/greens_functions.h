@@ -16,6 +16,7 @@
 // physical_factor() gives these factors. Rows are always all nodes, node-major (3 i + axis).
 #pragma once
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -50,6 +51,10 @@ struct GreensFunctions {
   Eigen::Vector3d body_force_origin = Eigen::Vector3d::Zero();  // origin of the particular solution
   Eigen::MatrixXd responses;                                    // 3n x k, or empty
   double rcond_1 = 0;                                           // LAPACK estimate of 1 / cond_1(A), scaled units
+  // The change of the free-free GFs when the support's rim is freed (gf/core/support_sensitivity.h);
+  // NaN when not computed (no free-vertex columns). rim_vertices: the rim's size.
+  double rim_change = std::numeric_limits<double>::quiet_NaN();
+  std::int64_t rim_vertices = 0;
   GreensTimings timings;
 };
 

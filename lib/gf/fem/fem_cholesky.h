@@ -27,7 +27,11 @@ class SparseCholesky {
   std::int64_t factor_nonzeros() const { return factor_nnz_; }  // nnz(L) (supernodal storage)
   double factor_flops() const { return flops_; }                // CHOLMOD's count for LLᵀ
   std::int64_t peak_bytes() const { return peak_bytes_; }       // CHOLMOD's peak memory use
-  double rcond() const { return rcond_; }                       // (min diag L / max diag L)², CHOLMOD's rough estimate
+  // 1 / cond_1(A) = 1 / (||A||_1 ||A^-1||_1), ||A^-1||_1 by Hager/Higham's estimator (LAPACK dlacn2,
+  // gf/core/norm1_estimate.h) with rcond_solves() single-vector solves (typically 4-5) after the
+  // factorisation: a lower bound of ||A^-1||_1, in practice within a factor 3.
+  double rcond() const { return rcond_; }
+  int rcond_solves() const { return rcond_solves_; }
   const char* ordering() const { return ordering_; }
 
  private:
@@ -36,6 +40,7 @@ class SparseCholesky {
   Eigen::Index n_ = 0;
   std::int64_t factor_nnz_ = 0, peak_bytes_ = 0;
   double flops_ = 0, rcond_ = 0;
+  int rcond_solves_ = 0;
   const char* ordering_ = "";
 };
 

@@ -61,7 +61,7 @@ struct FemStatistics {
 
 struct FemGreensFunctions {
   GreensFunctions gfs;  // xi, column_nodes, body_force (origin: the vertex centroid, unused by the FEM), responses;
-                        // rcond_1: CHOLMOD's rough estimate (min diag L / max diag L)² of 1 / cond(K_UU)
+                        // rcond_1: 1 / cond_1(K_UU), the Hager-Higham estimate (SparseCholesky::rcond())
   FemStatistics stats;
 };
 
