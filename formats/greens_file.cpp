@@ -1,5 +1,7 @@
 #include "formats/greens_file.h"
 
+#include <cmath>
+
 #include <fmt/core.h>
 
 #include "gf/core/error.h"
@@ -36,6 +38,8 @@ GreensFile make_greens_file(MeshFile mesh, GreensFunctions gfs, const std::strin
   out.num_free = mesh.support->num_free();
   out.column_vertices = std::move(gfs.column_nodes);
   out.rcond_1 = gfs.rcond_1;
+  out.rim_change = gfs.rim_change;
+  out.rim_vertices = gfs.rim_vertices;
   out.timings = gfs.timings;
   out.body_force_origin = gfs.body_force_origin;
   out.nodal_area = mesh.mesh.nodal_areas(mesh.mesh.levels);
@@ -80,6 +84,10 @@ void write_greens_groups(h5::Writer& w, const GreensFile& g, bool with_xi, bool 
   w.attr("/greens", "precision", std::string(g.float32 ? "float32" : "float64"));
   w.attr("/greens", "discretisation", g.discretisation);
   w.attr("/greens", "rcond_1", g.rcond_1);
+  if (!std::isnan(g.rim_change)) {
+    w.attr("/greens", "rim_change", g.rim_change);
+    w.attr("/greens", "rim_vertices", g.rim_vertices);
+  }
   w.attr("/greens", "num_free", g.num_free);
   if (g.level >= 0 && g.level < g.mesh.mesh.levels) {
     w.attr("/greens", "level", static_cast<std::int64_t>(g.level));
@@ -112,6 +120,13 @@ GreensFile read_greens_groups(const h5::Reader& r, bool read_xi, bool xi_require
   g.discretisation = r.attr_string("/greens", "discretisation");
   g.float32 = r.attr_string("/greens", "precision") == "float32";
   g.rcond_1 = r.attr_double("/greens", "rcond_1");
+  if (r.has_attr("/greens", "rim_change")) {
+    g.rim_change = r.attr_double("/greens", "rim_change");
+    g.rim_vertices = r.attr_int("/greens", "rim_vertices");
+    if (std::isnan(g.rim_change) || g.rim_change < 0 || g.rim_vertices < 0)
+      throw Error(
+          fmt::format("{}: /greens rim_change {} or rim_vertices {} is invalid", path, g.rim_change, g.rim_vertices));
+  }
   g.num_free = r.attr_int("/greens", "num_free");
   g.row_vertices = r.read_shape<std::int32_t>("/greens/row_vertices", {static_cast<std::uint64_t>(n)});
   if (g.row_vertices != domain_row_order(*g.mesh.support) || g.num_free != g.mesh.support->num_free())

@@ -7,6 +7,7 @@
 // Values are in E-scaled units (tractions and body forces divided by E; see greens_functions.h).
 #pragma once
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -43,6 +44,10 @@ struct GreensFile {
   Eigen::MatrixXd responses;   // 3n x k responses to given right-hand sides, or empty
   Eigen::VectorXd nodal_area;  // n, by vertex index (finest level)
   double rcond_1 = 0;
+  // The conditioning check (formats/gf-greens.md): the change of the free-free GFs when the
+  // support's rim is freed (NaN: not computed, the attributes are absent) and the rim's size.
+  double rim_change = std::numeric_limits<double>::quiet_NaN();
+  std::int64_t rim_vertices = 0;
   GreensTimings timings;  // not stored (files stay byte-identical): see --timings-json
   bool float32 = false;   // stored precision of xi / body_force / responses
 };

@@ -1,6 +1,7 @@
 // gf-precompute: a gf-mesh file -> the Green's functions of its reference problem (gf-greens).
 #include <unistd.h>
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -8,6 +9,7 @@
 #include "formats/mesh_file.h"
 #include "gf/core/atomic_file.h"
 #include "gf/core/memory.h"
+#include "gf/core/support_sensitivity.h"
 #include "gf/precompute/precompute.h"
 #include "tool_main.h"
 
@@ -145,6 +147,10 @@ void report_columns(const gf::PrecomputeResult& r, const Flags& f) {
     gf::notice("{}: {} GF columns; assembly {:.2f} s, LU {:.2f} s, solve {:.2f} s; cond_1(A) ~ {:.3g}", f.output,
                g.column_vertices.size() * 3, g.timings.assembly_seconds, g.timings.factor_seconds,
                g.timings.solve_seconds, g.rcond_1 > 0 ? 1.0 / g.rcond_1 : 0.0);
+  if (r.fem) gf::notice("{}: cond_1(K) ~ {:.3g}", f.output, g.rcond_1 > 0 ? 1.0 / g.rcond_1 : 0.0);
+  if (!std::isnan(g.rim_change))
+    gf::notice("{}: freeing the support's rim ({} vertices) changes the free-free GFs by {:.3g} (warns above {:.3g})",
+               f.output, g.rim_vertices, g.rim_change, gf::SupportConditioning::max_rim_change);
 }
 
 }  // namespace

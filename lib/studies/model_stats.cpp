@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <limits>
 
 #include <fmt/core.h>
 
@@ -12,6 +13,7 @@
 #include "formats/sparse_greens_file.h"
 #include "formats/wavelet_greens_file.h"
 #include "gf/core/error.h"
+#include "gf/core/support_sensitivity.h"
 #include "gf/models/compressed_models.h"
 #include "gf/models/hierarchical_model.h"
 
@@ -48,6 +50,9 @@ void set_greens_stats(ModelStats& s, const formats::GreensFile& g) {
   set_mesh_stats(s, g.mesh.mesh, &*g.mesh.support);
   s.block_columns = static_cast<std::int64_t>(g.column_vertices.size());
   s.body_force = g.body_force.size() > 0;
+  s.rcond_1 = g.rcond_1;
+  s.rim_change = g.rim_change;
+  s.rim_vertices = g.rim_vertices;
 }
 
 formats::GreensFile read_against(const std::string& against) {
@@ -205,6 +210,16 @@ std::string stats_text(const ModelStats& s) {
     t += fmt::format("GF block columns: {} (x 3 columns of {} rows)", s.block_columns, 3 * s.vertices);
     if (!s.sparse) t += fmt::format(", {}", s.precision);
     t += fmt::format(", body force: {}\n", s.body_force ? "yes" : "no");
+  }
+  if (!std::isnan(s.rcond_1)) {
+    t +=
+        fmt::format("conditioning: cond_1 ~ {} (rounding bound cond_1 x eps {}, warns above {:g})",
+                    ratio(s.rcond_1 > 0 ? 1.0 / s.rcond_1 : std::numeric_limits<double>::infinity()),
+                    ratio(std::numeric_limits<double>::epsilon() / s.rcond_1), SupportConditioning::max_rounding_bound);
+    if (!std::isnan(s.rim_change))
+      t += fmt::format("; freeing the support's rim ({} vertices) changes the free-free GFs by {} (warns above {:g})",
+                       s.rim_vertices, ratio(s.rim_change), SupportConditioning::max_rim_change);
+    t += "\n";
   }
   if (!s.scheme.empty()) t += fmt::format("wavelet scheme: {}\n", s.scheme);
   if (s.sparse) {

@@ -1,9 +1,12 @@
 // gf-precompute as users run it: the GF file's content and layout, pipes, determinism, refusals.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "formats/greens_file.h"
 #include "formats/mesh_file.h"
 #include "gf/bem/bem_greens_functions.h"
+#include "gf/core/support_sensitivity.h"
 #include "gf/mesh/loop_subdivide.h"
 #include "gf/mesh/mesh_io.h"
 #include "gf/mesh/shapes.h"
@@ -130,4 +133,35 @@ TEST(GfPrecompute, BadInputGetsAClearErrorAndNoOutput) {
     formats::write_mesh_file(scratch("degenerate.mesh.h5"), m, {});
   }
   expect_failure(scratch("degenerate.mesh.h5") + " -o " + out, 1, "degenerate", out);
+}
+
+// The conditioning check (formats/gf-greens.md "Conditioning"): quiet on the usual support, a
+// warning naming the figure and what to do on a single fixed vertex; the figures read back.
+TEST(GfPrecompute, WarnsWhenTheSupportIsTooSmallAndStoresTheFigures) {
+  const std::string obj = test::source_path("examples/icosahedron.obj");
+  const std::string stats = tool("gf-stats");
+  for (const std::string fraction : {"0.15", "0.02"}) {
+    const std::string mesh = scratch("cond_" + fraction + ".mesh.h5"), out = scratch("cond_" + fraction + ".h5");
+    ASSERT_EQ(run(sub + " " + obj + " -l 2 --fix lowest:" + fraction + " -q -o " + mesh).exit_code, 0);
+    const auto r = run(pre + " " + mesh + " -o " + out);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto g = formats::read_greens_file(out, false);
+    EXPECT_GT(g.rcond_1, 0);
+    EXPECT_GT(g.rim_vertices, 0);
+    EXPECT_NE(r.err.find("freeing the support's rim"), std::string::npos) << r.err;
+    const auto s = run(stats + " " + out);
+    EXPECT_NE(s.out.find("conditioning: cond_1 ~ "), std::string::npos) << s.out;
+    if (fraction == "0.15") {  // 23 fixed vertices, 14 of them on the rim
+      EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
+      EXPECT_LT(g.rim_change, SupportConditioning::max_rim_change);
+      EXPECT_GT(g.rim_change, 0.1);
+    } else {  // one fixed vertex: all rim
+      EXPECT_EQ(g.rim_vertices, 1);
+      EXPECT_TRUE(std::isinf(g.rim_change));
+      EXPECT_NE(r.err.find(mesh + ": warning: the support is too small for the GFs to mean much"), std::string::npos)
+          << r.err;
+      EXPECT_NE(r.err.find("fix more vertices"), std::string::npos);
+      EXPECT_NE(r.err.find("changes the free-free GFs by inf"), std::string::npos) << s.out;
+    }
+  }
 }

@@ -4,6 +4,7 @@
 // (Fig. 14-15) as text, JSON and CSV.
 #pragma once
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,12 @@ struct ModelStats {
   std::int64_t block_columns = 0;  // GF block columns stored (0: not a GF file)
   std::string precision;           // of the dense columns
   bool body_force = false;
+  // The conditioning check of the reference problem (formats/gf-greens.md): 1 / cond_1 of the
+  // factored system (NaN: not a GF file) and the change when the support's rim is freed (NaN:
+  // not stored).
+  double rcond_1 = std::numeric_limits<double>::quiet_NaN();
+  double rim_change = std::numeric_limits<double>::quiet_NaN();
+  std::int64_t rim_vertices = 0;
   std::string scheme;  // wavelet and sparse kinds
   // Sparse kind.
   bool sparse = false;
