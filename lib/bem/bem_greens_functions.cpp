@@ -160,9 +160,8 @@ GreensFunctions compute_greens_functions(const TriMesh& mesh, const std::vector<
   if (request.specified.size() > 0) out.responses = std::move(sys.r_specified[b++]);
   if (request.body_force) out.body_force = std::move(sys.r_specified[b++]) + particular.unknowns;
   detail(
-      "BEM Green's functions: {} vertices, {} columns, rcond_1(A) {:.3g}, rim change {:.3g}; assembly {:.2f} s, LU "
-      "{:.2f} s, "
-      "solve {:.2f} s",
+      "BEM Green's functions: {} vertices, {} columns, rcond_1(A) {:.3g}, rim change {:.3g}; "
+      "assembly {:.2f} s, LU {:.2f} s, solve {:.2f} s",
       n, out.xi.cols(), out.rcond_1, out.rim_change, out.timings.assembly_seconds, out.timings.factor_seconds,
       out.timings.solve_seconds);
   return out;

@@ -44,9 +44,9 @@ struct SupportConditioning {
   double rim_change = std::numeric_limits<double>::quiet_NaN();
   std::int64_t rim_vertices = 0;  // |R|
   // Above this the support without its rim is (almost) no support: the GFs are set by how the
-  // support is discretised. Measured (scripts/conditioning.py, docs/validation.md "Conditioning"):
-  // supports with a few vertices inside the rim give at most a few (x 1), one or no vertex inside
-  // the rim 1e5 or more; 100 lies in the gap.
+  // support is discretised. Supports with several vertices inside their rim and those with one or
+  // none fall on either side of a wide gap that 100 lies in (measured: scripts/conditioning.py,
+  // docs/conditioning.md).
   static constexpr double max_rim_change = 100;
   // kappa * eps above this: the GFs keep fewer than 6 significant digits after rounding.
   static constexpr double max_rounding_bound = 1e-6;
