@@ -1,6 +1,7 @@
 #include "formats/greens_file.h"
 
 #include <cmath>
+#include <string>
 
 #include <fmt/core.h>
 
@@ -38,7 +39,9 @@ GreensFile make_greens_file(MeshFile mesh, GreensFunctions gfs, const std::strin
   out.num_free = mesh.support->num_free();
   out.column_vertices = std::move(gfs.column_nodes);
   out.rcond_1 = gfs.rcond_1;
-  out.rim_change = gfs.rim_change;
+  // Three significant digits: where the figure is large it amplifies rounding (X_RR is nearly
+  // singular), so further digits would differ with the BLAS's thread count, and files must not.
+  out.rim_change = std::isnan(gfs.rim_change) ? gfs.rim_change : std::stod(fmt::format("{:.2e}", gfs.rim_change));
   out.rim_vertices = gfs.rim_vertices;
   out.timings = gfs.timings;
   out.body_force_origin = gfs.body_force_origin;
