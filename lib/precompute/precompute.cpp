@@ -10,6 +10,7 @@
 #include "gf/core/error.h"
 #include "gf/core/log.h"
 #include "gf/core/memory.h"
+#include "gf/core/support_sensitivity.h"
 #include "gf/precompute/discretisation.h"
 #include "gf/precompute/error_estimate.h"
 
@@ -165,6 +166,10 @@ PrecomputeResult precompute(formats::MeshFile mesh_file, PrecomputeOptions optio
       notice("{}: no error estimate: {}", options.name, e.what());
     }
   }
+  // The conditioning check (gf/core/support_sensitivity.h): warn when the support is too small.
+  for (const std::string& w :
+       support_warnings(SupportConditioning{gfs.rcond_1, gfs.rim_change, gfs.rim_vertices}, options.name))
+    notice("{}", w);
   result.greens = formats::make_greens_file(std::move(mesh_file), std::move(gfs),
                                             hierarchical ? "hierarchical" : to_string(options.columns), options.float32,
                                             discretisation);

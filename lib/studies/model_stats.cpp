@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <limits>
 
 #include <fmt/core.h>
 
@@ -12,6 +13,7 @@
 #include "formats/sparse_greens_file.h"
 #include "formats/wavelet_greens_file.h"
 #include "gf/core/error.h"
+#include "gf/core/support_sensitivity.h"
 #include "gf/models/compressed_models.h"
 #include "gf/models/hierarchical_model.h"
 
@@ -49,6 +51,9 @@ void set_greens_stats(ModelStats& s, const formats::GreensFile& g) {
   s.block_columns = static_cast<std::int64_t>(g.column_vertices.size());
   s.body_force = g.body_force.size() > 0;
   s.error_estimate = g.error_estimate;
+  s.rcond_1 = g.rcond_1;
+  s.rim_change = g.rim_change;
+  s.rim_vertices = g.rim_vertices;
 }
 
 // The error estimate's line of the text summary.
@@ -236,6 +241,16 @@ std::string stats_text(const ModelStats& s) {
   }
   const bool estimate_after_errors = s.error_estimate && s.figures.has_errors;
   if (s.error_estimate && !estimate_after_errors) t += error_estimate_text(*s.error_estimate);
+  if (!std::isnan(s.rcond_1)) {
+    t +=
+        fmt::format("conditioning: cond_1 ~ {} (rounding bound cond_1 x eps {}, warns above {:g})",
+                    ratio(s.rcond_1 > 0 ? 1.0 / s.rcond_1 : std::numeric_limits<double>::infinity()),
+                    ratio(std::numeric_limits<double>::epsilon() / s.rcond_1), SupportConditioning::max_rounding_bound);
+    if (!std::isnan(s.rim_change))
+      t += fmt::format("; freeing the support's rim ({} vertices) changes the free-free GFs by {} (warns above {:g})",
+                       s.rim_vertices, ratio(s.rim_change), SupportConditioning::max_rim_change);
+    t += "\n";
+  }
   if (!s.scheme.empty()) t += fmt::format("wavelet scheme: {}\n", s.scheme);
   if (s.sparse) {
     const BlockFigures& ff = s.figures.free_free;
