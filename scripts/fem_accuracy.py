@@ -62,6 +62,8 @@ import sys
 import tempfile
 import time
 
+from number_format import g4
+
 REPO = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 FIX = "lowest:0.125"  # below z = -0.75 R: the Loop sphere's radius R is about 0.72, not 1
 PATCH_RADIUS = 0.35
@@ -248,17 +250,6 @@ def richardson(values):
         p = math.log2(d1 / d2)
         return f3 + d2 / (2**p - 1), p, True
     return f3 + d2, 1.0, False
-
-
-def g4(x):
-    x = float(x) + 0.0
-    if x == 0:
-        return "0"
-    s = f"{x:#.4g}"
-    if "e" in s:
-        mant, exp = s.split("e")
-        s = f"{mant}e{int(exp):+03d}"
-    return s
 
 
 def pct(x):

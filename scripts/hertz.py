@@ -22,6 +22,8 @@ import subprocess
 import sys
 import tempfile
 
+from number_format import g4
+
 REPO = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 TOOLS = ("gf-subdivide", "gf-precompute", "gf-simulate")
 DEFAULT_DEPTHS = (0.0025, 0.005, 0.01, 0.02, 0.03, 0.04, 0.06, 0.08)
@@ -39,18 +41,6 @@ class Failure(Exception):
 def fail(message):
     sys.stderr.write(f"hertz.py: {message}\n")
     sys.exit(1)
-
-
-def g4(x):
-    """4 significant digits, trailing zeros kept; no '-0'."""
-    x = float(x) + 0.0
-    if x == 0:
-        return "0"
-    s = f"{x:#.4g}"
-    if "e" in s:
-        mant, exp = s.split("e")
-        s = f"{mant}e{int(exp):+03d}"
-    return s
 
 
 def e4(x):
