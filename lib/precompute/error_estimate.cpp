@@ -160,8 +160,12 @@ LevelChange level_change(const MultiresMesh& mesh, const Support& support, int f
 }
 
 double richardson_order(double d_coarse, double d_fine) {
-  if (!(d_fine > 0) || !(d_coarse > d_fine)) return error_estimate_min_order;
-  return std::clamp(std::log2(d_coarse / d_fine), error_estimate_min_order, error_estimate_max_order);
+  // An order outside the credible range says the levels are not in the asymptotic range; pinning
+  // it to the range's end would scale the estimate by an arbitrary factor (2.4 at p = 0.5), so the
+  // order of the support edge's O(h) error is assumed instead, as with two levels.
+  if (!(d_fine > 0) || !(d_coarse > d_fine)) return error_estimate_assumed_order;
+  const double p = std::log2(d_coarse / d_fine);
+  return p >= error_estimate_min_order && p <= error_estimate_max_order ? p : error_estimate_assumed_order;
 }
 
 formats::GreensErrorEstimate richardson_estimate(int level, const LevelChange& d_level,
@@ -175,8 +179,9 @@ formats::GreensErrorEstimate richardson_estimate(int level, const LevelChange& d
   e.change_free_free = d_level.free_free;
   e.change_support = d_level.support;
   e.order_observed = observed;
-  e.order_free_free = observed ? richardson_order(d_previous->free_free, d_level.free_free) : 1.0;
-  e.order_support = observed ? richardson_order(d_previous->support, d_level.support) : 1.0;
+  e.order_free_free =
+      observed ? richardson_order(d_previous->free_free, d_level.free_free) : error_estimate_assumed_order;
+  e.order_support = observed ? richardson_order(d_previous->support, d_level.support) : error_estimate_assumed_order;
   e.free_free = d_level.free_free / (std::exp2(e.order_free_free) - 1);
   e.support = d_level.support / (std::exp2(e.order_support) - 1);
   return e;
@@ -283,9 +288,16 @@ std::vector<ErrorEstimateCheck> check_error_estimates(const formats::MeshFile& m
   }
   auto at = [&u](int l) -> const Eigen::MatrixXd& { return u[static_cast<std::size_t>(l)]; };
   auto change = [&](int fine) { return level_change(mesh.mesh, s, fine, fine - 1, at(fine), at(fine - 1)); };
-  const formats::GreensErrorEstimate finest = richardson_estimate(L, change(L), change(L - 1));
-  const double ff_factor = 1 / (std::exp2(finest.order_free_free) - 1);
-  const double support_factor = 1 / (std::exp2(finest.order_support) - 1);
+  // The reference limit's order is observed over the three finest levels where it lies in
+  // [0.5, 4] (else 1): wider than the estimate's range, so a discretisation that converges faster
+  // than p = 2 (quadratic elements) is extrapolated at its own rate, as scripts/fem_accuracy.py does.
+  const LevelChange d_finest = change(L), d_before = change(L - 1);
+  const auto reference_order = [](double d_coarse, double d_fine) {
+    const double p = d_fine > 0 && d_coarse > d_fine ? std::log2(d_coarse / d_fine) : 0.0;
+    return p >= error_estimate_min_order && p <= error_estimate_reference_max_order ? p : error_estimate_assumed_order;
+  };
+  const double ff_factor = 1 / (std::exp2(reference_order(d_before.free_free, d_finest.free_free)) - 1);
+  const double support_factor = 1 / (std::exp2(reference_order(d_before.support, d_finest.support)) - 1);
   std::vector<ErrorEstimateCheck> checks;
   for (int l = 1; l <= L - 2; ++l) {
     if (!solved[static_cast<std::size_t>(l - 1)]) continue;  // no estimate for that level

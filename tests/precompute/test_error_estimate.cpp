@@ -96,8 +96,9 @@ TEST(ErrorEstimate, RichardsonIsExactForAGeometricSequenceAndClampsTheOrder) {
     EXPECT_NEAR(e.support, 0.3 * std::exp2(-p) / (std::exp2(p) - 1), 1e-12);
     EXPECT_EQ(e.coarsest_level, 1);
   }
-  EXPECT_EQ(richardson_order(0.1, 0.2), error_estimate_min_order) << "not converging: the slowest order";
-  EXPECT_EQ(richardson_order(1.0, 0.01), error_estimate_max_order);
+  EXPECT_EQ(richardson_order(0.1, 0.2), error_estimate_assumed_order) << "not converging: the order is assumed";
+  EXPECT_EQ(richardson_order(1.0, 0.01), error_estimate_assumed_order) << "faster than p = 2: not asymptotic";
+  EXPECT_EQ(richardson_order(1.0, 0.9), error_estimate_assumed_order) << "slower than p = 0.5: not asymptotic";
   const formats::GreensErrorEstimate two = richardson_estimate(1, {0.1, 0.2}, std::nullopt);
   EXPECT_FALSE(two.order_observed);
   EXPECT_EQ(two.free_free, 0.1) << "two levels: p = 1, e = d";
@@ -119,17 +120,16 @@ TEST(ErrorEstimate, SphereFamilyEstimateOfLevel2IsWithinAFactor2OfItsTrueError) 
 }
 
 // A cantilever plate (a 3 x 1 x 0.25 box, Loop-smoothed, clamped at its lowest 20% along x): thin
-// and coarse, its levels change by 50-80% (far from the asymptotic range). The free-free estimate
-// is within a factor 2 of the true error; the support's is not: levels 0, 1, 2 do not converge
-// monotonically, so the order is the slowest (0.5) and the estimate 2.4 times the change, 2.5
-// times the true error (docs/validation.md "Error estimate"). What holds is that it is on the safe
-// side: it does not under-state the error.
-TEST(ErrorEstimate, ThinPlateFreeFreeEstimateOfLevel2IsWithinAFactor2AndTheSupportsIsNotBelowItsTrueError) {
+// and coarse, its levels change by 50-80% (far from the asymptotic range), so the observed orders
+// fall outside [0.5, 2] and p = 1 is assumed (docs/validation.md "Error estimate"). Both figures are
+// within a factor 2 of the true error.
+TEST(ErrorEstimate, ThinPlateEstimateOfLevel2IsWithinAFactor2OfItsTrueError) {
   const formats::MeshFile m = model(make_box(3, 1, 0.25), 4, "lowest:0.2,x");
   const ErrorEstimateCheck c = check_level_2(m, one_thread());
   std::printf("plate: estimate %g %g (order %s) true %g %g\n", c.estimate.free_free, c.estimate.support,
               c.estimate.order_observed ? "observed" : "assumed", c.true_free_free, c.true_support);
   EXPECT_GE(c.estimate.free_free / c.true_free_free, 0.5);
   EXPECT_LE(c.estimate.free_free / c.true_free_free, 2.0);
-  EXPECT_GE(c.estimate.support / c.true_support, 1.0);
+  EXPECT_GE(c.estimate.support / c.true_support, 0.5);
+  EXPECT_LE(c.estimate.support / c.true_support, 2.0);
 }

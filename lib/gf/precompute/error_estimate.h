@@ -13,8 +13,8 @@
 //              level-(l-1) hat function of v (on level l: 1 at v, ½ at the midpoints of its edges;
 //              nodal-area quadrature on each level's own mesh), Σ_k over the four loads.
 // Both are relative RMS figures (dimensionless). Richardson: e_L = d_L / (2^p - 1), with p =
-// log2(d_{L-1} / d_L) from three levels, clamped to [0.5, 2] (levels that do not converge
-// monotonically, d_L >= d_{L-1}, give p = 0.5: e_L = 2.4 d_L); with two levels (L = 1, a level
+// log2(d_{L-1} / d_L) from three levels where it lies in [0.5, 2], else (levels that do not converge
+// monotonically, d_L >= d_{L-1}, or an order outside that range) p = 1; with two levels (L = 1, a level
 // L - 2 with fewer than 3 fixed vertices or no free one, one its solver refuses, or one whose
 // change d_{L-1} is 1 or more in either figure: too coarse to show an order) p is assumed to be 1
 // (the O(h) of the support's edge).
@@ -35,6 +35,8 @@ namespace gf {
 
 inline constexpr int error_estimate_num_loads = 4;
 inline constexpr double error_estimate_min_order = 0.5, error_estimate_max_order = 2.0;
+inline constexpr double error_estimate_assumed_order = 1.0;        // the O(h) of the support's edge
+inline constexpr double error_estimate_reference_max_order = 4.0;  // check_error_estimates' reference limit
 
 // The four loads on level l as specified values, 3 n_l x 4, vertex order (tractions at the free
 // vertices of K(l), zero displacements at the fixed ones). `support` is the finest level's.
@@ -68,7 +70,8 @@ struct LevelChange {
 LevelChange level_change(const MultiresMesh& mesh, const Support& support, int fine, int coarse,
                          const Eigen::MatrixXd& u_fine, const Eigen::MatrixXd& u_coarse);
 
-// p = log2(d_coarse / d_fine) clamped to [0.5, 2]; 0.5 when d_fine >= d_coarse or d_fine is 0.
+// p = log2(d_coarse / d_fine) where it lies in [0.5, 2]; 1 (assumed) outside it, when d_fine >= d_coarse
+// or when d_fine is 0.
 double richardson_order(double d_coarse, double d_fine);
 
 // The estimate of level L from d_L (levels L - 1, L) and, when three levels were solved,
@@ -99,8 +102,8 @@ formats::GreensErrorEstimate estimate_discretisation_error(const formats::MeshFi
 // scripts/error_estimate.py): the loads solved on every level 0..L of `mesh`; for every level
 // 1 <= l <= L - 2, the estimate of level l from levels l - 2..l (what a model of that level gets,
 // here on the finest surface's positions) and its true error against the Richardson limit of
-// levels L - 1 and L (u_L + (u_L - u_{L-1}) / (2^p - 1), p observed from levels L - 2..L as the
-// estimate of level L would), in the estimate's figures: on K(l - 1), the free displacements and
+// levels L - 1 and L (u_L + (u_L - u_{L-1}) / (2^p - 1), p observed from levels L - 2..L where it
+// lies in [0.5, 4], else 1), in the estimate's figures: on K(l - 1), the free displacements and
 // the weak boundary tractions near the support against level l - 1's hats. Levels l whose level
 // l - 1 is not solvable are left out (and level l - 2 as for the estimate). Needs L >= 3 and levels
 // L - 2..L solvable (gf::Error otherwise). Solves cost those of columns none on each level.
