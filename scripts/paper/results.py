@@ -402,7 +402,8 @@ def main():
                 f"**{m} sizes.** Faces and vertices match the paper ({r['faces']}, {r['vertices']}) by construction (the same "
                 f"base size and levels); the free domain is {r['free']} against the paper's {r['paper_free']}, because our "
                 f"support (`{settings.get(m, {}).get('fix')}`) and our fit of the scan (CGAL edge collapse to the base mesh, "
-                "then normal projection) are not the paper's, whose support and fitting the text describes only in pictures.")
+                "control points fitted to the scan, normal projection, folds relaxed along the scan; docs/fit.md) are not "
+                "the paper's, whose support and fitting the text describes only in pictures.")
     diffs += [
         "**Compression and errors.** The threshold is the paper's (eq. 31-33, level-dependent, per column and domain) and "
         "the errors are eq. 70-71 on the free-free block; differences in compression at a given ε come from the different "
