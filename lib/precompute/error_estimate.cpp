@@ -70,7 +70,11 @@ formats::MeshFile cut_to_level(const formats::MeshFile& full, int level) {
 Eigen::MatrixXd weak_boundary_tractions(const MultiresMesh& mesh, const Support& support, int level, int hat_level,
                                         const Eigen::MatrixXd& u) {
   const std::int64_t n = mesh.level_count[static_cast<std::size_t>(level)];
-  // The traction field: the solved tractions at the fixed vertices, the loads at the free ones.
+  // The traction field: the solved tractions at the fixed vertices, the loads at the free ones, so
+  // u's columns must be the responses to those loads.
+  if (u.rows() != 3 * n || u.cols() != error_estimate_num_loads)
+    throw Error(fmt::format("weak boundary tractions of level {}: the responses are {} x {}, not {} x {}", level,
+                            u.rows(), u.cols(), 3 * n, error_estimate_num_loads));
   Eigen::MatrixXd p = error_estimate_loads(mesh, support, level);
   for (std::int64_t w = 0; w < n; ++w)
     if (support.fixed[static_cast<std::size_t>(w)]) p.middleRows(3 * w, 3) = u.middleRows(3 * w, 3);

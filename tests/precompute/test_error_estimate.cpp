@@ -70,15 +70,18 @@ TEST(ErrorEstimate, WeakTractionsOfAConstantFieldAreTheSameOnEveryLevel) {
   formats::MeshFile m = model(make_icosahedron(), 2, "lowest:0.2");
   std::fill(m.support->fixed.begin(), m.support->fixed.end(), 1);
   const std::int64_t n2 = m.mesh.level_count[2], n1 = m.mesh.level_count[1];
-  Eigen::MatrixXd p2(3 * n2, 1), p1(3 * n1, 1);
-  for (Eigen::Index v = 0; v < n2; ++v) p2.block(3 * v, 0, 3, 1) = Eigen::Vector3d(1, -2, 0.5);
+  // The same constant field in each of the responses' columns (one per load).
+  Eigen::MatrixXd p2(3 * n2, error_estimate_num_loads), p1(3 * n1, error_estimate_num_loads);
+  for (Eigen::Index v = 0; v < n2; ++v) p2.middleRows(3 * v, 3).colwise() = Eigen::Vector3d(1, -2, 0.5);
   p1 = p2.topRows(3 * n1);
   const Eigen::MatrixXd t2 = weak_boundary_tractions(m.mesh, *m.support, 2, 1, p2);
   const Eigen::MatrixXd t1 = weak_boundary_tractions(m.mesh, *m.support, 1, 1, p1);
   // Σ_v ∫ p φ_v = ∫ p: the field times the area of each level's polyhedron, kept by the restriction.
   const double area2 = m.mesh.nodal_areas(2).sum(), area1 = m.mesh.nodal_areas(1).sum();
-  EXPECT_NEAR(t2.sum(), (1 - 2 + 0.5) * area2, 1e-12 * area2);
-  EXPECT_NEAR(t1.sum(), (1 - 2 + 0.5) * area1, 1e-12 * area1);
+  for (int k = 0; k < error_estimate_num_loads; ++k) {
+    EXPECT_NEAR(t2.col(k).sum(), (1 - 2 + 0.5) * area2, 1e-12 * area2);
+    EXPECT_NEAR(t1.col(k).sum(), (1 - 2 + 0.5) * area1, 1e-12 * area1);
+  }
   // On level 1's hats the two levels differ only by the geometry (the level-2 triangles bulge out
   // of the flat level-1 ones): vertex by vertex at most the polyhedra's area ratio, ~6% here.
   EXPECT_LT((t2 - t1).cwiseAbs().maxCoeff() / t1.cwiseAbs().maxCoeff(), 2 * (area2 / area1 - 1));

@@ -44,9 +44,10 @@ Eigen::MatrixXd error_estimate_loads(const MultiresMesh& mesh, const Support& su
 
 // The weak boundary tractions t_v = ∫ p φ_v (3 n_hat x k, length² times the E-scaled traction)
 // against the level-`hat_level` hats of the vertices of K(hat_level), of responses u (3 n_l x k,
-// vertex order) of level l >= hat_level: p is the traction field of level l (the solved tractions
-// at its fixed vertices, the loads at its free ones, linear on each face), integrated exactly
-// against level l's hats (its consistent mass matrix), then restricted level by level with the
+// vertex order, k = error_estimate_num_loads: the responses to error_estimate_loads(), whose
+// columns give the loads at the free vertices; gf::Error for another shape) of level l >= hat_level: p is the traction
+// field of level l (the solved tractions at its fixed vertices, the loads at its free ones, linear on each face),
+// integrated exactly against level l's hats (its consistent mass matrix), then restricted level by level with the
 // linear refinement relation φ_v = φ'_v + ½ Σ φ'_w (w the midpoints of v's edges).
 Eigen::MatrixXd weak_boundary_tractions(const MultiresMesh& mesh, const Support& support, int level, int hat_level,
                                         const Eigen::MatrixXd& u);
