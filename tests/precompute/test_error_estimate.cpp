@@ -45,6 +45,17 @@ PrecomputeOptions one_thread() {
   return o;
 }
 
+// Both figures of the level-2 estimate of `m` lie within a factor 2 of their true errors.
+void expect_level_2_within_a_factor_2(const char* label, const formats::MeshFile& m) {
+  const ErrorEstimateCheck c = check_level_2(m, one_thread());
+  std::printf("%s: estimate %g %g (order %s) true %g %g\n", label, c.estimate.free_free, c.estimate.support,
+              c.estimate.order_observed ? "observed" : "assumed", c.true_free_free, c.true_support);
+  EXPECT_GE(c.estimate.free_free / c.true_free_free, 0.5);
+  EXPECT_LE(c.estimate.free_free / c.true_free_free, 2.0);
+  EXPECT_GE(c.estimate.support / c.true_support, 0.5);
+  EXPECT_LE(c.estimate.support / c.true_support, 2.0);
+}
+
 }  // namespace
 
 TEST(ErrorEstimate, LoadsAreUnitTractionsAndPressureOnTheFreeVerticesOnly) {
@@ -112,14 +123,7 @@ TEST(ErrorEstimate, RichardsonIsExactForAGeometricSequenceAndClampsTheOrder) {
 }
 
 TEST(ErrorEstimate, SphereFamilyEstimateOfLevel2IsWithinAFactor2OfItsTrueError) {
-  const formats::MeshFile m = model(make_icosahedron(), 4, "lowest:0.15");
-  const ErrorEstimateCheck c = check_level_2(m, one_thread());
-  std::printf("sphere: estimate %g %g (order %s) true %g %g\n", c.estimate.free_free, c.estimate.support,
-              c.estimate.order_observed ? "observed" : "assumed", c.true_free_free, c.true_support);
-  EXPECT_GE(c.estimate.free_free / c.true_free_free, 0.5);
-  EXPECT_LE(c.estimate.free_free / c.true_free_free, 2.0);
-  EXPECT_GE(c.estimate.support / c.true_support, 0.5);
-  EXPECT_LE(c.estimate.support / c.true_support, 2.0);
+  expect_level_2_within_a_factor_2("sphere", model(make_icosahedron(), 4, "lowest:0.15"));
 }
 
 // A cantilever plate (a 3 x 1 x 0.25 box, Loop-smoothed, clamped at its lowest 20% along x): thin
@@ -127,12 +131,5 @@ TEST(ErrorEstimate, SphereFamilyEstimateOfLevel2IsWithinAFactor2OfItsTrueError) 
 // fall outside [0.5, 2] and p = 1 is assumed (docs/validation.md "Error estimate"). Both figures are
 // within a factor 2 of the true error.
 TEST(ErrorEstimate, ThinPlateEstimateOfLevel2IsWithinAFactor2OfItsTrueError) {
-  const formats::MeshFile m = model(make_box(3, 1, 0.25), 4, "lowest:0.2,x");
-  const ErrorEstimateCheck c = check_level_2(m, one_thread());
-  std::printf("plate: estimate %g %g (order %s) true %g %g\n", c.estimate.free_free, c.estimate.support,
-              c.estimate.order_observed ? "observed" : "assumed", c.true_free_free, c.true_support);
-  EXPECT_GE(c.estimate.free_free / c.true_free_free, 0.5);
-  EXPECT_LE(c.estimate.free_free / c.true_free_free, 2.0);
-  EXPECT_GE(c.estimate.support / c.true_support, 0.5);
-  EXPECT_LE(c.estimate.support / c.true_support, 2.0);
+  expect_level_2_within_a_factor_2("plate", model(make_box(3, 1, 0.25), 4, "lowest:0.2,x"));
 }
