@@ -72,7 +72,8 @@ void write_frames_file(const std::string& path, const FramesFile& f, h5::Provena
   std::vector<double> force(3 * F), penetration(F), us(F);
   std::vector<std::int64_t> constraints(F), line(F), contact_ptr(F + 1, 0);
   std::vector<std::int32_t> contact, iterations(F), level(F);
-  std::vector<std::uint8_t> degraded(F);
+  std::vector<std::uint8_t> degraded(F), inaccurate(F);
+  std::vector<double> predicted(F);
   for (std::size_t i = 0; i < F; ++i) {
     const Frame& fr = f.frames[i];
     if (fr.displacement.rows() != n || fr.displacement.cols() != 3)
@@ -85,6 +86,8 @@ void write_frames_file(const std::string& path, const FramesFile& f, h5::Provena
     penetration[i] = fr.max_penetration;
     level[i] = fr.level;
     degraded[i] = fr.degraded ? 1 : 0;
+    predicted[i] = fr.predicted_error;
+    inaccurate[i] = fr.inaccurate ? 1 : 0;
     contact.insert(contact.end(), fr.contact.begin(), fr.contact.end());
     contact_ptr[i + 1] = static_cast<std::int64_t>(contact.size());
     h5::DatasetOptions opt;
@@ -104,6 +107,10 @@ void write_frames_file(const std::string& path, const FramesFile& f, h5::Provena
   w.write("/frames/max_penetration", penetration);
   w.write("/frames/level", level);
   w.write("/frames/degraded", degraded);
+  if (f.error_model) {
+    w.write("/frames/predicted_error", predicted);
+    w.write("/frames/inaccurate", inaccurate);
+  }
   if (f.timings) w.write("/frames/microseconds", us);
   w.commit();
   if (path == "-") return;
@@ -137,6 +144,11 @@ FramesFile read_frames_file(const std::string& path) {
   const std::vector<std::int32_t> level = r.read_shape<std::int32_t>("/frames/level", h5::Dims{F});
   const std::vector<std::uint8_t> degraded = r.read_shape<std::uint8_t>("/frames/degraded", h5::Dims{F});
   f.timings = r.exists("/frames/microseconds");
+  f.error_model = r.exists("/frames/predicted_error");
+  const std::vector<double> predicted =
+      f.error_model ? r.read_shape<double>("/frames/predicted_error", h5::Dims{F}) : std::vector<double>(F, 0.0);
+  const std::vector<std::uint8_t> inaccurate =
+      f.error_model ? r.read_shape<std::uint8_t>("/frames/inaccurate", h5::Dims{F}) : std::vector<std::uint8_t>(F, 0);
   const std::vector<double> us =
       f.timings ? r.read_shape<double>("/frames/microseconds", h5::Dims{F}) : std::vector<double>(F, 0.0);
   if (ptr.front() != 0 || ptr.back() != static_cast<std::int64_t>(contact.size()))
@@ -156,6 +168,8 @@ FramesFile read_frames_file(const std::string& path) {
     fr.max_penetration = penetration[i];
     fr.level = level[i];
     fr.degraded = degraded[i] != 0;
+    fr.predicted_error = predicted[i];
+    fr.inaccurate = inaccurate[i] != 0;
     fr.contact.assign(contact.begin() + ptr[i], contact.begin() + ptr[i + 1]);
     for (std::int32_t v : fr.contact)
       if (v < 0 || v >= n) throw Error(fmt::format("{}: frame {} has contact vertex {} outside the mesh", path, i, v));

@@ -29,6 +29,10 @@ struct Frame {
   double max_penetration = 0;
   std::int32_t level = -1;  // coarsest constraint level of the user constraints (-1: none)
   bool degraded = false;    // moved to a coarser level by the time budget
+  // Thresholded GFs with an error model (gf/runtime/solution_error.h): the predicted relative error
+  // of `force`, and whether it is above 3x the GFs' RMS error (the `solve` reply's `inaccurate`).
+  double predicted_error = 0;
+  bool inaccurate = false;
 };
 
 struct FramesFile {
@@ -37,8 +41,9 @@ struct FramesFile {
   std::string model_kind;  // e.g. "dense", "wavelet lifted-linear eps 0.05", "reference bem"
   double youngs_modulus = 1;
   std::vector<Frame> frames;
-  bool timings = true;   // write microseconds (not reproducible byte for byte)
-  bool float32 = false;  // store per-frame fields as float32
+  bool timings = true;       // write microseconds (not reproducible byte for byte)
+  bool error_model = false;  // write predicted_error and inaccurate (the model has an error model)
+  bool float32 = false;      // store per-frame fields as float32
 };
 
 // Writes the file atomically; with a path other than "-", also PATH-without-.h5 + ".xdmf" (the

@@ -5,6 +5,7 @@
 #include <fmt/core.h>
 
 #include "formats/sparse_block_group.h"
+#include "formats/threshold_error_group.h"
 #include "gf/core/error.h"
 
 namespace gf::formats {
@@ -23,6 +24,7 @@ void write_sparse_greens_file(const std::string& path, const SparseGreensFile& s
   w.create_group("/sparse");
   write_sparse_block_group(w, "/sparse", s.sparse, s.quantize_bits, s.quantized, s.counts, s.greens.mesh.mesh.levels,
                            StorageAttributes::in_group);
+  if (s.error_model.present()) write_threshold_error_group(w, s.error_model);
   w.commit();
 }
 
@@ -52,6 +54,7 @@ SparseGreensFile read_sparse_greens(const h5::Reader& r) {
   // The counts follow from the blocks; they need the domains' levels.
   const DomainWavelets W = domain_wavelets(s);
   s.counts = count_figures(W, s.sparse, free_columns(s.greens.column_vertices, *s.greens.mesh.support));
+  s.error_model = read_threshold_error_group(r, c);
   return s;
 }
 

@@ -9,6 +9,7 @@
 #include "formats/greens_file.h"
 #include "formats/hdf5_file.h"
 #include "formats/wavelet_greens_file.h"
+#include "gf/wavelets/near_field.h"
 #include "gf/wavelets/wavelet_greens.h"
 
 namespace gf::formats {
@@ -23,7 +24,8 @@ struct SparseGreensFile {
   SparseGreens sparse;    // kept blocks per domain (dequantized when quantized), ε and per-level stats
   int quantize_bits = 0;  // 0: float32 blocks; 8 or 16: `quantized` is what is stored
   QuantizedGreens quantized;
-  GreensFigures counts;  // kept / dense blocks of the free-free block and the fixed rows
+  GreensFigures counts;             // kept / dense blocks of the free-free block and the fixed rows
+  ThresholdErrorModel error_model;  // /error_model; absent (not present()) in files of older writers
 };
 
 // Made from a wavelet GF file by threshold_wavelet_model() (gf/models/compressed_models.h).

@@ -211,6 +211,7 @@ int main(int argc, char** argv) {
                                          .youngs_modulus = model->youngs_modulus(),
                                          .frames = std::move(run.frames),
                                          .timings = !f.no_timings,
+                                         .error_model = model->has_error_model(),
                                          .float32 = f.float32};
     std::vector<std::pair<std::string, std::string>> inputs{{f.model, reader.sha256()}};
     if (f.scenario != "-") inputs.emplace_back(f.scenario, gf::sha256_hex(gf::read_file_bytes(f.scenario)));

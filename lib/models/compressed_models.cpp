@@ -5,6 +5,7 @@
 #include <fmt/core.h>
 
 #include "gf/core/error.h"
+#include "gf/wavelets/near_field.h"
 #include "gf/wavelets/wavelet_greens.h"
 
 namespace gf {
@@ -29,22 +30,30 @@ formats::SparseGreensFile threshold_wavelet_model(const formats::WaveletGreensFi
                                                   const SparseModelOptions& options) {
   const int bits = options.quantize_bits;
   if (bits != 0 && bits != 8 && bits != 16) throw UsageError(fmt::format("--quantize must be 8 or 16, not {}", bits));
+  if (options.near_field_rings < 0)
+    throw UsageError(fmt::format("--near-field must be >= 0 rings, not {}", options.near_field_rings));
   formats::SparseGreensFile s;
   s.scheme = wavelet.scheme;
   s.integrals = wavelet.integrals;
   const DomainWavelets W = formats::domain_wavelets(wavelet);
   s.sparse = threshold_greens(W, wavelet.greens.xi, wavelet.reference_max, options.epsilon);
+  const std::int64_t near_blocks = keep_near_field(W, wavelet.greens.xi, wavelet.greens.mesh.mesh,
+                                                   wavelet.greens.column_vertices, options.near_field_rings, s.sparse);
   s.quantize_bits = bits;
   if (bits) {
     s.quantized = quantize_greens(s.sparse, bits);
     // The simulator runs on what the file holds: the dequantized values, not the float32 blocks.
     dequantize_greens(s.quantized, s.sparse);
   }
+  const std::vector<bool> free_column = free_columns(wavelet.greens.column_vertices, *wavelet.greens.mesh.support);
+  s.error_model = threshold_error_model(W, wavelet.greens.xi, s.sparse, free_column);
+  s.error_model.near_field_rings = options.near_field_rings;
+  s.error_model.near_field_blocks = near_blocks;
   s.greens = wavelet.greens;
   s.greens.xi.resize(0, 0);
   s.greens.responses.resize(0, 0);
   s.greens.float32 = false;
-  s.counts = count_figures(W, s.sparse, free_columns(s.greens.column_vertices, *s.greens.mesh.support));
+  s.counts = count_figures(W, s.sparse, free_column);
   return s;
 }
 

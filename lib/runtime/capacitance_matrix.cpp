@@ -173,6 +173,7 @@ void CapacitanceMatrix::restore(const State& st) {
   C_.topLeftCorner(m_, m_) = st.matrix;
   inv_.topLeftCorner(m_, m_) = st.inverse;
   update_column_norms();
+  ++version_;
 }
 
 void CapacitanceMatrix::invert_in_place(std::int64_t m) {
@@ -257,6 +258,7 @@ void CapacitanceMatrix::refactor_in_place(const std::vector<Constraint>& set) {
     throw;
   }
   update_column_norms();
+  ++version_;
   if (!restoring_) {
     ++counters_.factorisations;
     updates_since_factor_ = 0;
@@ -388,6 +390,7 @@ void CapacitanceMatrix::add(const Constraint& c) {
   offset_.push_back(m + k);
   s_ = s + 1;
   m_ = m + k;
+  ++version_;
   ++counters_.additions;
   ++updates_since_factor_;
 }
@@ -433,6 +436,7 @@ void CapacitanceMatrix::remove(std::int32_t vertex) {
   for (std::int64_t j = b0; j < m - k; ++j) column_norm_[j] = column_norm_[j + k];
   constraints_.erase(constraints_.begin() + static_cast<std::ptrdiff_t>(i));
   recompute_offsets();
+  ++version_;
   ++counters_.removals;
   ++updates_since_factor_;
 }

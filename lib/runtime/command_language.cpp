@@ -266,6 +266,7 @@ bool CommandInterpreter::execute(const Command& c, std::string& reply) {
       if (r.degraded)
         reply += fmt::format(" level {}{}{}", r.level, r.over_budget ? " over-budget" : "",
                              r.ill_conditioned ? " ill-conditioned" : "");
+      if (r.inaccurate) reply += fmt::format(" inaccurate {:.3g}", r.predicted_error);
       reply += "\n";
       return true;
     }

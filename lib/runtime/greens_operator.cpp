@@ -128,6 +128,14 @@ void GreensOperator::basis_function(std::int32_t vertex, int level,
     if (it.value() != 0) out.emplace_back(free_domain_[static_cast<std::size_t>(it.row())], it.value());
 }
 
+double GreensOperator::column_error(std::int32_t vertex, int level) const {
+  level = resolve_level(level);
+  const std::int32_t c = column_index(vertex, level);
+  if (static_cast<std::size_t>(level) >= column_error_.size()) return 0;
+  const Eigen::VectorXd& e = column_error_[static_cast<std::size_t>(level)];
+  return c < e.size() ? e[c] : 0.0;
+}
+
 Eigen::Matrix3d GreensOperator::block(std::int32_t row, std::int32_t column, int level) const {
   Eigen::MatrixXd out(3, 3);
   column_blocks(column, {row}, out, level);
@@ -509,6 +517,12 @@ WaveletGreensOperator::WaveletGreensOperator(const formats::SparseGreensFile& s)
       std::make_unique<Columns>(Columns{from_sparse(s.sparse.free), from_sparse(s.sparse.fixed)});
   body_force_ = s.greens.body_force;
   has_body_force_ = body_force_.size() > 0;
+  if (s.error_model.present()) {
+    column_error_.resize(static_cast<std::size_t>(level) + 1);
+    column_error_[static_cast<std::size_t>(level)] = s.error_model.column_error;
+    threshold_rms_error_ = s.error_model.rms_error;
+    has_error_model_ = true;
+  }
   build_transforms(s.integrals);
   build_bases(s.greens.filter);
 }

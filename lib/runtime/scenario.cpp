@@ -39,6 +39,9 @@ void report_solve(const SolveReport& r, const std::string& name, std::int64_t li
     notice("{}:{}: the constraint set was singular at its level; solved at level {}", name, line, r.level);
   if (r.over_budget)
     notice("{}:{}: over the budget even at level {} (predicted {:.0f} us)", name, line, r.level, r.predicted_us);
+  if (r.inaccurate)
+    notice("{}:{}: inaccurate: the error model predicts a force error of {:.3g} for the {} constrained vertices", name,
+           line, r.predicted_error, r.constraints);
   if (!r.contact_converged) notice("{}:{}: contact did not converge in {} rounds", name, line, r.contact_iterations);
 }
 }  // namespace
@@ -65,6 +68,8 @@ ScenarioRun run_scenario(Simulator& sim, const std::vector<ScenarioLine>& lines,
     f.max_penetration = r.max_penetration;
     f.level = r.level;
     f.degraded = r.degraded;
+    f.predicted_error = r.predicted_error;
+    f.inaccurate = r.inaccurate;
     report_solve(r, options.name, current_line);
     run.frames.push_back(std::move(f));
   });

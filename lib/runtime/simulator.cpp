@@ -59,6 +59,7 @@ Simulator::Simulator(std::shared_ptr<const GreensOperator> model, std::shared_pt
       reference_(std::move(reference)),
       options_(checked(options)),
       capacitance_(*model_, options.capacitance),
+      error_model_(*model_),
       sum_scratch_(std::make_shared<FieldAccumulator::Scratch>()),
       load_sum_(model_, sum_scratch_),
       field_sum_(model_, sum_scratch_),
@@ -91,6 +92,7 @@ Simulator::Simulator(std::shared_ptr<const GreensOperator> model, std::shared_pt
     traction_vertices_.reserve(static_cast<std::size_t>(n));
     basis_scratch_.reserve(static_cast<std::size_t>(n));
     capacitance_.reserve_capacity(static_cast<std::int64_t>(cap), 3 * static_cast<std::int64_t>(cap));
+    error_model_.reserve(3 * static_cast<std::int64_t>(cap));
     rhs_.resize(3 * static_cast<Eigen::Index>(cap));
     solved_gs_.resize(rhs_.size());
     load_sum_.reserve(static_cast<std::size_t>(n) + cap);
@@ -320,6 +322,8 @@ void Simulator::solve_fixed_set() {
   last_.over_budget = false;
   last_.ill_conditioned = false;
   last_.predicted_us = 0;
+  last_.predicted_error = 0;
+  last_.inaccurate = false;
   last_.coarsened = 0;
   const std::vector<UserConstraint>* solved = &user_;
   std::vector<UserConstraint> users;
@@ -362,6 +366,7 @@ void Simulator::solve_fixed_set() {
       if (degrading && changed && !(capacitance_.condition_1() <= degradation_.max_condition()))
         throw Error(fmt::format("cond_1 = {:.3g} is above the degradation limit {:.3g}", capacitance_.condition_1(),
                                 degradation_.max_condition()));
+      solve_current_set();  // throws, before changing the solution, when the error model refuses the set
       break;
     } catch (const Error&) {
       // Degrading, a set the capacitance matrix refuses (thresholded GFs cannot tell adjacent
@@ -378,7 +383,6 @@ void Simulator::solve_fixed_set() {
       last_.predicted_us = degradation_.predicted_us();
     }
   }
-  solve_current_set();
 }
 
 void Simulator::solve_current_set() {
@@ -410,6 +414,18 @@ void Simulator::solve_current_set() {
   }
   // g_S = C^-1 (D^T v0) (eq. 18, docs/algorithms.md §5): the unknown tractions at S, E-scaled.
   solved_gs_.head(m).noalias() = capacitance_.inverse() * rhs_.head(m);
+  // What the GFs' thresholding error does to it (solution_error.h): reported, or refused when the
+  // force is predicted to be mostly noise.
+  const SolutionErrorEstimate predicted = error_model_.estimate(capacitance_, solved_gs_.head(m));
+  if (options_.refuse_predicted_error > 0 && predicted.force >= options_.refuse_predicted_error)
+    throw Error(fmt::format(
+        "the compressed GFs cannot resolve these {} constrained vertices: the error model predicts a force error "
+        "of {:.3g} (refused at {:.3g}; the GFs' RMS error is {:.3g}): constrain at a coarser level or use GFs "
+        "thresholded less",
+        order.size(), predicted.force, options_.refuse_predicted_error, model_->threshold_rms_error()));
+  last_.predicted_error = predicted.force;
+  last_.inaccurate =
+      error_model_.active() && predicted.force > options_.inaccurate_factor * model_->threshold_rms_error();
   const double E = model_->youngs_modulus();
   std::vector<Eigen::Vector3d>& p = constraint_traction_;
   p.resize(constraints_.size());

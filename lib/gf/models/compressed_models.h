@@ -31,13 +31,18 @@ formats::WaveletGreensFile wavelet_transform_model(formats::GreensFile dense, co
 struct SparseModelOptions {
   double epsilon = 0;     // ε >= 0 of the finest level; row level l uses 2^(l-L) ε (docs/algorithms.md §7)
   int quantize_bits = 0;  // 0: float32 blocks; 8 or 16: integers with a per-column scale (paper §4.6)
+  // Free-row blocks kept whole within this many edge hops of each column's vertex (0: none), so that
+  // the capacitance matrices of adjacent constraints stay regular (gf/wavelets/near_field.h).
+  int near_field_rings = 2;
 };
 
-// The block threshold of every column of Ξ~ per domain (threshold_greens, eq. 31-33) and, with
+// The block threshold of every column of Ξ~ per domain (threshold_greens, eq. 31-33), the near field
+// (keep_near_field) and, with
 // quantize_bits 8 or 16, the quantized kept blocks (the file's `sparse` then holds their
-// dequantized values); with the kept / dense block counts of the free columns (eq. 72). The
-// result has no xi and no responses; its body force stays B~ = W B, in float64. Throws
-// gf::UsageError for quantize_bits not 0, 8 or 16 and for ε < 0 or not finite.
+// dequantized values); with the kept / dense block counts of the free columns (eq. 72) and the
+// error model of what is stored (threshold_error_model, on the dequantized blocks). The result has
+// no xi and no responses; its body force stays B~ = W B, in float64. Throws gf::UsageError for
+// quantize_bits not 0, 8 or 16, for ε < 0 or not finite, and for near_field_rings < 0.
 formats::SparseGreensFile threshold_wavelet_model(const formats::WaveletGreensFile& wavelet,
                                                   const SparseModelOptions& options);
 

@@ -87,6 +87,9 @@ class CapacitanceMatrix {
   Eigen::Block<const Eigen::MatrixXd> matrix() const { return C_.topLeftCorner(m_, m_); }     // C
   double condition_1() const;  // ||C||_1 ||C^-1||_1, exact (O(m^2))
   const CapacitanceCounters& counters() const { return counters_; }
+  // Changes whenever C or C^-1 may have changed (any set, update or restore), for caches of
+  // quantities derived from them (SolutionErrorModel).
+  std::uint64_t version() const { return version_; }
   std::int64_t cached_bytes() const { return cached_bytes_; }
 
   // Flops of the ways to reach a set (a multiply-add counts 2, docs/algorithms.md §0).
@@ -128,6 +131,7 @@ class CapacitanceMatrix {
   std::int64_t s_ = 0, m_ = 0;
   Eigen::VectorXd column_norm_;  // Σ_i |C_ij| per active column (||C||_1 = max), kept per update
   int updates_since_factor_ = 0;
+  std::uint64_t version_ = 0;
   CapacitanceCounters counters_;
   // LRU cache: most recent at the front.
   std::list<std::pair<std::string, std::shared_ptr<const State>>> lru_;

@@ -117,6 +117,15 @@ class GreensOperator {
     column_blocks(column, rows, out, level);
   }
 
+  // The stored GFs' measured thresholding error (gf/wavelets/near_field.h), for the runtime's error
+  // model (gf/runtime/solution_error.h): e_j = ||ξ_j - ξ^_j||_F over the free rows of the column of
+  // `vertex` (GF units), and eq. 70 on the free-free block. Exact storage (dense, an untruncated
+  // wavelet file) and files written before the record have none: has_error_model() false, zeros.
+  bool has_error_model() const { return has_error_model_; }
+  double column_error(std::int32_t vertex, int level = -1) const;
+  double threshold_rms_error() const { return threshold_rms_error_; }
+  std::int64_t num_free() const { return num_free_; }
+
   // Bytes of GF storage held (for reports).
   virtual std::int64_t storage_bytes() const = 0;
   // Mean number of 3x3 blocks stored per GF column (n for dense; n̄ of eq. 48 for wavelets).
@@ -142,6 +151,9 @@ class GreensOperator {
   std::vector<std::int32_t> free_domain_;                            // free-domain local -> vertex
   int top_level_ = 0;
   std::int64_t num_free_ = 0;  // rows [0, num_free_) are the free domain
+  bool has_error_model_ = false;
+  std::vector<Eigen::VectorXd> column_error_;  // [level][column], empty where not recorded
+  double threshold_rms_error_ = 0;
 };
 
 // Ξ held densely (float64 in memory) from a gf-greens file.

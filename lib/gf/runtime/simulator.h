@@ -42,6 +42,7 @@
 #include "gf/runtime/degradation_policy.h"
 #include "gf/runtime/field_accumulator.h"
 #include "gf/runtime/greens_operator.h"
+#include "gf/runtime/solution_error.h"
 
 namespace gf {
 
@@ -75,6 +76,13 @@ struct SimulatorOptions {
   // vertices (ContactSolver::run_active_set_near), never the whole field; displacements() then
   // evaluates it on demand. Off: every vertex is checked against the whole field each round.
   bool local_contact = false;
+  // Thresholded GFs with an error model (GreensOperator::has_error_model, solution_error.h): a
+  // solve whose predicted force error exceeds inaccurate_factor times the GFs' RMS error (eq. 70)
+  // is reported inaccurate (SolveReport::inaccurate); one whose predicted force error reaches
+  // refuse_predicted_error is refused like a singular set (the previous solution stays; degrading,
+  // the constraints move a level coarser). 0 turns the refusal off.
+  double inaccurate_factor = 3;
+  double refuse_predicted_error = 1;
 };
 
 struct SolveReport {
@@ -87,11 +95,16 @@ struct SolveReport {
   double max_penetration = 0;  // after the solve, length units (0 without an obstacle)
   // Graceful degradation (set_budget): the user constraints were moved to a coarser level.
   bool degraded = false;
-  int level = -1;                   // the coarsest constraint level of the user constraints solved (-1: none)
-  std::int64_t coarsened = 0;       // user constraints solved below the finest level asked (after merging)
-  bool over_budget = false;         // even the coarsest level was predicted over the budget (solved there anyway)
-  bool ill_conditioned = false;     // the set chosen was singular or above degrade_max_condition and moved coarser
-  double predicted_us = 0;          // the cost model's prediction for the set solved
+  int level = -1;                // the coarsest constraint level of the user constraints solved (-1: none)
+  std::int64_t coarsened = 0;    // user constraints solved below the finest level asked (after merging)
+  bool over_budget = false;      // even the coarsest level was predicted over the budget (solved there anyway)
+  bool ill_conditioned = false;  // the set chosen was singular or above degrade_max_condition and moved coarser
+  double predicted_us = 0;       // the cost model's prediction for the set solved
+  // Thresholded GFs: the error model's predicted relative error of `force` for the set solved, and
+  // whether it is above SimulatorOptions::inaccurate_factor times the GFs' RMS error (0 / false on
+  // exact GFs and without constraints). With contact: the last active-set round's.
+  double predicted_error = 0;
+  bool inaccurate = false;
   CapacitanceCounters capacitance;  // cumulative
 };
 
@@ -199,6 +212,7 @@ class Simulator {
   std::shared_ptr<const ReferenceSolver> reference_;
   SimulatorOptions options_;  // as constructed: the budget and mode live in degradation_
   CapacitanceMatrix capacitance_;
+  SolutionErrorModel error_model_;
   // Ξ p̄ + B β (for D^T v0), and the whole field; one scratch between them, as the sums' round-off
   // depends on it (FieldAccumulator::Scratch).
   std::shared_ptr<FieldAccumulator::Scratch> sum_scratch_;
