@@ -139,15 +139,24 @@ TEST(Hardening, NearDuplicateConstraintsAreRefusedNamingCond1AndTheSimulatorCarr
   EXPECT_NEAR(sim.displacement(a).z(), -0.01, 1e-9);
 }
 
-// A dense patch on a coarsely thresholded model: the kept blocks no longer make Ξ_SS a valid
-// compliance, and a large enough patch is (nearly) singular. Whatever is accepted has cond_1
-// within the limit and finite answers; whatever is refused says cond_1.
+// A dense patch on a coarsely thresholded model without the near field (gf-threshold
+// --near-field 0): the kept blocks no longer make Ξ_SS a valid compliance, and a large enough patch
+// is (nearly) singular. Whatever is accepted has cond_1 within the limit and finite answers;
+// whatever is refused says cond_1. With the near field (the default) every one of these patches
+// is accepted.
 TEST(Hardening, ADensePatchOnAThresholdedModelIsRefusedWhenIllConditioned) {
   const Model& m = model();
   const formats::WaveletGreensFile w = wavelet_transform_model(*m.greens, {.scheme = WaveletScheme::lifted_linear});
   int refused = 0, accepted = 0;
   for (double eps : {0.02, 0.5, 2.0}) {
-    const formats::SparseGreensFile s = threshold_wavelet_model(w, {.epsilon = eps});
+    {
+      const auto near = std::make_shared<WaveletGreensOperator>(threshold_wavelet_model(w, {.epsilon = eps}));
+      std::vector<Constraint> all;
+      for (std::int32_t v : m.free) all.push_back(Constraint{v});
+      CapacitanceMatrix cap(*near);
+      EXPECT_EQ(error_of([&] { cap.refactor(all); }), "") << "eps " << eps << " with the near field";
+    }
+    const formats::SparseGreensFile s = threshold_wavelet_model(w, {.epsilon = eps, .near_field_rings = 0});
     const auto op = std::make_shared<WaveletGreensOperator>(s);
     for (std::size_t patch : {std::size_t{20}, std::size_t{60}, m.free.size()}) {
       std::vector<Constraint> set;

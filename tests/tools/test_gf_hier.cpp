@@ -138,10 +138,11 @@ TEST(GfHier, SparseLevelsRoundTripAndEqualGfThresholdAtTheFinestLevel) {
     EXPECT_EQ(a.counts.free_free.dense_blocks, dense.num_free * H.count(l));
     EXPECT_GT(a.counts.free_free.compression(), 1.0) << l;
   }
-  // The finest level is what gf-wavelet | gf-threshold make of the same file.
+  // The finest level is what gf-wavelet | gf-threshold make of the same file (without the near
+  // field, which only gf-threshold adds).
   const std::string w = scratch("w.h5"), s = scratch("s.h5");
   ASSERT_EQ(run(tool("gf-wavelet") + " " + greens_file() + " -q -o " + w).exit_code, 0);
-  ASSERT_EQ(run(tool("gf-threshold") + " " + w + " --epsilon 0.05 -q -o " + s).exit_code, 0);
+  ASSERT_EQ(run(tool("gf-threshold") + " " + w + " --epsilon 0.05 --near-field 0 -q -o " + s).exit_code, 0);
   const auto sp = formats::read_sparse_greens_file(s);
   EXPECT_EQ(sp.sparse.free.row, h.levels[2].sparse.free.row);
   EXPECT_TRUE(sp.sparse.free.blocks == h.levels[2].sparse.free.blocks);
