@@ -33,7 +33,7 @@ struct SparseModelOptions {
   int quantize_bits = 0;  // 0: float32 blocks; 8 or 16: integers with a per-column scale (paper §4.6)
   // Free-row blocks kept whole within this many edge hops of each column's vertex (0: none), so that
   // the capacitance matrices of adjacent constraints stay regular (gf/wavelets/near_field.h).
-  int near_field_rings = 2;
+  int near_field_rings = 4;
 };
 
 // The block threshold of every column of Ξ~ per domain (threshold_greens, eq. 31-33), the near field
