@@ -4,6 +4,8 @@
 #include <vector>
 
 #include "formats/hdf5_file.h"
+#include "gf/runtime/greens_operator.h"
+#include "gf/studies/contact_patches.h"
 #include "gf/studies/model_stats.h"
 #include "tool_main.h"
 
@@ -18,7 +20,9 @@ int main(int argc, char** argv) {
       "  gf-stats rabbit4.sparse.h5 --against rabbit4.greens.h5\n"
       "  gf-stats rabbit4.sparse.h5 --against rabbit4.greens.h5 --json | jq .compression\n"
       "  gf-stats rabbit4.hier.h5 --against rabbit4.greens.h5          # per-level compression and errors\n"
-      "  gf-stats rabbit4.greens.h5 --sweep --epsilons 0.01,0.05,0.2 --schemes lifted-linear,linear > fig14.csv",
+      "  gf-stats rabbit4.greens.h5 --sweep --epsilons 0.01,0.05,0.2 --schemes lifted-linear,linear > fig14.csv\n"
+      "  gf-stats rabbit4.sparse.h5 --contact-patches --against rabbit4.greens.h5 --sizes 10,100,500 --at -x\n"
+      "  gf-stats dragon3.sparse.h5 --contact-patches --against dragon3.greens.h5 --at +y --sphere-contacts 500 --json",
       "gf-stats"};
   std::string input, against;
   bool json = false, sweep = false;
@@ -40,7 +44,46 @@ int main(int argc, char** argv) {
       ->delimiter(',')
       ->check(CLI::IsMember({"lifted-linear", "linear", "lifted-butterfly", "butterfly"}));
 
+  // The contact-patch conditioning study (issue 16; lib/gf/studies/contact_patches.h).
+  bool patches = false;
+  gf::ContactPatchOptions patch_options;
+  std::string patch_at = "+z";
+  app.add_flag("--contact-patches", patches,
+               "With a model of any runtime kind and --against its dense gf-greens file: constrain patches of "
+               "adjacent free vertices (full and normal-only), report cond_1 of the capacitance matrix on both and "
+               "the solution errors against the dense solve (CSV; --json adds the --sphere-contacts run)");
+  app.add_option("--sizes", patch_options.sizes, "With --contact-patches: comma-separated patch sizes (>= 1)")
+      ->delimiter(',')
+      ->check(CLI::PositiveNumber);
+  auto* seed_opt = app.add_option("--seed-vertex", patch_options.seed_vertex,
+                                  "With --contact-patches: the patch's first vertex (default: the free vertex "
+                                  "farthest along --at)")
+                       ->check(CLI::NonNegativeNumber);
+  app.add_option("--at", patch_at, "With --contact-patches: the direction that picks the seed vertex")
+      ->check(CLI::IsMember({"+x", "-x", "+y", "-y", "+z", "-z"}))
+      ->excludes(seed_opt);
+  app.add_option("--sphere-contacts", patch_options.sphere_contacts,
+                 "With --contact-patches: also press a rigid sphere into the seed until this many vertices touch on "
+                 "the dense GFs (0: no sphere run)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--sphere-radius", patch_options.sphere_radius,
+                 "With --sphere-contacts: the sphere's radius, x the bounding-box diagonal")
+      ->check(CLI::PositiveNumber);
+
   return gf::tool::run(app, argc, argv, [&] {
+    if (patches) {
+      if (sweep) throw gf::UsageError("--contact-patches and --sweep do not go together");
+      if (against.empty()) throw gf::UsageError("--contact-patches needs --against DENSE (the reference GFs)");
+      patch_options.direction = gf::axis_direction(patch_at);
+      patch_options.model_name = input;
+      patch_options.reference_name = against;
+      const gf::ContactPatchStudy study =
+          gf::study_contact_patches(gf::load_greens_operator(input), gf::load_greens_operator(against), patch_options);
+      fmt::print("{}", json ? gf::contact_patches_json(study) : gf::contact_patches_csv(study));
+      return;
+    }
+    for (const char* flag : {"--sizes", "--seed-vertex", "--at", "--sphere-contacts", "--sphere-radius"})
+      if (app.count(flag) > 0) throw gf::UsageError(fmt::format("{} needs --contact-patches", flag));
     if (sweep && !against.empty()) throw gf::UsageError("--sweep and --against do not go together");
     const gf::h5::Reader reader(input);
     if (sweep) {
