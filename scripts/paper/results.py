@@ -101,6 +101,64 @@ def sweep_row(rows, scheme, eps):
     return None
 
 
+def patches_section(d, paper, models, stats):
+    """Issue 16's acceptance tables from NAME/patches.json (gf-stats --contact-patches, Makefile.models)."""
+    runs = [(m, read_json(os.path.join(paper, m, "patches.json"))) for m in models
+            if os.path.exists(os.path.join(paper, m, "patches.json"))]
+    if not runs:
+        return
+    d.add("## Contact patches: conditioning and solution error on compressed GFs", "",
+          "`gf-stats MODEL --contact-patches --against DENSE` (lib/gf/studies/contact_patches.h): patches of s adjacent "
+          "free vertices (breadth first over the mesh's edges from the poke point), each constrained whole (full, "
+          "m = 3s) and along its vertex normals only (normal, m = s, as contact), pushed 10⁻³ × the diagonal along "
+          "their mean normal. cond₁(C) = ‖C‖₁‖C⁻¹‖₁ of the capacitance matrix from a LU of C itself, on the dense "
+          "and on the compressed GFs; the runtime refuses C above cond₁ = 1e12 (the row then shows the unguarded LU "
+          "solve's error). Errors of the compressed solve against the dense one, relative Frobenius norms: the "
+          "constraint tractions, the displacements of every free vertex, and the total force. GF RMS: the "
+          "compressed model's free-free RMS error (eq. 70, stats.json), the yardstick of issue 16.", "")
+    rows = []
+    for m, r in runs:
+        gf_rms = (stats.get(m) or {}).get("rms_error")
+        for c in r.get("patches") or []:
+            cd, cc = num(c["reference"].get("cond_1")), num(c["model"].get("cond_1"))
+            ratio = cc / cd if cd and cc is not None else None
+            refused = "refused" if c["model"].get("refused") else "no"
+            rows.append([m, os.path.basename(r.get("model") or ""), c["kind"], c["vertices"],
+                         f(cd) if cd is not None else "singular", f(cc) if cc is not None else "singular",
+                         f(ratio, unit="x"), refused, f(c.get("traction_error_fro")), f(c.get("displacement_error_fro")),
+                         f(c.get("force_error")), f(gf_rms)])
+    d.add(table(["model", "compressed GFs", "constraints", "s", "cond₁ dense", "cond₁ compressed", "ratio",
+                 "runtime refuses", "traction error", "displacement error", "force error", "GF RMS"], rows), "")
+    rows = []
+    for m, r in runs:
+        sp = r.get("sphere")
+        if not sp or not sp.get("frames"):
+            continue
+        fr = sp["frames"]
+        last = fr[-1]
+        solved = [x for x in fr if not x.get("refused")]
+        worst = lambda key: max((num(x.get(key)) or 0.0) for x in solved) if solved else None  # noqa: E731
+        gf_rms = num((stats.get(m) or {}).get("rms_error"))
+        rows.append([m, f(sp.get("radius")), sp.get("target_contacts"), f"{last['reference_contacts']} / {last['contacts']}",
+                     len(fr), "yes" if sp.get("all_finest") else "no", sum(1 for x in fr if x.get("refused")),
+                     f"{sum(1 for x in fr if not x.get('reference_converged'))} / {sum(1 for x in fr if not x.get('converged'))}",
+                     f(worst("displacement_error_fro")), f(worst("force_error")), f(2 * gf_rms if gf_rms else None)])
+    if rows:
+        d.add("A rigid sphere pressed in at the poke point (`--sphere-contacts N`: depths grown on the dense GFs until N "
+              "vertices touch, replayed on the compressed ones; frictionless active set of `gf-simulate`, at most 60 "
+              "rounds a frame, no time budget). Finest: every compressed frame solved at the finest level, neither "
+              "refused nor degraded. Errors: the largest over the solved frames, relative Frobenius (displacements of "
+              "the free vertices) and relative (total force), beside twice the GF RMS error (issue 16's bound).", "",
+              table(["model", "radius (× diagonal)", "target contacts", "contacts at the last frame (dense / compressed)",
+                     "frames", "finest", "refused frames", "unconverged frames (dense / compressed)",
+                     "displacement error", "force error", "2 × GF RMS"], rows), "")
+        for m, r in runs:
+            sp = r.get("sphere") or {}
+            msgs = [x["refusal"] for x in sp.get("frames") or [] if x.get("refused")]
+            if msgs:
+                d.add(f"{m}: the compressed run refused {len(msgs)} frame(s); the first said: {msgs[0]}", "")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--paper", required=True)
@@ -330,6 +388,9 @@ def main():
         what = "Fig. 20-21" if m.startswith("dragon") else "Fig. 18-19"
         d.figure(f"fig18-{m}", f"{what}, {m}: hierarchical wavelet GF error against compression per constraint level")
         d.figure(f"fig19-{m}", f"{what}, {m}: hierarchical wavelet GF error against ε per constraint level")
+
+    # ---- contact patches (issue 16)
+    patches_section(d, paper, models, stats)
 
     # ---- pictures
     d.add("## Fig. 13 / 22: deformed models", "",
