@@ -1,7 +1,8 @@
 // Makefile.models end to end: the procedural part of `make -f Makefile.models paper` on the small
 // sphere (icosahedron2, L = 2, 162 vertices) into a scratch OUT, with a short eps sweep, small
-// pictures and one gf-hier threshold: the tables, figures (CSV, PNG, SVG), the poke picture and
-// RESULTS.md are written, the numbers in them are the model's, and a second make has nothing to do.
+// pictures, one gf-hier threshold and two contact patches: the tables, figures (CSV, PNG, SVG),
+// the poke picture and RESULTS.md are written, the numbers in them are the model's, and a second
+// make has nothing to do.
 #include <gtest/gtest.h>
 
 #include <chrono>
@@ -72,6 +73,7 @@ TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNo
       "PROCEDURAL=icosahedron2 SCAN_MODELS= FAMILIES= "
       "FIG17_MODELS=icosahedron2 'FIG17_EPSILONS=0 0.05 0.2' SWEEP_EPSILONS=0,0.01,0.05,0.2 "
       "TABLE3_BENCH= HIER=yes HIER_MODELS=icosahedron2 HIER_EPSILONS=0.05 HIER_SCHEMES=lifted-linear "
+      "PATCH_MODELS=icosahedron2 PATCH_SIZES=10,50 PATCH_SPHERE_CONTACTS=20 "
       "'PICTURE=+W320 +H180 +A0.3' ";
   const auto t0 = std::chrono::steady_clock::now();
   const auto r = run(make + "-j2 paper");
@@ -80,9 +82,9 @@ TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNo
   RecordProperty("seconds", std::to_string(seconds));
 
   const std::string p = out + "/paper/";
-  for (const std::string f :
-       {"table1.csv", "table2.csv", "table3.csv", "machine.json", "fig14-icosahedron2.csv", "fig15-icosahedron2.csv",
-        "fig17-icosahedron2.csv", "icosahedron2/sweep.csv", "icosahedron2/stats.json", "icosahedron2/poke.frames.h5"})
+  for (const std::string f : {"table1.csv", "table2.csv", "table3.csv", "machine.json", "fig14-icosahedron2.csv",
+                              "fig15-icosahedron2.csv", "fig17-icosahedron2.csv", "icosahedron2/sweep.csv",
+                              "icosahedron2/stats.json", "icosahedron2/poke.frames.h5", "icosahedron2/patches.json"})
     EXPECT_TRUE(file_exists(p + f)) << f;
   for (const std::string f :
        {"fig14-icosahedron2", "fig15-icosahedron2", "fig17-icosahedron2", "fig18-icosahedron2", "fig19-icosahedron2"}) {
@@ -127,8 +129,9 @@ TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNo
     EXPECT_NE(fig18.find(row), std::string::npos) << row << "\n" << fig18;
 
   const std::string results = read_text(out + "/RESULTS.md");
-  for (const char* s : {"## Table I", "## Table II", "## Table III", "## Fig. 14-15", "## Fig. 17", "## Machine",
-                        "icosahedron2", "Rabbit 2", "poke.png"})
+  for (const char* s :
+       {"## Table I", "## Table II", "## Table III", "## Fig. 14-15", "## Fig. 17", "## Machine", "icosahedron2",
+        "Rabbit 2", "poke.png", "## Contact patches", "| icosahedron2 | icosahedron2.sparse.h5 | normal | 50 |"})
     EXPECT_NE(results.find(s), std::string::npos) << s;
 
   // A second make does nothing: `make -q` answers 0 and `make -n` runs no command.
