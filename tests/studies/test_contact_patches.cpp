@@ -220,6 +220,29 @@ TEST(ContactPatches, ThresholdedErrorsVanishAtEpsilonZeroAndGrowWithEpsilon) {
   EXPECT_NE(json.find("\"sphere\": null"), std::string::npos) << json;
 }
 
+TEST(ContactPatches, ReportsTheRuntimesRefusalAndTheCond1BeyondIt) {
+  // ε = 0.5 drops so much that neighbouring columns coincide: C of 10 adjacent full constraints is
+  // (nearly) singular, which CapacitanceMatrix refuses above cond_1 = 1e12; the study still gives
+  // cond_1 from C itself, and an error where an LU can solve.
+  ContactPatchOptions o;
+  o.sizes = {10};
+  const ContactPatchStudy s = study_contact_patches(thresholded(0.5), dense(), o);
+  ASSERT_EQ(s.cases.size(), 2u);
+  const PatchCase& full = s.cases[0];
+  EXPECT_FALSE(full.normal_only);
+  EXPECT_FALSE(full.reference.refused) << full.reference.refusal;
+  EXPECT_TRUE(full.model.refused);
+  EXPECT_NE(full.model.refusal.find("singular"), std::string::npos) << full.model.refusal;
+  EXPECT_GT(full.model.cond_1, 1e12);
+  EXPECT_LT(full.reference.cond_1, 1e4);
+  EXPECT_LT(full.model.sigma_min, 1e-12 * full.model.sigma_max);
+  for (const PatchCase& c : s.cases) {
+    // The verdict is the runtime's limit applied to the same cond_1 (both from a LAPACK LU of C).
+    EXPECT_EQ(c.model.refused, !(c.model.cond_1 <= CapacitanceOptions{}.max_condition)) << c.model.cond_1;
+    EXPECT_EQ(std::isfinite(c.traction_error_fro), c.model.solved) << "an error exactly where a solve exists";
+  }
+}
+
 TEST(ContactPatches, RefusesAPatchLargerThanTheFreeVerticesAndAnotherMesh) {
   const auto op = dense();
   std::int64_t free = 0;
