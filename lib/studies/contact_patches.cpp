@@ -249,6 +249,7 @@ SphereContactRun sphere_run(std::shared_ptr<const GreensOperator> model,
     } catch (const Error& e) {
       fr.refused = true;
       fr.refusal = e.what();
+      sim.clear();  // the next frame starts from no contact, not from the set that was refused
     }
     run.all_finest = run.all_finest && !fr.refused && !fr.degraded;
     run.frames.push_back(fr);

@@ -109,7 +109,8 @@ def patches_section(d, paper, models, stats):
         return
     d.add("## Contact patches: conditioning and solution error on compressed GFs", "",
           "`gf-stats MODEL --contact-patches --against DENSE` (lib/gf/studies/contact_patches.h): patches of s adjacent "
-          "free vertices (breadth first over the mesh's edges from the poke point), each constrained whole (full, "
+          "free vertices (breadth first over the mesh's edges from the seed vertex: the poke point, or Makefile.models' "
+          "NAME_PATCH_SEED), each constrained whole (full, "
           "m = 3s) and along its vertex normals only (normal, m = s, as contact), pushed 10⁻³ × the diagonal along "
           "their mean normal. cond₁(C) = ‖C‖₁‖C⁻¹‖₁ of the capacitance matrix from a LU of C itself, on the dense "
           "and on the compressed GFs; the runtime refuses C above cond₁ = 1e12 (the row then shows the unguarded LU "
@@ -123,11 +124,11 @@ def patches_section(d, paper, models, stats):
             cd, cc = num(c["reference"].get("cond_1")), num(c["model"].get("cond_1"))
             ratio = cc / cd if cd and cc is not None else None
             refused = "refused" if c["model"].get("refused") else "no"
-            rows.append([m, os.path.basename(r.get("model") or ""), c["kind"], c["vertices"],
+            rows.append([m, r.get("seed_vertex"), os.path.basename(r.get("model") or ""), c["kind"], c["vertices"],
                          f(cd) if cd is not None else "singular", f(cc) if cc is not None else "singular",
                          f(ratio, unit="x"), refused, f(c.get("traction_error_fro")), f(c.get("displacement_error_fro")),
                          f(c.get("force_error")), f(gf_rms)])
-    d.add(table(["model", "compressed GFs", "constraints", "s", "cond₁ dense", "cond₁ compressed", "ratio",
+    d.add(table(["model", "seed", "compressed GFs", "constraints", "s", "cond₁ dense", "cond₁ compressed", "ratio",
                  "runtime refuses", "traction error", "displacement error", "force error", "GF RMS"], rows), "")
     rows = []
     for m, r in runs:
@@ -144,7 +145,7 @@ def patches_section(d, paper, models, stats):
                      f"{sum(1 for x in fr if not x.get('reference_converged'))} / {sum(1 for x in fr if not x.get('converged'))}",
                      f(worst("displacement_error_fro")), f(worst("force_error")), f(2 * gf_rms if gf_rms else None)])
     if rows:
-        d.add("A rigid sphere pressed in at the poke point (`--sphere-contacts N`: depths grown on the dense GFs until N "
+        d.add("A rigid sphere pressed in at the seed vertex (`--sphere-contacts N`: depths grown on the dense GFs until N "
               "vertices touch, replayed on the compressed ones; frictionless active set of `gf-simulate`, at most 60 "
               "rounds a frame, no time budget). Finest: every compressed frame solved at the finest level, neither "
               "refused nor degraded. Errors: the largest over the solved frames, relative Frobenius (displacements of "

@@ -131,7 +131,7 @@ TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNo
   const std::string results = read_text(out + "/RESULTS.md");
   for (const char* s :
        {"## Table I", "## Table II", "## Table III", "## Fig. 14-15", "## Fig. 17", "## Machine", "icosahedron2",
-        "Rabbit 2", "poke.png", "## Contact patches", "| icosahedron2 | icosahedron2.sparse.h5 | normal | 50 |"})
+        "Rabbit 2", "poke.png", "## Contact patches", "icosahedron2.sparse.h5 | normal | 50 |"})
     EXPECT_NE(results.find(s), std::string::npos) << s;
 
   // A second make does nothing: `make -q` answers 0 and `make -n` runs no command.

@@ -37,7 +37,8 @@
 // diagonal, each frame scales the depth by 1.1 x the ratio of contact vertices still needed (between
 // 1.1x and 1.6x: steps small enough for the warm-started active set) until at least
 // `sphere_contacts` vertices touch, for at most `sphere_max_frames` frames and no deeper than the
-// radius; the model replays the same depths. Per frame: the contacts and active-set rounds of each,
+// radius; the model replays the same depths (after a refused frame from no contact, so that each
+// frame's verdict is its own). Per frame: the contacts and active-set rounds of each,
 // whether the model's solve was refused, degraded or left unconverged, and the relative errors
 // (as above) of its displacements at the free vertices and of its total force against the reference.
 //
