@@ -140,9 +140,9 @@ def patches_section(d, paper, models, stats):
         solved = [x for x in fr if not x.get("refused")]
         worst = lambda key: max((num(x.get(key)) or 0.0) for x in solved) if solved else None  # noqa: E731
         gf_rms = num((stats.get(m) or {}).get("rms_error"))
-        rows.append([m, f(sp.get("radius")), sp.get("target_contacts"), f"{last['reference_contacts']} / {last['contacts']}",
+        rows.append([m, f(sp.get("radius")), sp.get("target_contacts"), f"{last['reference_contacts']} / {'refused' if last.get('refused') else last['contacts']}",
                      len(fr), "yes" if sp.get("all_finest") else "no", sum(1 for x in fr if x.get("refused")),
-                     f"{sum(1 for x in fr if not x.get('reference_converged'))} / {sum(1 for x in fr if not x.get('converged'))}",
+                     f"{sum(1 for x in fr if not x.get('reference_converged'))} / {sum(1 for x in fr if not x.get('converged') and not x.get('refused'))}",
                      f(worst("displacement_error_fro")), f(worst("force_error")), f(2 * gf_rms if gf_rms else None)])
     if rows:
         d.add("A rigid sphere pressed in at the seed vertex (`--sphere-contacts N`: depths grown on the dense GFs until N "
@@ -151,7 +151,7 @@ def patches_section(d, paper, models, stats):
               "refused nor degraded. Errors: the largest over the solved frames, relative Frobenius (displacements of "
               "the free vertices) and relative (total force), beside twice the GF RMS error (issue 16's bound).", "",
               table(["model", "radius (× diagonal)", "target contacts", "contacts at the last frame (dense / compressed)",
-                     "frames", "finest", "refused frames", "unconverged frames (dense / compressed)",
+                     "frames", "finest", "refused frames", "unconverged frames (dense / compressed, of those solved)",
                      "displacement error", "force error", "2 × GF RMS"], rows), "")
         for m, r in runs:
             sp = r.get("sphere") or {}
