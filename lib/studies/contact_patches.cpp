@@ -14,6 +14,7 @@
 #include "gf/runtime/capacitance_matrix.h"
 #include "gf/runtime/contact_solver.h"
 #include "gf/runtime/simulator.h"
+#include "gf/runtime/solution_error.h"
 
 namespace gf {
 
@@ -108,6 +109,9 @@ PatchSolution solve_patch(const GreensOperator& op, const std::vector<Constraint
   try {
     cap.refactor(set);
     g = cap.solve(rhs);
+    SolutionErrorModel error_model(op);
+    out.figures.predicted_error = error_model.estimate(cap, g).force;
+    out.figures.inaccurate = error_model.active() && out.figures.predicted_error > 3 * op.threshold_rms_error();
   } catch (const Error& e) {
     out.figures.refused = true;
     out.figures.refusal = e.what();
@@ -241,6 +245,8 @@ SphereContactRun sphere_run(std::shared_ptr<const GreensOperator> model,
       fr.rounds = r.contact_iterations;
       fr.converged = r.contact_converged;
       fr.degraded = r.degraded || r.ill_conditioned;
+      fr.predicted_error = r.predicted_error;
+      fr.inaccurate = r.inaccurate;
       fr.displacement_error_fro =
           relative_fro(free_rows(*model, sim.displacements()), free_rows(*reference, ref.displacements()));
       fr.displacement_error_max =
@@ -278,6 +284,8 @@ std::string on_model_json(const PatchOnModel& m) {
       .add("refused", m.refused)
       .add_raw("refusal", m.refused ? h5::json_quote(m.refusal) : "null")
       .add("solved", m.solved)
+      .add_raw("predicted_error", json_num(m.predicted_error))
+      .add("inaccurate", m.inaccurate)
       .add_raw("force", m.solved ? fmt::format("[{}, {}, {}]", json_num(m.force.x()), json_num(m.force.y()),
                                                json_num(m.force.z()))
                                  : "null")
@@ -433,6 +441,8 @@ std::string contact_patches_json(const ContactPatchStudy& s) {
                                       .add("refused", f.refused)
                                       .add_raw("refusal", f.refused ? h5::json_quote(f.refusal) : "null")
                                       .add("degraded", f.degraded)
+                                      .add_raw("predicted_error", json_num(f.predicted_error))
+                                      .add("inaccurate", f.inaccurate)
                                       .add_raw("displacement_error_fro", json_num(f.displacement_error_fro))
                                       .add_raw("displacement_error_max", json_num(f.displacement_error_max))
                                       .add_raw("force_error", json_num(f.force_error))

@@ -75,6 +75,10 @@ struct PatchOnModel {
   std::string refusal;                                      // its message
   bool solved = false;                                      // a finite solution exists (runtime or LU)
   Eigen::Vector3d force = Eigen::Vector3d::Zero();          // physical (pressure x length²)
+  // The runtime's error model where it accepted the set (gf/runtime/solution_error.h): the predicted
+  // relative force error, and whether it is above 3x the GFs' RMS error (0 / false on exact GFs).
+  double predicted_error = 0;
+  bool inaccurate = false;
 };
 
 struct PatchCase {
@@ -97,7 +101,9 @@ struct SphereFrame {
   bool converged = false, reference_converged = false;
   bool refused = false;  // the model's solve threw (the message in `refusal`)
   std::string refusal;
-  bool degraded = false;  // solved below the finest level, or moved coarser as ill-conditioned
+  bool degraded = false;       // solved below the finest level, or moved coarser as ill-conditioned
+  double predicted_error = 0;  // the solve's SolveReport::predicted_error and inaccurate
+  bool inaccurate = false;
   double displacement_error_fro = std::numeric_limits<double>::quiet_NaN();
   double displacement_error_max = std::numeric_limits<double>::quiet_NaN();
   double force_error = std::numeric_limits<double>::quiet_NaN();
