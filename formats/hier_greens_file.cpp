@@ -49,6 +49,10 @@ void write_hier_greens_file(const std::string& path, const HierGreensFile& h, h5
   w.attr("/hierarchy", "storage", std::string(storage_name(h)));
   w.attr("/hierarchy", "epsilon", h.epsilon);
   w.attr("/hierarchy", "quantize_bits", static_cast<std::int64_t>(h.quantize_bits));
+  if (h.selection != Selection::paper) {  // absent: paper (the files written before it stay the same)
+    w.attr("/hierarchy", "selection", std::string(to_string(h.selection)));
+    w.attr("/hierarchy", "rms_target", h.rms_target);
+  }
   for (const HierLevel& lev : h.levels) {
     const std::string g = level_group(lev.level);
     w.create_group(g);
@@ -106,6 +110,15 @@ HierGreensFile read_hier_greens(const h5::Reader& r) {
   if (!(h.epsilon >= 0) || !std::isfinite(h.epsilon))
     throw Error(fmt::format("{}: /hierarchy epsilon is {}", path, h.epsilon));
   h.quantize_bits = static_cast<int>(r.attr_int("/hierarchy", "quantize_bits"));
+  if (r.has_attr("/hierarchy", "selection")) {
+    const std::string sel = r.attr_string("/hierarchy", "selection");
+    if (sel != "paper" && sel != "budget")
+      throw Error(fmt::format("{}: /hierarchy selection '{}' (paper or budget)", path, sel));
+    h.selection = sel == "paper" ? Selection::paper : Selection::budget;
+    h.rms_target = r.attr_double("/hierarchy", "rms_target");
+    if (!(h.rms_target >= 0 && h.rms_target < 1))
+      throw Error(fmt::format("{}: /hierarchy rms_target {} is not in [0, 1)", path, h.rms_target));
+  }
   const bool known_bits = h.quantize_bits == 0 || h.quantize_bits == 8 || h.quantize_bits == 16;
   const char* expected = h.dense ? "dense-float64" : known_bits ? sparse_storage_name(h.quantize_bits) : "";
   if (!known_bits || storage != expected || (h.dense && h.quantize_bits != 0))
@@ -140,9 +153,15 @@ HierGreensFile read_hier_greens(const h5::Reader& r) {
     } else {
       lev.sparse.scheme = h.scheme;
       lev.sparse.epsilon = r.attr_double(g, "epsilon");
-      if (lev.sparse.epsilon != h.epsilon)
+      if (h.selection == Selection::paper && lev.sparse.epsilon != h.epsilon)
         throw Error(fmt::format("{}: {} epsilon {} is not /hierarchy's {}", path, g, lev.sparse.epsilon, h.epsilon));
+      if (!(lev.sparse.epsilon >= 0) || !std::isfinite(lev.sparse.epsilon))
+        throw Error(fmt::format("{}: {} epsilon is {}", path, g, lev.sparse.epsilon));
       read_sparse_block_group(r, g, SparseBlockShape{n, nf, c, L}, h.quantize_bits, lev.sparse, lev.quantized);
+      if (lev.sparse.selection != h.selection || lev.sparse.rms_target != h.rms_target)
+        throw Error(fmt::format("{}: {} selection {} (R {}) is not /hierarchy's {} (R {})", path, g,
+                                to_string(lev.sparse.selection), lev.sparse.rms_target, to_string(h.selection),
+                                h.rms_target));
       lev.counts = count_figures(W, lev.sparse, std::vector<bool>(static_cast<std::size_t>(c), true));
     }
   }

@@ -48,11 +48,13 @@ struct HierGreensFile {
   WaveletScheme scheme = WaveletScheme::lifted_linear;  // W (rows)
   LiftingIntegrals integrals = LiftingIntegrals::refinable;
   HierarchicalFilter filter = HierarchicalFilter::linear;  // H_l (columns)
-  bool dense = false;             // storage: dense float64 Ξ[l] instead of thresholded W Ξ[l]
-  double epsilon = 0;             // sparse storage
-  int quantize_bits = 0;          // sparse storage: 0 (float32 blocks), 8 or 16
-  int top_level = 0;              // the finest level stored (L for a finest input)
-  std::vector<HierLevel> levels;  // levels[l] for l = 0..top_level
+  bool dense = false;  // storage: dense float64 Ξ[l] instead of thresholded W Ξ[l]
+  double epsilon = 0;  // sparse storage, paper selection: ε (budget: 0; each level holds its own cut)
+  Selection selection = Selection::paper;  // sparse storage
+  double rms_target = 0;                   // sparse storage, budget selection: R of every level
+  int quantize_bits = 0;                   // sparse storage: 0 (float32 blocks), 8 or 16
+  int top_level = 0;                       // the finest level stored (L for a finest input)
+  std::vector<HierLevel> levels;           // levels[l] for l = 0..top_level
 
   const HierLevel& at(int l) const;  // throws gf::Error naming the range for a level not stored
 };

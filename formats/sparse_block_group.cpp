@@ -131,6 +131,10 @@ void write_sparse_block_group(h5::Writer& w, const std::string& group, const Spa
   const SparseBlockColumns all = merge_domains(sparse.free, sparse.fixed);
   w.attr(group, "epsilon", sparse.epsilon);
   w.attr(group, "level_epsilons", level_epsilons(levels, sparse.epsilon));
+  if (sparse.selection != Selection::paper) {  // the paper's files stay as they were: no attribute means paper
+    w.attr(group, "selection", std::string(to_string(sparse.selection)));
+    w.attr(group, "rms_target", sparse.rms_target);
+  }
   if (storage == StorageAttributes::in_group) {
     w.attr(group, "storage", std::string(sparse_storage_name(quantize_bits)));
     w.attr(group, "quantize_bits", static_cast<std::int64_t>(quantize_bits));
@@ -165,6 +169,17 @@ void read_sparse_block_group(const h5::Reader& r, const std::string& group, cons
       throw Error(fmt::format("{}: {} {} must have {} entries", path, group, name, shape.levels + 1));
     return v;
   };
+  sparse.selection = Selection::paper;
+  sparse.rms_target = 0;
+  if (r.has_attr(group, "selection")) {
+    const std::string sel = r.attr_string(group, "selection");
+    if (sel != "paper" && sel != "budget")
+      throw Error(fmt::format("{}: {} selection '{}' (paper or budget)", path, group, sel));
+    sparse.selection = sel == "paper" ? Selection::paper : Selection::budget;
+    sparse.rms_target = r.attr_double(group, "rms_target");
+    if (!(sparse.rms_target >= 0 && sparse.rms_target < 1))
+      throw Error(fmt::format("{}: {} rms_target {} is not in [0, 1)", path, group, sparse.rms_target));
+  }
   sparse.free_stats.kept = stat("kept_free_per_level");
   sparse.free_stats.total = stat("total_free_per_level");
   sparse.fixed_stats.kept = stat("kept_fixed_per_level");

@@ -30,7 +30,8 @@ struct SparseBlockShape {
   int levels = 0;
 };
 
-// Writes `sparse` (its ε, per-level stats and kept blocks) into the existing group `group`, with the
+// Writes `sparse` (its ε, per-level stats and kept blocks; for a selection other than paper also its
+// `selection` and `rms_target`) into the existing group `group`, with the
 // kept / dense figures `counts`. With quantize_bits 8 or 16, the integers of `quantized` are
 // stored instead of the float32 blocks (shuffle + deflate). `levels` = L.
 void write_sparse_block_group(h5::Writer& w, const std::string& group, const SparseGreens& sparse, int quantize_bits,
@@ -39,10 +40,12 @@ void write_sparse_block_group(h5::Writer& w, const std::string& group, const Spa
 
 // Reads the per-level stats and the blocks of `group` into `sparse` (free and fixed domains),
 // and with quantize_bits 8 or 16 the integers into `quantized` and their dequantized values into
-// `sparse`. The caller reads and checks ε and the storage first (they differ between the kinds);
+// `sparse`; the `selection` and `rms_target` attributes into sparse.selection / rms_target (absent:
+// paper, 0). The caller reads and checks ε and the storage first (they differ between the kinds);
 // sparse.epsilon and sparse.scheme are left as they are. Throws gf::Error naming the file and
 // group for stats of the wrong length, column pointers that do not start at 0 or decrease, rows
-// out of range or not ascending, values not finite, integers beyond ±qmax and negative scales.
+// out of range or not ascending, values not finite, integers beyond ±qmax, negative scales, an unknown
+// selection and an rms_target outside [0, 1).
 void read_sparse_block_group(const h5::Reader& r, const std::string& group, const SparseBlockShape& shape,
                              int quantize_bits, SparseGreens& sparse, QuantizedGreens& quantized);
 

@@ -5,6 +5,7 @@
 #include <fmt/core.h>
 
 #include "gf/core/error.h"
+#include "gf/wavelets/coefficient_selection.h"
 #include "gf/wavelets/wavelet_greens.h"
 
 namespace gf {
@@ -33,7 +34,11 @@ formats::SparseGreensFile threshold_wavelet_model(const formats::WaveletGreensFi
   s.scheme = wavelet.scheme;
   s.integrals = wavelet.integrals;
   const DomainWavelets W = formats::domain_wavelets(wavelet);
-  s.sparse = threshold_greens(W, wavelet.greens.xi, wavelet.reference_max, options.epsilon);
+  s.sparse = options.selection == Selection::budget
+                 ? select_budget(W, wavelet.greens.xi, wavelet.reference_max,
+                                 free_columns(wavelet.greens.column_vertices, *wavelet.greens.mesh.support),
+                                 BudgetOptions{.rms_target = options.rms_target})
+                 : threshold_greens(W, wavelet.greens.xi, wavelet.reference_max, options.epsilon);
   s.quantize_bits = bits;
   if (bits) {
     s.quantized = quantize_greens(s.sparse, bits);

@@ -7,6 +7,7 @@
 #include <fmt/core.h>
 
 #include "gf/core/error.h"
+#include "gf/wavelets/coefficient_selection.h"
 
 namespace gf {
 
@@ -62,7 +63,10 @@ void fill_levels(formats::HierGreensFile& h, Eigen::MatrixXd cur, const formats:
       // The rule of gf-threshold (docs/algorithms.md §7): reference maxima of the untransformed Ξ[l].
       const Eigen::MatrixXd ref = domain_reference_maxima(cur, g.num_free);
       W.forward(cur);
-      lev.sparse = threshold_greens(W, cur, ref, h.epsilon);
+      lev.sparse = h.selection == Selection::budget
+                       ? select_budget(W, cur, ref, std::vector<bool>(lev.column_vertices.size(), true),
+                                       BudgetOptions{.rms_target = h.rms_target})
+                       : threshold_greens(W, cur, ref, h.epsilon);
       if (h.quantize_bits) {
         lev.quantized = quantize_greens(lev.sparse, h.quantize_bits);
         dequantize_greens(lev.quantized, lev.sparse);
@@ -77,8 +81,10 @@ void fill_levels(formats::HierGreensFile& h, Eigen::MatrixXd cur, const formats:
 formats::HierGreensFile build_hierarchical_model(formats::GreensFile g, const std::string& name,
                                                  const HierarchicalModelOptions& options) {
   const bool dense = options.dense;
-  if (!dense && (!(options.epsilon >= 0) || !std::isfinite(options.epsilon)))
+  const bool budget = !dense && options.selection == Selection::budget;
+  if (!dense && !budget && (!(options.epsilon >= 0) || !std::isfinite(options.epsilon)))
     throw UsageError(fmt::format("--epsilon must be a finite number >= 0, not {}", options.epsilon));
+  if (budget) check_rms_target(options.rms_target);
   if (!dense && options.quantize_bits != 0 && options.quantize_bits != 8 && options.quantize_bits != 16)
     throw UsageError(fmt::format("--quantize must be 8 or 16, not {}", options.quantize_bits));
   if (!g.mesh.support) throw Error(fmt::format("{}: no support", name));
@@ -88,7 +94,9 @@ formats::HierGreensFile build_hierarchical_model(formats::GreensFile g, const st
   h.integrals = LiftingIntegrals::refinable;
   h.filter = filter;
   h.dense = dense;
-  h.epsilon = dense ? 0.0 : options.epsilon;
+  h.epsilon = dense || budget ? 0.0 : options.epsilon;
+  h.selection = budget ? Selection::budget : Selection::paper;
+  h.rms_target = budget ? options.rms_target : 0.0;
   h.quantize_bits = dense ? 0 : options.quantize_bits;
   const int L = g.mesh.mesh.levels;
   h.top_level = g.level < 0 ? L : g.level;

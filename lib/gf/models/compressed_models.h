@@ -14,6 +14,7 @@
 #include "formats/sparse_greens_file.h"
 #include "formats/wavelet_greens_file.h"
 #include "gf/wavelets/surface_wavelets.h"
+#include "gf/wavelets/wavelet_threshold.h"
 
 namespace gf {
 
@@ -29,15 +30,20 @@ struct WaveletModelOptions {
 formats::WaveletGreensFile wavelet_transform_model(formats::GreensFile dense, const WaveletModelOptions& options);
 
 struct SparseModelOptions {
-  double epsilon = 0;     // ε >= 0 of the finest level; row level l uses 2^(l-L) ε (docs/algorithms.md §7)
+  // paper: the per-level ε rule of eq. 31-33 at `epsilon`; budget: the RMS budget at `rms_target`
+  // (gf/wavelets/coefficient_selection.h), `epsilon` unused.
+  Selection selection = Selection::paper;
+  double epsilon = 0;     // paper: ε >= 0 of the finest level; row level l uses 2^(l-L) ε (docs/algorithms.md §7)
+  double rms_target = 0;  // budget: R in [0, 1), the free-free RMS error of eq. 70
   int quantize_bits = 0;  // 0: float32 blocks; 8 or 16: integers with a per-column scale (paper §4.6)
 };
 
-// The block threshold of every column of Ξ~ per domain (threshold_greens, eq. 31-33) and, with
+// The block threshold of every column of Ξ~ per domain (threshold_greens, eq. 31-33; or the budget,
+// select_budget, which reconstructs the free-free block to check its RMS) and, with
 // quantize_bits 8 or 16, the quantized kept blocks (the file's `sparse` then holds their
 // dequantized values); with the kept / dense block counts of the free columns (eq. 72). The
 // result has no xi and no responses; its body force stays B~ = W B, in float64. Throws
-// gf::UsageError for quantize_bits not 0, 8 or 16 and for ε < 0 or not finite.
+// gf::UsageError for quantize_bits not 0, 8 or 16, for ε < 0 or not finite and for R outside [0, 1).
 formats::SparseGreensFile threshold_wavelet_model(const formats::WaveletGreensFile& wavelet,
                                                   const SparseModelOptions& options);
 

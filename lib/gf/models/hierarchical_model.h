@@ -26,18 +26,21 @@ struct HierarchicalModelOptions {
   // H_l. Unset: the filter of a gf-precompute --level input (its basis is already that filter's),
   // linear for a finest-level input.
   std::optional<HierarchicalFilter> filter;
-  bool dense = false;     // store every Ξ[l] untransformed in float64; epsilon and quantize_bits unused
-  double epsilon = 0;     // sparse storage: ε >= 0 of every level (finest rows ε, each coarser row level half)
+  bool dense = false;  // store every Ξ[l] untransformed in float64; epsilon and quantize_bits unused
+  Selection selection = Selection::paper;  // sparse storage: the rule of every level (as gf-threshold's)
+  double epsilon = 0;     // sparse storage, paper: ε >= 0 of every level (finest rows ε, each coarser row level half)
+  double rms_target = 0;  // sparse storage, budget: R in [0, 1) of every level's free-free block
   int quantize_bits = 0;  // sparse storage: 0 (float32 blocks), 8 or 16
 };
 
 // The whole hierarchy, levels 0..top, from the dense GFs `dense` (a gf-greens model: the finest
 // level's free columns, top = L, or a gf-precompute --level l file's Ξ[l], top = l; see
 // free_level_columns). Sparse storage thresholds W Ξ[l] against the reference maxima of the
-// untransformed Ξ[l] (the rule of gf-threshold). The result's body force is B~ = W B (float64) in
+// untransformed Ξ[l] (the rule of gf-threshold), or with the budget selection reaches RMS R on each
+// level's free rows, checked against that level's Ξ[l]. The result's body force is B~ = W B (float64) in
 // both storages. `name` names the input in messages.
-// Throws gf::UsageError, for sparse storage, for ε < 0 or not finite and for quantize_bits not 0,
-// 8 or 16; gf::Error for a model without support, for a level input whose filter is not
+// Throws gf::UsageError, for sparse storage, for ε < 0 or not finite, R outside [0, 1) and for
+// quantize_bits not 0, 8 or 16; gf::Error for a model without support, for a level input whose filter is not
 // options.filter (the two bases would mix), and as free_level_columns does.
 formats::HierGreensFile build_hierarchical_model(formats::GreensFile dense, const std::string& name,
                                                  const HierarchicalModelOptions& options);

@@ -56,7 +56,11 @@ Eigen::MatrixXd domain_reference_maxima(const Eigen::Ref<const Eigen::MatrixXd>&
 // i.e. free row block r is domain row r, fixed row block r is domain row num_free + r).
 struct SparseGreens {
   WaveletScheme scheme = WaveletScheme::lifted_linear;
+  Selection selection = Selection::paper;
+  // paper: ε of eq. 31-33; budget: the weighted cut t the budget found (coefficient_selection.h),
+  // dimensionless like ε (a finest-level detail has a synthesis norm near 1).
   double epsilon = 0;
+  double rms_target = 0;  // budget: the free-free RMS target R of eq. 70 (0 for paper)
   SparseBlockColumns free, fixed;
   ThresholdStats free_stats, fixed_stats;  // kept / examined per level, over all block columns
 };
@@ -107,9 +111,11 @@ GreensFigures compare_with_dense(const DomainWavelets& W, const SparseGreens& S,
 // The sweep of Fig. 14-15: for each scheme, transform once, then threshold at each ε and compare.
 struct SweepRow {
   WaveletScheme scheme;
-  double epsilon;
+  double epsilon;  // paper: ε; budget: the cut t found for rms_target
   GreensFigures figures;
   std::int64_t stored_bytes_float32 = 0;  // kept blocks as float32 plus int32 rows and int64 column pointers
+  Selection selection = Selection::paper;
+  double rms_target = 0;  // budget: R
 };
 std::vector<SweepRow> sweep_thresholds(const MultiresMesh& mesh, const Support& support,
                                        const Eigen::Ref<const Eigen::MatrixXd>& xi,

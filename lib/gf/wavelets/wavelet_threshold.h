@@ -10,6 +10,7 @@
 // wavelet basis happens to scale the coarse coefficients. With ε = 0 every block is kept.
 #pragma once
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -17,6 +18,13 @@
 #include "gf/wavelets/surface_wavelets.h"
 
 namespace gf {
+
+// Which rule chooses the kept blocks (docs/algorithms.md §7): `paper`, the per-column, per-level ε of
+// eq. 31-33 below (level 0 always kept); `budget`, the RMS error budget of
+// gf/wavelets/coefficient_selection.h (synthesis-weighted, every level, its cut found by reconstruction).
+enum class Selection { paper, budget };
+const char* to_string(Selection s);                     // "paper" | "budget"
+Selection selection_from_string(const std::string& s);  // throws UsageError naming the choices
 
 // CSC-like sparse matrix of 3x3 float32 blocks, as stored in files: column j's blocks are
 // k = col_ptr[j] .. col_ptr[j+1]-1, at block row row[k] (ascending within a column), entries
