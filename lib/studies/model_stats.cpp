@@ -16,6 +16,7 @@
 #include "gf/core/support_sensitivity.h"
 #include "gf/models/compressed_models.h"
 #include "gf/models/hierarchical_model.h"
+#include "gf/wavelets/coefficient_selection.h"
 
 namespace gf {
 
@@ -94,6 +95,8 @@ void set_sparse_stats(ModelStats& s, const h5::Reader& r, const std::string& aga
   s.scheme = to_string(sp.scheme);
   s.sparse = true;
   s.epsilon = sp.sparse.epsilon;
+  s.selection = to_string(sp.sparse.selection);
+  s.rms_target = sp.sparse.rms_target;
   s.quantize_bits = sp.quantize_bits;
   s.nnz = sp.sparse.free.nnz() + sp.sparse.fixed.nnz();
   s.figures = sp.counts;
@@ -114,6 +117,8 @@ void set_hierarchy_stats(ModelStats& s, const h5::Reader& r, const std::string& 
   set_greens_stats(s, h.greens);
   s.scheme = to_string(h.scheme);
   s.epsilon = h.epsilon;
+  s.selection = to_string(h.selection);
+  s.rms_target = h.rms_target;
   s.quantize_bits = h.quantize_bits;
   s.hier_filter = to_string(h.filter);
   s.hier_storage = h.dense           ? "dense-float64"
@@ -179,6 +184,13 @@ std::vector<SweepRow> sweep_greens_file(const h5::Reader& r, const std::vector<W
   r.require_format(formats::greens_format, formats::greens_format_version);  // gf-greens only, as gf-stats --sweep says
   const formats::GreensFile g = read_dense_greens(r, "gf-stats --sweep");
   return sweep_thresholds(g.mesh.mesh, *g.mesh.support, g.xi, g.column_vertices, schemes, epsilons);
+}
+
+std::vector<SweepRow> sweep_greens_file(const h5::Reader& r, const std::vector<WaveletScheme>& schemes,
+                                        const std::vector<double>& epsilons, const std::vector<double>& rms_targets) {
+  r.require_format(formats::greens_format, formats::greens_format_version);
+  const formats::GreensFile g = read_dense_greens(r, "gf-stats --sweep");
+  return sweep_selections(g.mesh.mesh, *g.mesh.support, g.xi, g.column_vertices, schemes, epsilons, rms_targets);
 }
 
 namespace {
@@ -255,7 +267,9 @@ std::string stats_text(const ModelStats& s) {
   if (s.sparse) {
     const BlockFigures& ff = s.figures.free_free;
     const BlockFigures& fx = s.figures.fixed_rows;
-    t += fmt::format("threshold: epsilon {}, storage {}\n", s.epsilon,
+    t += fmt::format("threshold: {}, storage {}\n",
+                     s.selection == "budget" ? fmt::format("budget, RMS target {} (cut {})", s.rms_target, s.epsilon)
+                                             : fmt::format("epsilon {}", s.epsilon),
                      s.quantize_bits ? fmt::format("quantized to {} bits", s.quantize_bits) : std::string("float32"));
     t += fmt::format("kept blocks: {} in all (free and fixed rows of every column)\n", s.nnz);
     t += fmt::format("free-free block: {} of {} blocks kept, compression {}\n", ff.kept_blocks, ff.dense_blocks,
@@ -284,7 +298,9 @@ std::string stats_text(const ModelStats& s) {
     const bool e = s.figures.has_errors;
     t += fmt::format("hierarchy: levels 0..{}, filter {}, storage {}{}\n", s.hier_levels.back().level, s.hier_filter,
                      s.hier_storage,
-                     s.hier_storage == "dense-float64" ? std::string() : fmt::format(", epsilon {}", s.epsilon));
+                     s.hier_storage == "dense-float64" ? std::string()
+                     : s.selection == "budget"         ? fmt::format(", budget, RMS target {} per level", s.rms_target)
+                                                       : fmt::format(", epsilon {}", s.epsilon));
     t += fmt::format("{:>5} {:>8} {:>12} {:>12} {:>12} {:>11}", "level", "columns", "sum int phi", "free kept",
                      "free dense", "compression");
     if (e) t += fmt::format(" {:>11} {:>11} {:>11}", "RMS error", "MAX error", "fixed RMS");
@@ -318,6 +334,7 @@ std::string stats_json(const ModelStats& s) {
   if (s.sparse) {
     const bool e = s.figures.has_errors;
     j.add("epsilon", s.epsilon).add("quantize_bits", static_cast<std::int64_t>(s.quantize_bits)).add("nnz", s.nnz);
+    j.add("selection", s.selection).add_raw("rms_target", s.selection == "budget" ? json_num(s.rms_target) : "null");
     add_block_fields(j, s.figures.free_free, e).add_raw("fixed_rows", block_json(s.figures.fixed_rows, e));
     j.add_raw("against", s.against.empty() ? "null" : h5::json_quote(s.against)).add("against_bytes", s.against_bytes);
   } else {
@@ -340,6 +357,8 @@ std::string stats_json(const ModelStats& s) {
                                .add("filter", s.hier_filter)
                                .add("storage", s.hier_storage)
                                .add_raw("epsilon", s.hier_storage == "dense-float64" ? "null" : json_num(s.epsilon))
+                               .add("selection", s.selection)
+                               .add_raw("rms_target", s.selection == "budget" ? json_num(s.rms_target) : "null")
                                .add_raw("against", s.against.empty() ? "null" : h5::json_quote(s.against))
                                .add_raw("levels", levels + "]")
                                .str());
@@ -350,14 +369,15 @@ std::string stats_json(const ModelStats& s) {
 std::string sweep_csv(const std::vector<SweepRow>& rows) {
   std::string t =
       "scheme,epsilon,kept_blocks,dense_blocks,compression,rms_error,max_error,fixed_kept_blocks,fixed_dense_blocks,"
-      "fixed_rms_error,fixed_max_error,stored_bytes_float32\n";
+      "fixed_rms_error,fixed_max_error,stored_bytes_float32,selection,rms_target\n";
   for (const SweepRow& r : rows) {
     const BlockFigures& f = r.figures.free_free;
     const BlockFigures& x = r.figures.fixed_rows;
-    t += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{}\n", to_string(r.scheme), r.epsilon, f.kept_blocks,
+    t += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", to_string(r.scheme), r.epsilon, f.kept_blocks,
                      f.dense_blocks, json_num(f.compression()), json_num(f.rms_error), json_num(f.max_error),
                      x.kept_blocks, x.dense_blocks, json_num(x.rms_error), json_num(x.max_error),
-                     r.stored_bytes_float32);
+                     r.stored_bytes_float32, to_string(r.selection),
+                     r.selection == Selection::budget ? fmt::format("{}", r.rms_target) : std::string());
   }
   return t;
 }
@@ -367,18 +387,21 @@ std::string sweep_json(const std::vector<SweepRow>& rows) {
   for (std::size_t i = 0; i < rows.size(); ++i) {
     const SweepRow& r = rows[i];
     const BlockFigures& f = r.figures.free_free;
-    t += (i ? ",\n " : "") + h5::JsonObject()
-                                 .add("scheme", to_string(r.scheme))
-                                 .add("epsilon", r.epsilon)
-                                 .add("rms_error", f.rms_error)
-                                 .add("max_error", f.max_error)
-                                 .add("compression", f.compression())
-                                 .add("kept_blocks", f.kept_blocks)
-                                 .add("dense_blocks", f.dense_blocks)
-                                 .add_raw("kept_per_level", json_ints(f.kept_per_level))
-                                 .add_raw("fixed_rows", block_json(r.figures.fixed_rows, true))
-                                 .add("stored_bytes_float32", r.stored_bytes_float32)
-                                 .str();
+    t += (i ? ",\n " : "") +
+         h5::JsonObject()
+             .add("scheme", to_string(r.scheme))
+             .add("selection", to_string(r.selection))
+             .add("epsilon", r.epsilon)
+             .add_raw("rms_target", r.selection == Selection::budget ? json_num(r.rms_target) : "null")
+             .add("rms_error", f.rms_error)
+             .add("max_error", f.max_error)
+             .add("compression", f.compression())
+             .add("kept_blocks", f.kept_blocks)
+             .add("dense_blocks", f.dense_blocks)
+             .add_raw("kept_per_level", json_ints(f.kept_per_level))
+             .add_raw("fixed_rows", block_json(r.figures.fixed_rows, true))
+             .add("stored_bytes_float32", r.stored_bytes_float32)
+             .str();
   }
   return t + "]\n";
 }

@@ -196,7 +196,9 @@ TEST(GfThreshold, CompressionGrowsWithEpsilonAndLevelZeroIsAlwaysKept) {
     std::vector<std::string> f;
     std::stringstream ss(line);
     for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
-    ASSERT_EQ(f.size(), 12u) << line;
+    if (!line.empty() && line.back() == ',') f.emplace_back();  // an empty last field
+    ASSERT_EQ(f.size(), 14u) << line;  // the last two, selection and rms_target: "paper" and empty here
+    EXPECT_EQ(f[12], "paper") << line;
     by_scheme[f[0]].emplace_back(std::stod(f[1]), std::stod(f[4]));
     ++rows;
   }

@@ -46,6 +46,8 @@ struct ModelStats {
   // Sparse kind.
   bool sparse = false;
   double epsilon = 0;
+  std::string selection = "paper";  // the rule of a sparse or hierarchy file ("paper" or "budget")
+  double rms_target = 0;            // budget: R
   int quantize_bits = 0;
   std::int64_t nnz = 0;   // all kept blocks (free and fixed rows)
   GreensFigures figures;  // counts; errors when compared against a dense GF
@@ -74,6 +76,10 @@ ModelStats collect_stats(const h5::Reader& file, const std::string& against = ""
 // naming the file for another kind.
 std::vector<SweepRow> sweep_greens_file(const h5::Reader& file, const std::vector<WaveletScheme>& schemes,
                                         const std::vector<double>& epsilons);
+// The same with the budget selection too (gf/wavelets/coefficient_selection.h): the paper's rule at
+// every ε of `epsilons`, then the budget at every R of `rms_targets`, per scheme (sweep_selections).
+std::vector<SweepRow> sweep_greens_file(const h5::Reader& file, const std::vector<WaveletScheme>& schemes,
+                                        const std::vector<double>& epsilons, const std::vector<double>& rms_targets);
 
 // The size of the file at `path` in bytes; -1 for "-" (stdin) or a file that cannot be measured.
 std::int64_t file_size_or_unknown(const std::string& path);
@@ -90,7 +96,8 @@ std::string stats_text(const ModelStats& s);
 // "error_estimate" (formats/gf-greens.md "Error estimate") or null.
 std::string stats_json(const ModelStats& s);
 
-// Sweep tables: one row per (scheme, ε), free-free figures plus the fixed rows' errors.
+// Sweep tables: one row per (scheme, selection, ε or R), free-free figures plus the fixed rows'
+// errors; the CSV's last two columns are `selection` and `rms_target` (empty for paper rows).
 std::string sweep_csv(const std::vector<SweepRow>& rows);
 std::string sweep_json(const std::vector<SweepRow>& rows);
 
