@@ -189,8 +189,9 @@ std::vector<SweepRow> sweep_greens_file(const h5::Reader& r, const std::vector<W
 std::vector<SweepRow> sweep_greens_file(const h5::Reader& r, const std::vector<WaveletScheme>& schemes,
                                         const std::vector<double>& epsilons, const std::vector<double>& rms_targets) {
   r.require_format(formats::greens_format, formats::greens_format_version);
-  const formats::GreensFile g = read_dense_greens(r, "gf-stats --sweep");
-  return sweep_selections(g.mesh.mesh, *g.mesh.support, g.xi, g.column_vertices, schemes, epsilons, rms_targets);
+  formats::GreensFile g = read_dense_greens(r, "gf-stats --sweep");
+  return sweep_selections_in_place(g.mesh.mesh, *g.mesh.support, g.xi, g.column_vertices, schemes, epsilons,
+                                   rms_targets);
 }
 
 namespace {

@@ -424,6 +424,79 @@ SparseGreens select_budget(const DomainWavelets& W, const Eigen::Ref<const Eigen
   return S;
 }
 
+namespace {
+// eq. 70-71 of one domain's rows against the dense columns W^-1 Ξ~ recomputed from the transformed
+// ones (`wrows`, 3|D| x 3c), in the order of compare_with_dense's accumulation.
+void errors_from_wavelets(const SurfaceWaveletTransform& W, const SparseBlockColumns& S,
+                          const Eigen::Ref<const Eigen::MatrixXd>& wrows, const std::vector<bool>& free_column,
+                          BlockFigures& f) {
+  double num = 0, den = 0, worst = 0;
+  Eigen::MatrixXd x, col;
+  for (std::int64_t j = 0; j < S.block_cols(); ++j) {
+    if (!free_column[static_cast<std::size_t>(j)]) continue;
+    x = wrows.middleCols<3>(3 * j);
+    W.inverse(x);
+    col = S.column_dense(j);
+    W.inverse(col);
+    for (Eigen::Index c = 0; c < 3; ++c)
+      for (Eigen::Index r = 0; r < x.rows(); ++r) {
+        const double a = x(r, c), d = a - col(r, c);
+        den += a * a;
+        num += d * d;
+      }
+    double bn = 0, bd = 0;
+    for (Eigen::Index i = 0; i < x.rows(); i += 3) {
+      bd = std::max(bd, x.block<3, 3>(i, 0).norm());
+      bn = std::max(bn, (x.block<3, 3>(i, 0) - col.block<3, 3>(i, 0)).norm());
+    }
+    if (bd == 0) {
+      if (bn > 0) worst = std::numeric_limits<double>::infinity();
+    } else {
+      worst = std::max(worst, bn / bd);
+    }
+  }
+  den = std::sqrt(den);
+  num = std::sqrt(num);
+  f.rms_error = den == 0 ? (num == 0 ? 0.0 : std::numeric_limits<double>::infinity()) : num / den;
+  f.max_error = worst;
+}
+}  // namespace
+
+std::vector<SweepRow> sweep_selections_in_place(const MultiresMesh& mesh, const Support& support, Eigen::MatrixXd& xi,
+                                                const std::vector<std::int32_t>& column_vertices,
+                                                const std::vector<WaveletScheme>& schemes,
+                                                const std::vector<double>& epsilons,
+                                                const std::vector<double>& rms_targets) {
+  for (double e : epsilons)
+    if (!(e >= 0) || !std::isfinite(e))
+      throw UsageError(fmt::format("--epsilon values must be finite numbers >= 0, not {}", e));
+  for (double r : rms_targets) check_rms_target(r);
+  const std::vector<bool> fc = free_columns(column_vertices, support);
+  const Eigen::MatrixXd ref = domain_reference_maxima(xi, support.num_free());
+  std::vector<SweepRow> rows;
+  const Eigen::Index nf = 3 * support.num_free();
+  for (std::size_t k = 0; k < schemes.size(); ++k) {
+    const WaveletScheme s = schemes[k];
+    const DomainWavelets W(mesh, support, s);
+    W.forward(xi);  // xi holds W Ξ until the inverse below
+    auto add = [&](const SparseGreens& S, double rms_target) {
+      SweepRow r{s, S.epsilon, count_figures(W, S, fc)};
+      errors_from_wavelets(W.free(), S.free, xi.topRows(nf), fc, r.figures.free_free);
+      errors_from_wavelets(W.fixed(), S.fixed, xi.bottomRows(xi.rows() - nf), fc, r.figures.fixed_rows);
+      r.figures.has_errors = true;
+      r.selection = S.selection;
+      r.rms_target = rms_target;
+      const std::int64_t nnz = S.free.nnz() + S.fixed.nnz();
+      r.stored_bytes_float32 = nnz * (36 + 4) + (S.free.block_cols() + 1) * 8;
+      rows.push_back(std::move(r));
+    };
+    for (double e : epsilons) add(threshold_greens(W, xi, ref, e), 0.0);
+    for (double R : rms_targets) add(select_budget(W, xi, ref, fc, BudgetOptions{.rms_target = R}), R);
+    W.inverse(xi);
+  }
+  return rows;
+}
+
 std::vector<SweepRow> sweep_selections(const MultiresMesh& mesh, const Support& support,
                                        const Eigen::Ref<const Eigen::MatrixXd>& xi,
                                        const std::vector<std::int32_t>& column_vertices,

@@ -184,3 +184,35 @@ TEST(CoefficientSelection, FlagsResolveToOneRule) {
   EXPECT_THROW(selection_from_string("Paper"), UsageError);
   EXPECT_STREQ(to_string(Selection::budget), "budget");
 }
+
+// The one-copy sweep (gf-stats --sweep) gives the figures of the two-copy one to round-off, and
+// gives the GFs back.
+TEST(CoefficientSelection, InPlaceSweepEqualsTheSweepOnACopy) {
+  const test::SphereModel& m = test::sphere_model(2);
+  const std::vector<WaveletScheme> schemes{WaveletScheme::lifted_linear, WaveletScheme::linear};
+  const std::vector<SweepRow> a = sweep_selections(m.mesh.mesh, *m.mesh.support, m.greens->xi,
+                                                   m.greens->column_vertices, schemes, {0.05, 0.2}, {0.02, 0.05});
+  Eigen::MatrixXd xi = m.greens->xi;
+  const std::vector<SweepRow> b = sweep_selections_in_place(m.mesh.mesh, *m.mesh.support, xi, m.greens->column_vertices,
+                                                            schemes, {0.05, 0.2}, {0.02, 0.05});
+  EXPECT_LT((xi - m.greens->xi).norm(), 1e-12 * m.greens->xi.norm());
+  ASSERT_EQ(a.size(), 8u);
+  ASSERT_EQ(b.size(), a.size());
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    EXPECT_EQ(a[k].selection, b[k].selection) << k;
+    EXPECT_EQ(a[k].figures.free_free.kept_blocks, b[k].figures.free_free.kept_blocks) << k;
+    EXPECT_EQ(a[k].figures.fixed_rows.kept_blocks, b[k].figures.fixed_rows.kept_blocks) << k;
+    EXPECT_NEAR(a[k].figures.free_free.rms_error, b[k].figures.free_free.rms_error,
+                1e-12 * a[k].figures.free_free.rms_error)
+        << k;
+    EXPECT_NEAR(a[k].figures.free_free.max_error, b[k].figures.free_free.max_error,
+                1e-12 * a[k].figures.free_free.max_error)
+        << k;
+    EXPECT_NEAR(a[k].figures.fixed_rows.rms_error, b[k].figures.fixed_rows.rms_error,
+                1e-12 * a[k].figures.fixed_rows.rms_error)
+        << k;
+  }
+  EXPECT_EQ(a[0].selection, Selection::paper);
+  EXPECT_EQ(a[3].selection, Selection::budget);
+  EXPECT_EQ(a[3].rms_target, 0.05);
+}

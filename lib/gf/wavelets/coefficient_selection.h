@@ -100,4 +100,14 @@ std::vector<SweepRow> sweep_selections(const MultiresMesh& mesh, const Support& 
                                        const std::vector<WaveletScheme>& schemes, const std::vector<double>& epsilons,
                                        const std::vector<double>& rms_targets);
 
+// The same on one copy of the GFs: `xi` is transformed in place per scheme (and transformed back,
+// to round-off, afterwards), and the errors are measured against W^-1 of it, so the sweep holds one
+// dense matrix instead of two (a 10k-vertex model's 6 GB, not 12). Figures equal sweep_selections'
+// to round-off (1e-12 relative).
+std::vector<SweepRow> sweep_selections_in_place(const MultiresMesh& mesh, const Support& support, Eigen::MatrixXd& xi,
+                                                const std::vector<std::int32_t>& column_vertices,
+                                                const std::vector<WaveletScheme>& schemes,
+                                                const std::vector<double>& epsilons,
+                                                const std::vector<double>& rms_targets);
+
 }  // namespace gf
