@@ -34,9 +34,10 @@ std::shared_ptr<const GreensOperator> dense(int levels = 3) {
 }
 
 // The sphere's GFs thresholded at ε (lifted Linear wavelets, float32 blocks).
-std::shared_ptr<const GreensOperator> thresholded(double epsilon) {
+std::shared_ptr<const GreensOperator> thresholded(double epsilon, int near_field_rings = 4) {
   const formats::WaveletGreensFile w = wavelet_transform_model(*greens(), {});
-  return std::make_shared<WaveletGreensOperator>(threshold_wavelet_model(w, {.epsilon = epsilon}));
+  return std::make_shared<WaveletGreensOperator>(
+      threshold_wavelet_model(w, {.epsilon = epsilon, .near_field_rings = near_field_rings}));
 }
 
 // Finest-mesh edges as (low, high) pairs.
@@ -221,12 +222,13 @@ TEST(ContactPatches, ThresholdedErrorsVanishAtEpsilonZeroAndGrowWithEpsilon) {
 }
 
 TEST(ContactPatches, ReportsTheRuntimesRefusalAndTheCond1BeyondIt) {
-  // ε = 0.5 drops so much that neighbouring columns coincide: C of 10 adjacent full constraints is
-  // (nearly) singular, which CapacitanceMatrix refuses above cond_1 = 1e12; the study still gives
-  // cond_1 from C itself, and an error where an LU can solve.
+  // ε = 0.5 without the near field drops so much that neighbouring columns coincide: C of 10
+  // adjacent full constraints is (nearly) singular, which CapacitanceMatrix refuses above
+  // cond_1 = 1e12; the study still gives cond_1 from C itself, and an error where an LU can solve.
+  // (With the near field, the default, the same patch is regular: the last lines.)
   ContactPatchOptions o;
   o.sizes = {10};
-  const ContactPatchStudy s = study_contact_patches(thresholded(0.5), dense(), o);
+  const ContactPatchStudy s = study_contact_patches(thresholded(0.5, 0), dense(), o);
   ASSERT_EQ(s.cases.size(), 2u);
   const PatchCase& full = s.cases[0];
   EXPECT_FALSE(full.normal_only);
@@ -240,6 +242,11 @@ TEST(ContactPatches, ReportsTheRuntimesRefusalAndTheCond1BeyondIt) {
     // The verdict is the runtime's limit applied to the same cond_1 (both from a LAPACK LU of C).
     EXPECT_EQ(c.model.refused, !(c.model.cond_1 <= CapacitanceOptions{}.max_condition)) << c.model.cond_1;
     EXPECT_EQ(std::isfinite(c.traction_error_fro), c.model.solved) << "an error exactly where a solve exists";
+  }
+  const ContactPatchStudy near = study_contact_patches(thresholded(0.5), dense(), o);
+  for (const PatchCase& c : near.cases) {
+    EXPECT_FALSE(c.model.refused) << c.model.refusal;
+    EXPECT_LT(c.model.cond_1, 10 * c.reference.cond_1) << "the near field keeps C as regular as the dense one";
   }
 }
 

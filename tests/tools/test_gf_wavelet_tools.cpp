@@ -152,7 +152,8 @@ TEST(GfStats, ErrorsAndCompressionEqualDirectComputation) {
   const auto fc = free_columns(dense.column_vertices, *dense.mesh.support);
   const Eigen::MatrixXd ff = free_free(dense);
   for (const char* scheme : {"lifted-linear", "butterfly"}) {
-    const std::string s = sparse_file(scheme, "0.05");
+    // Without the near field: the paper's threshold alone, as the library's single-domain functions do it.
+    const std::string s = sparse_file(scheme, "0.05", "--near-field 0");
     const auto r = run(stats + " " + s + " --against " + greens_file() + " --json");
     ASSERT_EQ(r.exit_code, 0) << r.err;
     EXPECT_NE(r.out.find("\"scheme\": \"" + std::string(scheme) + "\""), std::string::npos) << r.out;
