@@ -52,11 +52,15 @@ GreensFigures figures(const formats::SparseGreensFile& s) {
   return compare_with_dense(formats::domain_wavelets(s), s.sparse, f.sphere->greens->xi, f.free_column);
 }
 
+// The selection rules alone: without the near field, which gf-threshold adds after either rule
+// (its blocks would blur what the rules keep; tests/runtime/test_solution_error.cpp tests it).
 formats::SparseGreensFile budget(double R) {
-  return threshold_wavelet_model(sphere3().wavelet, {.selection = Selection::budget, .rms_target = R});
+  return threshold_wavelet_model(sphere3().wavelet,
+                                 {.selection = Selection::budget, .rms_target = R, .near_field_rings = 0});
 }
 formats::SparseGreensFile paper(double eps) {
-  return threshold_wavelet_model(sphere3().wavelet, {.selection = Selection::paper, .epsilon = eps});
+  return threshold_wavelet_model(sphere3().wavelet,
+                                 {.selection = Selection::paper, .epsilon = eps, .near_field_rings = 0});
 }
 
 }  // namespace
