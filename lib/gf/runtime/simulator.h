@@ -79,10 +79,11 @@ struct SimulatorOptions {
   // Thresholded GFs with an error model (GreensOperator::has_error_model, solution_error.h): a
   // solve whose predicted force error exceeds inaccurate_factor times the GFs' RMS error (eq. 70)
   // is reported inaccurate (SolveReport::inaccurate); one whose predicted force error reaches
-  // refuse_predicted_error is refused like a singular set (the previous solution stays; degrading,
-  // the constraints move a level coarser). 0 turns the refusal off.
+  // refuse_predicted_error (10: the force all noise, with an order of
+  // magnitude to spare for the estimate's spread) is refused like a singular set (the previous solution stays;
+  // degrading, the constraints move a level coarser). 0 turns the refusal off.
   double inaccurate_factor = 3;
-  double refuse_predicted_error = 1;
+  double refuse_predicted_error = 10;
 };
 
 struct SolveReport {
