@@ -430,7 +430,7 @@ namespace {
 void errors_from_wavelets(const SurfaceWaveletTransform& W, const SparseBlockColumns& S,
                           const Eigen::Ref<const Eigen::MatrixXd>& wrows, const std::vector<bool>& free_column,
                           BlockFigures& f) {
-  double num = 0, den = 0, worst = 0;
+  ColumnErrorSums sums;
   Eigen::MatrixXd x, col;
   for (std::int64_t j = 0; j < S.block_cols(); ++j) {
     if (!free_column[static_cast<std::size_t>(j)]) continue;
@@ -438,27 +438,10 @@ void errors_from_wavelets(const SurfaceWaveletTransform& W, const SparseBlockCol
     W.inverse(x);
     col = S.column_dense(j);
     W.inverse(col);
-    for (Eigen::Index c = 0; c < 3; ++c)
-      for (Eigen::Index r = 0; r < x.rows(); ++r) {
-        const double a = x(r, c), d = a - col(r, c);
-        den += a * a;
-        num += d * d;
-      }
-    double bn = 0, bd = 0;
-    for (Eigen::Index i = 0; i < x.rows(); i += 3) {
-      bd = std::max(bd, x.block<3, 3>(i, 0).norm());
-      bn = std::max(bn, (x.block<3, 3>(i, 0) - col.block<3, 3>(i, 0)).norm());
-    }
-    if (bd == 0) {
-      if (bn > 0) worst = std::numeric_limits<double>::infinity();
-    } else {
-      worst = std::max(worst, bn / bd);
-    }
+    sums.add(x, col);
   }
-  den = std::sqrt(den);
-  num = std::sqrt(num);
-  f.rms_error = den == 0 ? (num == 0 ? 0.0 : std::numeric_limits<double>::infinity()) : num / den;
-  f.max_error = worst;
+  f.rms_error = sums.rms();
+  f.max_error = sums.max();
 }
 }  // namespace
 

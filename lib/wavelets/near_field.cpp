@@ -138,30 +138,18 @@ ThresholdErrorModel threshold_error_model(const DomainWavelets& W, const Eigen::
   const Eigen::Index nf = 3 * W.num_free();
   ThresholdErrorModel m;
   m.column_error.resize(S.free.block_cols());
-  double num = 0, den = 0, worst = 0;
+  ColumnErrorSums sums, unused;
   Eigen::MatrixXd kept, full;
   for (std::int64_t j = 0; j < S.free.block_cols(); ++j) {
     kept = S.free.column_dense(j);
     W.free().inverse(kept);
     full = wxi.block(0, 3 * j, nf, 3);
     W.free().inverse(full);
-    const double e2 = (full - kept).squaredNorm();
-    m.column_error[j] = std::sqrt(e2);
-    if (!free_column[static_cast<std::size_t>(j)]) continue;
-    num += e2;
-    den += full.squaredNorm();
-    double bn = 0, bd = 0;
-    for (Eigen::Index i = 0; i < nf; i += 3) {
-      bd = std::max(bd, full.middleRows<3>(i).norm());
-      bn = std::max(bn, (full.middleRows<3>(i) - kept.middleRows<3>(i)).norm());
-    }
-    if (bd > 0)
-      worst = std::max(worst, bn / bd);
-    else if (bn > 0)
-      worst = std::numeric_limits<double>::infinity();
+    // Every column's own error; eq. 70-71 over the free columns only.
+    m.column_error[j] = std::sqrt((free_column[static_cast<std::size_t>(j)] ? sums : unused).add(full, kept));
   }
-  m.rms_error = den > 0 ? std::sqrt(num / den) : (num > 0 ? std::numeric_limits<double>::infinity() : 0.0);
-  m.max_error = worst;
+  m.rms_error = sums.rms();
+  m.max_error = sums.max();
   return m;
 }
 

@@ -175,36 +175,49 @@ void count_block(const SurfaceWaveletTransform& W, const SparseBlockColumns& S, 
 void block_errors(const SurfaceWaveletTransform& W, const SparseBlockColumns& S,
                   const Eigen::Ref<const Eigen::MatrixXd>& xi_rows, const std::vector<bool>& free_column,
                   BlockFigures& f) {
-  double num = 0, den = 0, worst = 0;
+  ColumnErrorSums sums;
   Eigen::MatrixXd col;
   for (std::int64_t j = 0; j < S.block_cols(); ++j) {
     if (!free_column[static_cast<std::size_t>(j)]) continue;
     col = S.column_dense(j);
     W.inverse(col);
-    const auto x = xi_rows.middleCols<3>(3 * j);
-    for (Eigen::Index c = 0; c < 3; ++c)
-      for (Eigen::Index r = 0; r < x.rows(); ++r) {
-        const double a = x(r, c), d = a - col(r, c);
-        den += a * a;
-        num += d * d;
-      }
-    double bn = 0, bd = 0;
-    for (Eigen::Index i = 0; i < x.rows(); i += 3) {
-      bd = std::max(bd, x.block<3, 3>(i, 0).norm());
-      bn = std::max(bn, (x.block<3, 3>(i, 0) - col.block<3, 3>(i, 0)).norm());
-    }
-    if (bd == 0) {
-      if (bn > 0) worst = std::numeric_limits<double>::infinity();
-    } else {
-      worst = std::max(worst, bn / bd);
-    }
+    sums.add(xi_rows.middleCols<3>(3 * j), col);
   }
-  den = std::sqrt(den);
-  num = std::sqrt(num);
-  f.rms_error = den == 0 ? (num == 0 ? 0.0 : std::numeric_limits<double>::infinity()) : num / den;
-  f.max_error = worst;
+  f.rms_error = sums.rms();
+  f.max_error = sums.max();
 }
 }  // namespace
+
+double ColumnErrorSums::add(const Eigen::Ref<const Eigen::MatrixXd>& x,
+                            const Eigen::Ref<const Eigen::MatrixXd>& x_hat) {
+  if (x.rows() != x_hat.rows() || x.cols() != 3 || x_hat.cols() != 3 || x.rows() % 3 != 0)
+    throw Error(fmt::format("column errors: a {} x {} column against a {} x {} one", x.rows(), x.cols(), x_hat.rows(),
+                            x_hat.cols()));
+  double e2 = 0;
+  for (Eigen::Index c = 0; c < 3; ++c)
+    for (Eigen::Index r = 0; r < x.rows(); ++r) {
+      const double a = x(r, c), d = a - x_hat(r, c);
+      den_ += a * a;
+      num_ += d * d;
+      e2 += d * d;
+    }
+  double bn = 0, bd = 0;
+  for (Eigen::Index i = 0; i < x.rows(); i += 3) {
+    bd = std::max(bd, x.block<3, 3>(i, 0).norm());
+    bn = std::max(bn, (x.block<3, 3>(i, 0) - x_hat.block<3, 3>(i, 0)).norm());
+  }
+  if (bd == 0) {
+    if (bn > 0) worst_ = std::numeric_limits<double>::infinity();
+  } else {
+    worst_ = std::max(worst_, bn / bd);
+  }
+  return e2;
+}
+
+double ColumnErrorSums::rms() const {
+  const double den = std::sqrt(den_), num = std::sqrt(num_);
+  return den == 0 ? (num == 0 ? 0.0 : std::numeric_limits<double>::infinity()) : num / den;
+}
 
 GreensFigures count_figures(const DomainWavelets& W, const SparseGreens& S, const std::vector<bool>& free_column) {
   check_columns(S, free_column);

@@ -98,6 +98,20 @@ struct GreensFigures {
   bool has_errors = false;  // errors computed against a dense GF
 };
 
+// Eq. 70-71 summed one block column at a time: add(x, x_hat) for each column of a block (the exact
+// and the reconstructed 3|D| x 3 column), then rms() and max(). The sums run in the order of
+// rms_error / max_error (wavelet_threshold.h) on the whole matrix, so the results are the same bits.
+class ColumnErrorSums {
+ public:
+  // Returns the column's squared error ||x - x_hat||_F^2. Throws gf::Error on a shape mismatch.
+  double add(const Eigen::Ref<const Eigen::MatrixXd>& x, const Eigen::Ref<const Eigen::MatrixXd>& x_hat);
+  double rms() const;                    // eq. 70: 0 / 0 is 0, e / 0 is inf
+  double max() const { return worst_; }  // eq. 71: inf when a column with no response has an error
+
+ private:
+  double num_ = 0, den_ = 0, worst_ = 0;
+};
+
 // Which block columns belong to free vertices (from the columns' vertices and the support).
 std::vector<bool> free_columns(const std::vector<std::int32_t>& column_vertices, const Support& support);
 // Counts only (no errors).
