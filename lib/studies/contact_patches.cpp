@@ -22,7 +22,10 @@ namespace {
 
 constexpr double nan = std::numeric_limits<double>::quiet_NaN();
 
-bool usable(const GreensOperator& op, std::int32_t v) { return !op.is_fixed(v) && op.has_column(v); }
+// A free vertex with a GF column; false for one outside the mesh (is_fixed does not check the range).
+bool usable(const GreensOperator& op, std::int32_t v) {
+  return v >= 0 && v < op.num_vertices() && !op.is_fixed(v) && op.has_column(v);
+}
 
 double norm_1(const Eigen::MatrixXd& A) { return A.size() == 0 ? 0.0 : A.cwiseAbs().colwise().sum().maxCoeff(); }
 
