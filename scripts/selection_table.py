@@ -6,11 +6,13 @@
     scripts/selection_table.py sweep.csv [--rms 0.02,0.05,0.1] [--markdown] [--gnuplot fig.gp] > table.txt
 
 For each scheme in the CSV, the paper's rule and the budget are each a curve of kept free-free blocks
-and MAX error (eq. 71) against the free-free RMS error (eq. 70). At every RMS level (default: the RMS
-of each paper row that both curves span) both curves are interpolated linearly in log-log between
-neighbouring sweep points, and the table gives the kept blocks and MAX of each, the ratio
-paper / budget of the kept blocks (how many times fewer the budget keeps) and the ratio budget /
-paper of MAX (how much MAX grows). Standard library only.
+and MAX error (eq. 71) against the free-free RMS error (eq. 70). At every RMS level (default: the
+measured RMS of each budget row, so the budget's figures are its own) both curves are interpolated
+linearly in log-log between neighbouring sweep points, and the table gives the kept blocks and MAX
+of each, the ratio paper / budget of the kept blocks (how many times fewer the budget keeps) and the
+ratio budget / paper of MAX (how much MAX grows). gf-stats --sweep with both selections puts a
+paper row at the ε whose RMS is each R (within 2%) beside each budget row, so the paper's curve has
+a point next to every level and its interpolation spans no wide gap of ε. Standard library only.
 """
 import argparse
 import csv
@@ -51,7 +53,7 @@ def table(rows, levels):
         paper, budget = curve(rows, scheme, "paper"), curve(rows, scheme, "budget")
         if len(paper) < 2 or len(budget) < 2:
             continue
-        for rms in levels or [p[0] for p in paper]:
+        for rms in levels or [b[0] for b in budget]:
             pk, pm = interp(paper, rms, 1), interp(paper, rms, 2)
             bk, bm = interp(budget, rms, 1), interp(budget, rms, 2)
             if None in (pk, pm, bk, bm):
@@ -97,7 +99,7 @@ def gnuplot(rows, csv_name):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("csv", help="gf-stats --sweep output with paper and budget rows ('-': stdin)")
-    ap.add_argument("--rms", default="", help="comma-separated RMS levels (default: the paper rows' RMS)")
+    ap.add_argument("--rms", default="", help="comma-separated RMS levels (default: the budget rows' RMS)")
     ap.add_argument("--markdown", action="store_true", help="a Markdown table instead of CSV")
     ap.add_argument("--gnuplot", default="", help="also write a gnuplot script of error against compression here")
     a = ap.parse_args()

@@ -183,7 +183,7 @@ std::vector<SweepRow> sweep_greens_file(const h5::Reader& r, const std::vector<W
                                         const std::vector<double>& epsilons) {
   r.require_format(formats::greens_format, formats::greens_format_version);  // gf-greens only, as gf-stats --sweep says
   const formats::GreensFile g = read_dense_greens(r, "gf-stats --sweep");
-  return sweep_thresholds(g.mesh.mesh, *g.mesh.support, g.xi, g.column_vertices, schemes, epsilons);
+  return sweep_selections(g.mesh.mesh, *g.mesh.support, g.xi, g.column_vertices, schemes, epsilons, {});
 }
 
 std::vector<SweepRow> sweep_greens_file(const h5::Reader& r, const std::vector<WaveletScheme>& schemes,
@@ -378,7 +378,7 @@ std::string sweep_csv(const std::vector<SweepRow>& rows) {
                      f.dense_blocks, json_num(f.compression()), json_num(f.rms_error), json_num(f.max_error),
                      x.kept_blocks, x.dense_blocks, json_num(x.rms_error), json_num(x.max_error),
                      r.stored_bytes_float32, to_string(r.selection),
-                     r.selection == Selection::budget ? fmt::format("{}", r.rms_target) : std::string());
+                     r.selection == Selection::budget || r.rms_target > 0 ? fmt::format("{}", r.rms_target) : std::string());
   }
   return t;
 }
@@ -393,7 +393,7 @@ std::string sweep_json(const std::vector<SweepRow>& rows) {
              .add("scheme", to_string(r.scheme))
              .add("selection", to_string(r.selection))
              .add("epsilon", r.epsilon)
-             .add_raw("rms_target", r.selection == Selection::budget ? json_num(r.rms_target) : "null")
+             .add_raw("rms_target", r.selection == Selection::budget || r.rms_target > 0 ? json_num(r.rms_target) : "null")
              .add("rms_error", f.rms_error)
              .add("max_error", f.max_error)
              .add("compression", f.compression())

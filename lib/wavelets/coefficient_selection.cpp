@@ -445,36 +445,71 @@ void errors_from_wavelets(const SurfaceWaveletTransform& W, const SparseBlockCol
 }
 }  // namespace
 
+namespace {
+// The sweep's values, checked before any work: ε >= 0 and finite, R as select_budget checks it.
+void check_sweep_values(const std::vector<double>& epsilons, const std::vector<double>& rms_targets) {
+  for (double e : epsilons)
+    if (!(e >= 0) || !std::isfinite(e))
+      throw UsageError(fmt::format("--epsilon values must be finite numbers >= 0, not {}", e));
+  for (double r : rms_targets) check_rms_target(r);
+}
+
+// One sweep row of selection S (its counts and the errors `figures` already in `r.figures`).
+SweepRow sweep_row(WaveletScheme s, const SparseGreens& S, GreensFigures figures, double rms_target) {
+  SweepRow r{s, S.epsilon, std::move(figures)};
+  r.selection = S.selection;
+  r.rms_target = rms_target;
+  const std::int64_t nnz = S.free.nnz() + S.fixed.nnz();
+  r.stored_bytes_float32 = nnz * (36 + 4) + (S.free.block_cols() + 1) * 8;
+  return r;
+}
+
+// The rows of one scheme, shared by both sweeps: the paper's rule at each ε, then for each R the
+// budget and, when the paper's rule is swept too, the paper's rule at the ε where its RMS is R
+// (BudgetSearch::paper_epsilon, within the search's 2% of R; the row's rms_target says which R):
+// the comparison at equal RMS then reads both rules near every R instead of interpolating the
+// paper's curve across a wide gap of ε. `figures(S)` measures a selection against the dense Ξ.
+template <class Figures>
+void sweep_scheme(WaveletScheme s, const DomainWavelets& W, const Eigen::Ref<const Eigen::MatrixXd>& wxi,
+                  const Eigen::MatrixXd& ref, const std::vector<bool>& fc, const std::vector<double>& epsilons,
+                  const std::vector<double>& rms_targets, Figures&& figures, std::vector<SweepRow>& rows) {
+  for (double e : epsilons) {
+    const SparseGreens S = threshold_greens(W, wxi, ref, e);
+    rows.push_back(sweep_row(s, S, figures(S), 0.0));
+  }
+  for (double R : rms_targets) {
+    BudgetSearch search;
+    const SparseGreens B = select_budget(W, wxi, ref, fc, BudgetOptions{.rms_target = R}, &search);
+    rows.push_back(sweep_row(s, B, figures(B), R));
+    if (epsilons.empty() || !(R > 0)) continue;
+    const SparseGreens S = threshold_greens(W, wxi, ref, search.paper_epsilon);
+    rows.push_back(sweep_row(s, S, figures(S), R));
+  }
+}
+}  // namespace
+
 std::vector<SweepRow> sweep_selections_in_place(const MultiresMesh& mesh, const Support& support, Eigen::MatrixXd& xi,
                                                 const std::vector<std::int32_t>& column_vertices,
                                                 const std::vector<WaveletScheme>& schemes,
                                                 const std::vector<double>& epsilons,
                                                 const std::vector<double>& rms_targets) {
-  for (double e : epsilons)
-    if (!(e >= 0) || !std::isfinite(e))
-      throw UsageError(fmt::format("--epsilon values must be finite numbers >= 0, not {}", e));
-  for (double r : rms_targets) check_rms_target(r);
+  check_sweep_values(epsilons, rms_targets);
   const std::vector<bool> fc = free_columns(column_vertices, support);
   const Eigen::MatrixXd ref = domain_reference_maxima(xi, support.num_free());
   std::vector<SweepRow> rows;
   const Eigen::Index nf = 3 * support.num_free();
-  for (std::size_t k = 0; k < schemes.size(); ++k) {
-    const WaveletScheme s = schemes[k];
+  for (WaveletScheme s : schemes) {
     const DomainWavelets W(mesh, support, s);
     W.forward(xi);  // xi holds W Ξ until the inverse below
-    auto add = [&](const SparseGreens& S, double rms_target) {
-      SweepRow r{s, S.epsilon, count_figures(W, S, fc)};
-      errors_from_wavelets(W.free(), S.free, xi.topRows(nf), fc, r.figures.free_free);
-      errors_from_wavelets(W.fixed(), S.fixed, xi.bottomRows(xi.rows() - nf), fc, r.figures.fixed_rows);
-      r.figures.has_errors = true;
-      r.selection = S.selection;
-      r.rms_target = rms_target;
-      const std::int64_t nnz = S.free.nnz() + S.fixed.nnz();
-      r.stored_bytes_float32 = nnz * (36 + 4) + (S.free.block_cols() + 1) * 8;
-      rows.push_back(std::move(r));
-    };
-    for (double e : epsilons) add(threshold_greens(W, xi, ref, e), 0.0);
-    for (double R : rms_targets) add(select_budget(W, xi, ref, fc, BudgetOptions{.rms_target = R}), R);
+    sweep_scheme(s, W, xi, ref, fc, epsilons, rms_targets,
+                 [&](const SparseGreens& S) {
+                   GreensFigures g = count_figures(W, S, fc);
+                   errors_from_wavelets(W.free(), S.free, xi.topRows(nf), fc, g.free_free);
+                   errors_from_wavelets(W.fixed(), S.fixed, xi.bottomRows(xi.rows() - nf), fc, g.fixed_rows);
+                   g.has_errors = true;
+                   return g;
+                 },
+                 rows);
     W.inverse(xi);
   }
   return rows;
@@ -485,10 +520,7 @@ std::vector<SweepRow> sweep_selections(const MultiresMesh& mesh, const Support& 
                                        const std::vector<std::int32_t>& column_vertices,
                                        const std::vector<WaveletScheme>& schemes, const std::vector<double>& epsilons,
                                        const std::vector<double>& rms_targets) {
-  for (double e : epsilons)
-    if (!(e >= 0) || !std::isfinite(e))
-      throw UsageError(fmt::format("--epsilon values must be finite numbers >= 0, not {}", e));
-  for (double r : rms_targets) check_rms_target(r);
+  check_sweep_values(epsilons, rms_targets);
   const std::vector<bool> fc = free_columns(column_vertices, support);
   const Eigen::MatrixXd ref = domain_reference_maxima(xi, support.num_free());
   std::vector<SweepRow> rows;
@@ -496,16 +528,8 @@ std::vector<SweepRow> sweep_selections(const MultiresMesh& mesh, const Support& 
     const DomainWavelets W(mesh, support, s);
     Eigen::MatrixXd wxi = xi;
     W.forward(wxi);
-    auto add = [&](const SparseGreens& S, double rms_target) {
-      SweepRow r{s, S.epsilon, compare_with_dense(W, S, xi, fc)};
-      r.selection = S.selection;
-      r.rms_target = rms_target;
-      const std::int64_t nnz = S.free.nnz() + S.fixed.nnz();
-      r.stored_bytes_float32 = nnz * (36 + 4) + (S.free.block_cols() + 1) * 8;
-      rows.push_back(std::move(r));
-    };
-    for (double e : epsilons) add(threshold_greens(W, wxi, ref, e), 0.0);
-    for (double R : rms_targets) add(select_budget(W, wxi, ref, fc, BudgetOptions{.rms_target = R}), R);
+    sweep_scheme(s, W, wxi, ref, fc, epsilons, rms_targets,
+                 [&](const SparseGreens& S) { return compare_with_dense(W, S, xi, fc); }, rows);
   }
   return rows;
 }

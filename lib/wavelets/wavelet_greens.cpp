@@ -241,29 +241,4 @@ GreensFigures compare_with_dense(const DomainWavelets& W, const SparseGreens& S,
   return g;
 }
 
-std::vector<SweepRow> sweep_thresholds(const MultiresMesh& mesh, const Support& support,
-                                       const Eigen::Ref<const Eigen::MatrixXd>& xi,
-                                       const std::vector<std::int32_t>& column_vertices,
-                                       const std::vector<WaveletScheme>& schemes, const std::vector<double>& epsilons) {
-  for (double e : epsilons)
-    if (!(e >= 0) || !std::isfinite(e))
-      throw UsageError(fmt::format("--epsilon values must be finite numbers >= 0, not {}", e));
-  const std::vector<bool> fc = free_columns(column_vertices, support);
-  const Eigen::MatrixXd ref = domain_reference_maxima(xi, support.num_free());
-  std::vector<SweepRow> rows;
-  for (WaveletScheme s : schemes) {
-    const DomainWavelets W(mesh, support, s);
-    Eigen::MatrixXd wxi = xi;
-    W.forward(wxi);
-    for (double e : epsilons) {
-      const SparseGreens S = threshold_greens(W, wxi, ref, e);
-      SweepRow r{s, e, compare_with_dense(W, S, xi, fc)};
-      const std::int64_t nnz = S.free.nnz() + S.fixed.nnz();
-      r.stored_bytes_float32 = nnz * (36 + 4) + (S.free.block_cols() + 1) * 8;
-      rows.push_back(std::move(r));
-    }
-  }
-  return rows;
-}
-
 }  // namespace gf

@@ -160,6 +160,64 @@ def patches_section(d, paper, models, stats):
                 d.add(f"{m}: the compressed run refused {len(msgs)} frame(s); the first said: {msgs[0]}", "")
 
 
+def selections_section(d, paper, models):
+    """Issue 16: the budget against the paper's rule at equal RMS, from NAME/selections.csv (gf-stats --sweep
+    --selections paper,budget, Makefile.models SELECTION_MODELS) by scripts/selection_table.py."""
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+    import selection_table  # noqa: E402
+    runs = [(m, read_csv(os.path.join(paper, m, "selections.csv"))) for m in models
+            if os.path.exists(os.path.join(paper, m, "selections.csv"))]
+    if not runs:
+        return
+    d.add("## Coefficient selection: the RMS budget against the paper's rule", "",
+          "`gf-stats GREENS --sweep --selections paper,budget` (lifted Linear): the paper's rule (eq. 31-33, "
+          "`gf-threshold --selection paper`) at the swept ε, and the budget (`--rms-target R`, the default rule: one "
+          "weighted cut over the whole matrix, level 0 included, each column's MAX capped, checked by reconstruction; "
+          "docs/algorithms.md §7) at each R, each with the paper's rule at the ε where its RMS is R beside it. At each "
+          "budget row's measured free-free RMS error (eq. 70), the kept free-free blocks and the MAX error (eq. 71) "
+          "of each rule, the paper's interpolated log-log between its sweep points (scripts/selection_table.py). "
+          "Fewer blocks: paper / budget; MAX growth: budget / paper (issue 16: at least 1.5x fewer, at most 1.5x "
+          "growth).", "")
+    for m, rows in runs:
+        t = selection_table.table(rows or [], [])
+        if not t:
+            d.add(f"{m}: no RMS level spanned by both sweeps ({d.link(os.path.join(paper, m, 'selections.csv'))}).", "")
+            continue
+        d.add(f"### {m}", "", table(["scheme", "RMS error", "paper: kept blocks", "paper: MAX", "budget: kept blocks",
+                                     "budget: MAX", "fewer blocks", "MAX growth"],
+                                    [[r[0], f(r[1]), f"{r[2]:.0f}", f(r[3]), f"{r[4]:.0f}", f(r[5]), f(r[6], unit="x"),
+                                      f(r[7], unit="x")] for r in t]), "",
+              f"{m}: the budget keeps {min(r[6] for r in t):.3g}x to {max(r[6] for r in t):.3g}x fewer blocks at "
+              f"equal RMS from {100 * t[0][1]:.3g}% to {100 * t[-1][1]:.3g}%; the MAX error grows by at most "
+              f"{max(r[7] for r in t):.3g}x.", "")
+        png = os.path.join(paper, m, "selections.png")
+        if os.path.exists(png):
+            d.add(f"![{m}: error against compression, both rules]({d.link(png)})", "")
+
+
+def hier_budget_section(d, paper, models):
+    """Issue 16: the hierarchy at the default selection (gf-hier --rms-target R), NAME/hier/budget-rmsR.json."""
+    rows = []
+    for m in models:
+        folder = os.path.join(paper, m, "hier")
+        if not os.path.isdir(folder):
+            continue
+        for name in sorted(os.listdir(folder)):
+            if not (name.startswith("budget-rms") and name.endswith(".json")):
+                continue
+            j = read_json(os.path.join(folder, name))
+            R = name[len("budget-rms"):-len(".json")]
+            for lev in (j.get("hierarchy") or {}).get("levels", []):
+                rows.append([m, R, lev.get("level"), lev.get("columns"), f(num(lev.get("compression")), unit="x"),
+                             f(num(lev.get("rms_error"))), f(num(lev.get("max_error"))), lev.get("kept_blocks")])
+    if rows:
+        d.add("Hierarchical GFs at the default selection (`gf-hier --rms-target R`: the budget on every level, level 0 "
+              f"included). The paper's Dragon 3 at level 0: about {P.DRAGON_HIER['compression']:g}x at "
+              f"{100 * P.DRAGON_HIER['rms']:g}% RMS error ({P.DRAGON_HIER['columns']} columns).", "",
+              table(["model", "R", "constraint level", "columns", "compression", "RMS error", "MAX error", "kept blocks"],
+                    rows), "")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--paper", required=True)
@@ -390,7 +448,10 @@ def main():
         d.figure(f"fig18-{m}", f"{what}, {m}: hierarchical wavelet GF error against compression per constraint level")
         d.figure(f"fig19-{m}", f"{what}, {m}: hierarchical wavelet GF error against ε per constraint level")
 
-    # ---- contact patches (issue 16)
+    hier_budget_section(d, paper, models)
+
+    # ---- issue 16: selections, contact patches
+    selections_section(d, paper, models)
     patches_section(d, paper, models, stats)
 
     # ---- pictures

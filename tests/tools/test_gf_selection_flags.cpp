@@ -116,8 +116,9 @@ TEST(GfHierSelection, BudgetHoldsOnEveryLevel) {
   expect_refusal(hier + " --rms-target 1.5 -o " + bad, "--rms-target", bad);
 }
 
-// gf-stats --sweep --selections paper,budget: the paper's rows at each ε, then the budget's at each R,
-// with the selection and target in the last two columns; the budget's rows meet their targets.
+// gf-stats --sweep --selections paper,budget: the paper's rows at each ε, then the budget's at each R
+// followed by the paper's rule at the same RMS, with the selection and target in the last two
+// columns; the budget's rows meet their targets.
 TEST(GfStatsSelection, SweepComparesSelectionsSideBySide) {
   const auto r = run(tool("gf-stats") + " " + greens_file() +
                      " --sweep --schemes lifted-linear --selections paper,budget --epsilons 0.05,0.2 "
@@ -130,9 +131,10 @@ TEST(GfStatsSelection, SweepComparesSelectionsSideBySide) {
   EXPECT_NE(line.find(",selection,rms_target"), std::string::npos) << line;
   std::vector<std::string> rows;
   while (std::getline(in, line)) rows.push_back(line);
-  ASSERT_EQ(rows.size(), 4u) << r.out;
+  ASSERT_EQ(rows.size(), 6u) << r.out;  // 2 paper, then per R the budget and the paper's rule at its RMS
   EXPECT_NE(rows[0].find(",paper,"), std::string::npos) << rows[0];
-  EXPECT_NE(rows[3].find(",budget,0.05"), std::string::npos) << rows[3];
+  EXPECT_NE(rows[4].find(",budget,0.05"), std::string::npos) << rows[4];
+  EXPECT_NE(rows[5].find(",paper,0.05"), std::string::npos) << rows[5];
   const std::string stats = tool("gf-stats") + " " + greens_file() + " --sweep";
   const auto bad = run(stats + " --selections paper,greedy");
   EXPECT_EQ(bad.exit_code, 2) << bad.err;

@@ -74,6 +74,7 @@ TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNo
       "FIG17_MODELS=icosahedron2 'FIG17_EPSILONS=0 0.05 0.2' SWEEP_EPSILONS=0,0.01,0.05,0.2 "
       "TABLE3_BENCH= HIER=yes HIER_MODELS=icosahedron2 HIER_EPSILONS=0.05 HIER_SCHEMES=lifted-linear "
       "PATCH_MODELS=icosahedron2 PATCH_SIZES=10,50 PATCH_SPHERE_CONTACTS=20 "
+      "SELECTION_MODELS=icosahedron2 SELECTION_RMS_TARGETS=0.02,0.05 HIER_RMS_TARGETS=0.05 "
       "'PICTURE=+W320 +H180 +A0.3' ";
   const auto t0 = std::chrono::steady_clock::now();
   const auto r = run(make + "-j2 paper");
@@ -84,7 +85,9 @@ TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNo
   const std::string p = out + "/paper/";
   for (const std::string f : {"table1.csv", "table2.csv", "table3.csv", "machine.json", "fig14-icosahedron2.csv",
                               "fig15-icosahedron2.csv", "fig17-icosahedron2.csv", "icosahedron2/sweep.csv",
-                              "icosahedron2/stats.json", "icosahedron2/poke.frames.h5", "icosahedron2/patches.json"})
+                              "icosahedron2/stats.json", "icosahedron2/poke.frames.h5", "icosahedron2/patches.json",
+                              "icosahedron2/selections.csv", "icosahedron2/selections.md",
+                              "icosahedron2/hier/budget-rms0.05.json"})
     EXPECT_TRUE(file_exists(p + f)) << f;
   for (const std::string f :
        {"fig14-icosahedron2", "fig15-icosahedron2", "fig17-icosahedron2", "fig18-icosahedron2", "fig19-icosahedron2"}) {
@@ -92,6 +95,7 @@ TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNo
     EXPECT_NE(read_text(p + f + ".svg").find("<svg"), std::string::npos) << f;
   }
   EXPECT_TRUE(is_png(p + "icosahedron2/poke.png"));
+  EXPECT_TRUE(is_png(p + "icosahedron2/selections.png"));
   EXPECT_TRUE(is_png(out + "/img/poke.png"));  // the README's pictures
   EXPECT_TRUE(is_png(out + "/img/compression.png"));
 
@@ -131,7 +135,8 @@ TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNo
   const std::string results = read_text(out + "/RESULTS.md");
   for (const char* s :
        {"## Table I", "## Table II", "## Table III", "## Fig. 14-15", "## Fig. 17", "## Machine", "icosahedron2",
-        "Rabbit 2", "poke.png", "## Contact patches", "icosahedron2.sparse.h5 | normal | 50 |"})
+        "Rabbit 2", "poke.png", "## Contact patches", "icosahedron2.sparse.h5 | normal | 50 |",
+        "## Coefficient selection", "### icosahedron2", "at the default selection (`gf-hier --rms-target R`"})
     EXPECT_NE(results.find(s), std::string::npos) << s;
 
   // A second make does nothing: `make -q` answers 0 and `make -n` runs no command.

@@ -200,7 +200,7 @@ TEST(CoefficientSelection, InPlaceSweepEqualsTheSweepOnACopy) {
   const std::vector<SweepRow> b = sweep_selections_in_place(m.mesh.mesh, *m.mesh.support, xi, m.greens->column_vertices,
                                                             schemes, {0.05, 0.2}, {0.02, 0.05});
   EXPECT_LT((xi - m.greens->xi).norm(), 1e-12 * m.greens->xi.norm());
-  ASSERT_EQ(a.size(), 8u);
+  ASSERT_EQ(a.size(), 12u);  // per scheme: 2 paper, then per R the budget and the paper's rule matched to R
   ASSERT_EQ(b.size(), a.size());
   for (std::size_t k = 0; k < a.size(); ++k) {
     EXPECT_EQ(a[k].selection, b[k].selection) << k;
@@ -217,6 +217,32 @@ TEST(CoefficientSelection, InPlaceSweepEqualsTheSweepOnACopy) {
         << k;
   }
   EXPECT_EQ(a[0].selection, Selection::paper);
-  EXPECT_EQ(a[3].selection, Selection::budget);
-  EXPECT_EQ(a[3].rms_target, 0.05);
+  EXPECT_EQ(a[4].selection, Selection::budget);
+  EXPECT_EQ(a[4].rms_target, 0.05);
+}
+
+// Beside each budget row the sweep gives the paper's rule at the ε where its RMS is R (within the
+// budget search's 2% bisection tolerance), so the two rules are compared at equal RMS directly.
+TEST(CoefficientSelection, SweepPairsEachBudgetRowWithThePaperRuleAtTheSameRms) {
+  const test::SphereModel& m = test::sphere_model(2);
+  const std::vector<SweepRow> rows = sweep_selections(m.mesh.mesh, *m.mesh.support, m.greens->xi,
+                                                      m.greens->column_vertices, {WaveletScheme::lifted_linear},
+                                                      {0.05}, {0.02, 0.05});
+  ASSERT_EQ(rows.size(), 5u);
+  EXPECT_EQ(rows[0].rms_target, 0.0);
+  for (std::size_t k : {1u, 3u}) {
+    const SweepRow& budget = rows[k];
+    const SweepRow& paper = rows[k + 1];
+    EXPECT_EQ(budget.selection, Selection::budget);
+    EXPECT_EQ(paper.selection, Selection::paper);
+    EXPECT_EQ(paper.rms_target, budget.rms_target);
+    EXPECT_GT(paper.epsilon, 0.0);
+    EXPECT_NEAR(paper.figures.free_free.rms_error, budget.rms_target, 0.02 * budget.rms_target) << k;
+    EXPECT_LE(budget.figures.free_free.rms_error, budget.rms_target);
+  }
+  // Without the paper's rule in the sweep there is nothing to pair.
+  EXPECT_EQ(sweep_selections(m.mesh.mesh, *m.mesh.support, m.greens->xi, m.greens->column_vertices,
+                             {WaveletScheme::lifted_linear}, {}, {0.02})
+                .size(),
+            1u);
 }

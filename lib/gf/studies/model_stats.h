@@ -77,7 +77,8 @@ ModelStats collect_stats(const h5::Reader& file, const std::string& against = ""
 std::vector<SweepRow> sweep_greens_file(const h5::Reader& file, const std::vector<WaveletScheme>& schemes,
                                         const std::vector<double>& epsilons);
 // The same with the budget selection too (gf/wavelets/coefficient_selection.h): the paper's rule at
-// every ε of `epsilons`, then the budget at every R of `rms_targets`, per scheme (sweep_selections).
+// every ε of `epsilons`, then the budget at every R of `rms_targets` and beside it the paper's rule
+// at the ε whose RMS is R, per scheme (sweep_selections_in_place: one copy of the GFs in memory).
 std::vector<SweepRow> sweep_greens_file(const h5::Reader& file, const std::vector<WaveletScheme>& schemes,
                                         const std::vector<double>& epsilons, const std::vector<double>& rms_targets);
 
@@ -97,7 +98,8 @@ std::string stats_text(const ModelStats& s);
 std::string stats_json(const ModelStats& s);
 
 // Sweep tables: one row per (scheme, selection, ε or R), free-free figures plus the fixed rows'
-// errors; the CSV's last two columns are `selection` and `rms_target` (empty for paper rows).
+// errors; the CSV's last two columns are `selection` and `rms_target` (budget rows: R; paper rows
+// matched to a budget's R: that R; other paper rows: empty).
 std::string sweep_csv(const std::vector<SweepRow>& rows);
 std::string sweep_json(const std::vector<SweepRow>& rows);
 

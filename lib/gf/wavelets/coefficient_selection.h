@@ -93,7 +93,11 @@ Selection resolve_selection(const std::string& selection, bool epsilon_given, bo
 
 // The sweep of gf-stats --sweep over selections: for each scheme, transform once, then the paper's
 // rule at each of `epsilons` (none: skipped) and the budget at each of `rms_targets` (none:
-// skipped), each compared with the dense Ξ (compare_with_dense). Rows: scheme-major, paper first.
+// skipped), each compared with the dense Ξ (compare_with_dense). Rows: scheme-major; the paper's
+// rule at every ε first (rms_target 0), then per R the budget's row and, when `epsilons` is not
+// empty and R > 0, the paper's rule at the ε where its RMS is R (BudgetSearch::paper_epsilon; the
+// row's rms_target is R): the two rules at equal RMS, compared without interpolating across the
+// swept ε. With no `rms_targets` this is the paper's sweep of Fig. 14-15.
 std::vector<SweepRow> sweep_selections(const MultiresMesh& mesh, const Support& support,
                                        const Eigen::Ref<const Eigen::MatrixXd>& xi,
                                        const std::vector<std::int32_t>& column_vertices,

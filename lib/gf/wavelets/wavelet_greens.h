@@ -122,18 +122,15 @@ GreensFigures count_figures(const DomainWavelets& W, const SparseGreens& S, cons
 GreensFigures compare_with_dense(const DomainWavelets& W, const SparseGreens& S,
                                  const Eigen::Ref<const Eigen::MatrixXd>& xi, const std::vector<bool>& free_column);
 
-// The sweep of Fig. 14-15: for each scheme, transform once, then threshold at each ε and compare.
+// One row of the sweep of Fig. 14-15 and of the selections (sweep_selections, coefficient_selection.h).
 struct SweepRow {
   WaveletScheme scheme;
   double epsilon;  // paper: ε; budget: the cut t found for rms_target
   GreensFigures figures;
   std::int64_t stored_bytes_float32 = 0;  // kept blocks as float32 plus int32 rows and int64 column pointers
   Selection selection = Selection::paper;
-  double rms_target = 0;  // budget: R
+  double rms_target = 0;  // budget: R; paper: the R its ε was matched to (0: one of the swept ε)
 };
-std::vector<SweepRow> sweep_thresholds(const MultiresMesh& mesh, const Support& support,
-                                       const Eigen::Ref<const Eigen::MatrixXd>& xi,
-                                       const std::vector<std::int32_t>& column_vertices,
-                                       const std::vector<WaveletScheme>& schemes, const std::vector<double>& epsilons);
+
 
 }  // namespace gf
