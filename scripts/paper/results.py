@@ -113,10 +113,12 @@ def patches_section(d, paper, models, stats):
           "NAME_PATCH_SEED), each constrained whole (full, "
           "m = 3s) and along its vertex normals only (normal, m = s, as contact), pushed 10⁻³ × the diagonal along "
           "their mean normal. cond₁(C) = ‖C‖₁‖C⁻¹‖₁ of the capacitance matrix from a LU of C itself, on the dense "
-          "and on the compressed GFs; the runtime refuses C above cond₁ = 1e12 (the row then shows the unguarded LU "
-          "solve's error). Errors of the compressed solve against the dense one, relative Frobenius norms: the "
-          "constraint tractions, the displacements of every free vertex, and the total force. GF RMS: the "
-          "compressed model's free-free RMS error (eq. 70, stats.json), the yardstick of issue 16.", "")
+          "and on the compressed GFs. The runtime refuses C above cond₁ = 1e12, or when its error model predicts a "
+          "relative force error of 10 or more (the row then shows the unguarded LU solve's error); predicted: that "
+          "model's force error (docs/algorithms.md §7), flagged `inaccurate` in the reply above 3 × the GF RMS. Errors "
+          "of the compressed solve against the dense one, relative Frobenius norms: the constraint tractions, the "
+          "displacements of every free vertex, and the total force. GF RMS: the compressed model's free-free RMS "
+          "error (eq. 70, stats.json), the yardstick of issue 16.", "")
     rows = []
     for m, r in runs:
         gf_rms = (stats.get(m) or {}).get("rms_error")
@@ -124,12 +126,15 @@ def patches_section(d, paper, models, stats):
             cd, cc = num(c["reference"].get("cond_1")), num(c["model"].get("cond_1"))
             ratio = cc / cd if cd and cc is not None else None
             refused = "refused" if c["model"].get("refused") else "no"
+            pe = num(c["model"].get("predicted_error"))
+            flag = "inaccurate" if c["model"].get("inaccurate") else ("-" if pe is None else "no")
             rows.append([m, r.get("seed_vertex"), os.path.basename(r.get("model") or ""), c["kind"], c["vertices"],
                          f(cd) if cd is not None else "singular", f(cc) if cc is not None else "singular",
-                         f(ratio, unit="x"), refused, f(c.get("traction_error_fro")), f(c.get("displacement_error_fro")),
-                         f(c.get("force_error")), f(gf_rms)])
+                         f(ratio, unit="x"), refused, f(pe), flag, f(c.get("traction_error_fro")),
+                         f(c.get("displacement_error_fro")), f(c.get("force_error")), f(gf_rms)])
     d.add(table(["model", "seed", "compressed GFs", "constraints", "s", "cond₁ dense", "cond₁ compressed", "ratio",
-                 "runtime refuses", "traction error", "displacement error", "force error", "GF RMS"], rows), "")
+                 "runtime refuses", "predicted force error", "flag", "traction error", "displacement error",
+                 "force error", "GF RMS"], rows), "")
     rows = []
     for m, r in runs:
         sp = r.get("sphere")
