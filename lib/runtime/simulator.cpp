@@ -389,6 +389,15 @@ void Simulator::solve_current_set() {
   // The capacitance matrix keeps its own order of the constraints: map to ours.
   const auto& order = capacitance_.constraints();
   for (std::size_t i = 0; i < constraints_.size(); ++i) slot_[constraints_[i].vertex] = static_cast<std::int32_t>(i);
+  // slot_ is -1 between calls (build_constraints reads it as "not constrained"), also when the
+  // error model refuses the set below: a refused set must leave no vertex marked.
+  struct SlotReset {
+    std::vector<std::int32_t>& slot;
+    const std::vector<Constraint>& constraints;
+    ~SlotReset() {
+      for (const Constraint& c : constraints) slot[static_cast<std::size_t>(c.vertex)] = -1;
+    }
+  } reset_slots{slot_, constraints_};
   std::vector<std::int64_t>& prescribed_offset = prescribed_offset_;
   prescribed_offset.assign(constraints_.size() + 1, 0);
   for (std::size_t i = 0; i < constraints_.size(); ++i)
@@ -435,7 +444,6 @@ void Simulator::solve_current_set() {
     p[i] = order[k].normal_only ? Eigen::Vector3d(E * solved_gs_[o] * order[k].normal)
                                 : Eigen::Vector3d(E * solved_gs_.segment<3>(o));
   }
-  for (const Constraint& c : constraints_) slot_[c.vertex] = -1;
   set_traction_field(p);
 }
 

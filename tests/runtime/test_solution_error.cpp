@@ -221,6 +221,28 @@ TEST(SolutionError, TheStreamRefusesAnUnresolvableSetAndGoesOn) {
   EXPECT_EQ(reply.rfind("ok force", 0), 0u) << reply;
 }
 
+// A refused solve leaves nothing behind: a traction applied afterwards on a vertex of the refused set
+// acts in full, as on a simulator that never saw the refusal (the refusal once left that vertex
+// marked as constrained, so its traction lost its normal part).
+TEST(SolutionError, ARefusedSolveLeavesNoConstraintBehind) {
+  const auto op = thresholded(0.5, 0);
+  const std::vector<std::int32_t> patch = adjacent_patch(10);
+  const Eigen::Vector3d traction(0.3, -0.2, -1.0);
+  Simulator sim(op);
+  for (std::int32_t v : patch) sim.constrain_normal(v, -0.007);
+  EXPECT_THROW(sim.solve(), Error);
+  for (std::size_t i = 1; i < patch.size(); ++i) sim.release(patch[i]);
+  sim.set_traction(patch[1], traction);
+  const SolveReport after = sim.solve();
+
+  Simulator fresh(op);
+  fresh.constrain_normal(patch[0], -0.007);
+  fresh.set_traction(patch[1], traction);
+  const SolveReport expected = fresh.solve();
+  EXPECT_LT((after.force - expected.force).norm(), 1e-12 * expected.force.norm())
+      << after.force.transpose() << " against " << expected.force.transpose();
+}
+
 // The word itself: `inaccurate E` ends the reply of a solve the model flags (refusal off).
 TEST(SolutionError, TheSolveReplyCarriesTheWord) {
   SimulatorOptions options;
