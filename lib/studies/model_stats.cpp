@@ -374,11 +374,11 @@ std::string sweep_csv(const std::vector<SweepRow>& rows) {
   for (const SweepRow& r : rows) {
     const BlockFigures& f = r.figures.free_free;
     const BlockFigures& x = r.figures.fixed_rows;
-    t += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", to_string(r.scheme), r.epsilon, f.kept_blocks,
-                     f.dense_blocks, json_num(f.compression()), json_num(f.rms_error), json_num(f.max_error),
-                     x.kept_blocks, x.dense_blocks, json_num(x.rms_error), json_num(x.max_error),
-                     r.stored_bytes_float32, to_string(r.selection),
-                     r.selection == Selection::budget || r.rms_target > 0 ? fmt::format("{}", r.rms_target) : std::string());
+    t += fmt::format(
+        "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", to_string(r.scheme), r.epsilon, f.kept_blocks, f.dense_blocks,
+        json_num(f.compression()), json_num(f.rms_error), json_num(f.max_error), x.kept_blocks, x.dense_blocks,
+        json_num(x.rms_error), json_num(x.max_error), r.stored_bytes_float32, to_string(r.selection),
+        r.selection == Selection::budget || r.rms_target > 0 ? fmt::format("{}", r.rms_target) : std::string());
   }
   return t;
 }
@@ -388,21 +388,22 @@ std::string sweep_json(const std::vector<SweepRow>& rows) {
   for (std::size_t i = 0; i < rows.size(); ++i) {
     const SweepRow& r = rows[i];
     const BlockFigures& f = r.figures.free_free;
-    t += (i ? ",\n " : "") +
-         h5::JsonObject()
-             .add("scheme", to_string(r.scheme))
-             .add("selection", to_string(r.selection))
-             .add("epsilon", r.epsilon)
-             .add_raw("rms_target", r.selection == Selection::budget || r.rms_target > 0 ? json_num(r.rms_target) : "null")
-             .add("rms_error", f.rms_error)
-             .add("max_error", f.max_error)
-             .add("compression", f.compression())
-             .add("kept_blocks", f.kept_blocks)
-             .add("dense_blocks", f.dense_blocks)
-             .add_raw("kept_per_level", json_ints(f.kept_per_level))
-             .add_raw("fixed_rows", block_json(r.figures.fixed_rows, true))
-             .add("stored_bytes_float32", r.stored_bytes_float32)
-             .str();
+    // The R of a budget row, or the R a paper row was matched to (sweep_selections).
+    const std::string target = r.selection == Selection::budget || r.rms_target > 0 ? json_num(r.rms_target) : "null";
+    t += (i ? ",\n " : "") + h5::JsonObject()
+                                 .add("scheme", to_string(r.scheme))
+                                 .add("selection", to_string(r.selection))
+                                 .add("epsilon", r.epsilon)
+                                 .add_raw("rms_target", target)
+                                 .add("rms_error", f.rms_error)
+                                 .add("max_error", f.max_error)
+                                 .add("compression", f.compression())
+                                 .add("kept_blocks", f.kept_blocks)
+                                 .add("dense_blocks", f.dense_blocks)
+                                 .add_raw("kept_per_level", json_ints(f.kept_per_level))
+                                 .add_raw("fixed_rows", block_json(r.figures.fixed_rows, true))
+                                 .add("stored_bytes_float32", r.stored_bytes_float32)
+                                 .str();
   }
   return t + "]\n";
 }

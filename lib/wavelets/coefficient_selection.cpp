@@ -247,8 +247,8 @@ double paper_max_at(const SurfaceWaveletTransform& Wf, const Eigen::Ref<const Ei
       lo = hi;
       hi = at(2 * hi.eps);
     }
-    if (hi.rms <= R) {  // the RMS saturates below R
-      if (eps_out) *eps_out = hi.eps;
+    if (hi.rms <= R) {  // the RMS saturates below R: no ε reaches it
+      if (eps_out) *eps_out = 0;
       return hi.max;
     }
   } else {
@@ -306,7 +306,10 @@ SparseGreens select_budget(const DomainWavelets& W, const Eigen::Ref<const Eigen
   const double cap =
       R > 0 && den > 0 ? budget_max_ratio * paper_max_at(Wf, wxi, reference_max.col(0), free_column, den, R, &paper_eps)
                        : 0.0;
-  if (R > 0) detail("budget R {}: the paper's rule reaches it at eps {:.4g}; MAX cap {:.4g}", R, paper_eps, cap);
+  if (R > 0 && paper_eps > 0)
+    detail("budget R {}: the paper's rule reaches it at eps {:.4g}; MAX cap {:.4g}", R, paper_eps, cap);
+  if (R > 0 && !(paper_eps > 0))
+    detail("budget R {}: the paper's rule stays below it at every eps (level 0 kept whole); MAX cap {:.4g}", R, cap);
   std::vector<double> cap_f = R > 0 ? domain_caps(Wf, wxi, 0, wf, reference_max.col(0), cap)
                                     : std::vector<double>(static_cast<std::size_t>(c), 0.0);
   std::vector<double> cap_x = R > 0 ? domain_caps(W.fixed(), wxi, nf, wx, reference_max.col(1), cap)
@@ -466,7 +469,8 @@ SweepRow sweep_row(WaveletScheme s, const SparseGreens& S, GreensFigures figures
 
 // The rows of one scheme, shared by both sweeps: the paper's rule at each ε, then for each R the
 // budget and, when the paper's rule is swept too, the paper's rule at the ε where its RMS is R
-// (BudgetSearch::paper_epsilon, within the search's 2% of R; the row's rms_target says which R):
+// (BudgetSearch::paper_epsilon, within the search's 2% of R; the row's rms_target says which R;
+// none where no ε reaches R, the paper's rule keeping level 0 whole):
 // the comparison at equal RMS then reads both rules near every R instead of interpolating the
 // paper's curve across a wide gap of ε. `figures(S)` measures a selection against the dense Ξ.
 template <class Figures>
@@ -481,7 +485,7 @@ void sweep_scheme(WaveletScheme s, const DomainWavelets& W, const Eigen::Ref<con
     BudgetSearch search;
     const SparseGreens B = select_budget(W, wxi, ref, fc, BudgetOptions{.rms_target = R}, &search);
     rows.push_back(sweep_row(s, B, figures(B), R));
-    if (epsilons.empty() || !(R > 0)) continue;
+    if (epsilons.empty() || !(search.paper_epsilon > 0)) continue;  // R = 0, or no ε reaches R
     const SparseGreens S = threshold_greens(W, wxi, ref, search.paper_epsilon);
     rows.push_back(sweep_row(s, S, figures(S), R));
   }
@@ -501,15 +505,16 @@ std::vector<SweepRow> sweep_selections_in_place(const MultiresMesh& mesh, const 
   for (WaveletScheme s : schemes) {
     const DomainWavelets W(mesh, support, s);
     W.forward(xi);  // xi holds W Ξ until the inverse below
-    sweep_scheme(s, W, xi, ref, fc, epsilons, rms_targets,
-                 [&](const SparseGreens& S) {
-                   GreensFigures g = count_figures(W, S, fc);
-                   errors_from_wavelets(W.free(), S.free, xi.topRows(nf), fc, g.free_free);
-                   errors_from_wavelets(W.fixed(), S.fixed, xi.bottomRows(xi.rows() - nf), fc, g.fixed_rows);
-                   g.has_errors = true;
-                   return g;
-                 },
-                 rows);
+    sweep_scheme(
+        s, W, xi, ref, fc, epsilons, rms_targets,
+        [&](const SparseGreens& S) {
+          GreensFigures g = count_figures(W, S, fc);
+          errors_from_wavelets(W.free(), S.free, xi.topRows(nf), fc, g.free_free);
+          errors_from_wavelets(W.fixed(), S.fixed, xi.bottomRows(xi.rows() - nf), fc, g.fixed_rows);
+          g.has_errors = true;
+          return g;
+        },
+        rows);
     W.inverse(xi);
   }
   return rows;
@@ -528,8 +533,9 @@ std::vector<SweepRow> sweep_selections(const MultiresMesh& mesh, const Support& 
     const DomainWavelets W(mesh, support, s);
     Eigen::MatrixXd wxi = xi;
     W.forward(wxi);
-    sweep_scheme(s, W, wxi, ref, fc, epsilons, rms_targets,
-                 [&](const SparseGreens& S) { return compare_with_dense(W, S, xi, fc); }, rows);
+    sweep_scheme(
+        s, W, wxi, ref, fc, epsilons, rms_targets,
+        [&](const SparseGreens& S) { return compare_with_dense(W, S, xi, fc); }, rows);
   }
   return rows;
 }

@@ -83,11 +83,11 @@ TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNo
   RecordProperty("seconds", std::to_string(seconds));
 
   const std::string p = out + "/paper/";
-  for (const std::string f : {"table1.csv", "table2.csv", "table3.csv", "machine.json", "fig14-icosahedron2.csv",
-                              "fig15-icosahedron2.csv", "fig17-icosahedron2.csv", "icosahedron2/sweep.csv",
-                              "icosahedron2/stats.json", "icosahedron2/poke.frames.h5", "icosahedron2/patches.json",
-                              "icosahedron2/selections.csv", "icosahedron2/selections.md",
-                              "icosahedron2/hier/budget-rms0.05.json"})
+  for (const std::string f :
+       {"table1.csv", "table2.csv", "table3.csv", "machine.json", "fig14-icosahedron2.csv", "fig15-icosahedron2.csv",
+        "fig17-icosahedron2.csv", "icosahedron2/sweep.csv", "icosahedron2/stats.json", "icosahedron2/poke.frames.h5",
+        "icosahedron2/patches.json", "icosahedron2/selections.csv", "icosahedron2/selections.md",
+        "icosahedron2/hier/budget-rms0.05.json"})
     EXPECT_TRUE(file_exists(p + f)) << f;
   for (const std::string f :
        {"fig14-icosahedron2", "fig15-icosahedron2", "fig17-icosahedron2", "fig18-icosahedron2", "fig19-icosahedron2"}) {

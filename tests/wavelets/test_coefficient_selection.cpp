@@ -225,9 +225,9 @@ TEST(CoefficientSelection, InPlaceSweepEqualsTheSweepOnACopy) {
 // budget search's 2% bisection tolerance), so the two rules are compared at equal RMS directly.
 TEST(CoefficientSelection, SweepPairsEachBudgetRowWithThePaperRuleAtTheSameRms) {
   const test::SphereModel& m = test::sphere_model(2);
-  const std::vector<SweepRow> rows = sweep_selections(m.mesh.mesh, *m.mesh.support, m.greens->xi,
-                                                      m.greens->column_vertices, {WaveletScheme::lifted_linear},
-                                                      {0.05}, {0.02, 0.05});
+  const std::vector<SweepRow> rows =
+      sweep_selections(m.mesh.mesh, *m.mesh.support, m.greens->xi, m.greens->column_vertices,
+                       {WaveletScheme::lifted_linear}, {0.05}, {0.02, 0.05});
   ASSERT_EQ(rows.size(), 5u);
   EXPECT_EQ(rows[0].rms_target, 0.0);
   for (std::size_t k : {1u, 3u}) {
@@ -240,6 +240,13 @@ TEST(CoefficientSelection, SweepPairsEachBudgetRowWithThePaperRuleAtTheSameRms) 
     EXPECT_NEAR(paper.figures.free_free.rms_error, budget.rms_target, 0.02 * budget.rms_target) << k;
     EXPECT_LE(budget.figures.free_free.rms_error, budget.rms_target);
   }
+  // An R beyond the paper's rule (it keeps level 0 whole, so its RMS saturates below R) gets no pair.
+  const std::vector<SweepRow> far =
+      sweep_selections(m.mesh.mesh, *m.mesh.support, m.greens->xi, m.greens->column_vertices,
+                       {WaveletScheme::lifted_linear}, {0.05, 1e6}, {0.9});
+  ASSERT_EQ(far.size(), 3u);
+  EXPECT_LT(far[1].figures.free_free.rms_error, 0.9);  // the paper's rule at its limit
+  EXPECT_EQ(far[2].selection, Selection::budget);
   // Without the paper's rule in the sweep there is nothing to pair.
   EXPECT_EQ(sweep_selections(m.mesh.mesh, *m.mesh.support, m.greens->xi, m.greens->column_vertices,
                              {WaveletScheme::lifted_linear}, {}, {0.02})

@@ -61,7 +61,8 @@ struct BudgetSearch {
   int reconstructions = 0;     // reconstructions of the free-free block the search made
   double predicted_error = 0;  // the predicted RMS sqrt(Σ a²) / ||Ξ_ff||_F at t, for comparison
   double max_cap = 0;          // M: no free column's eq. 71 error exceeds it
-  double paper_epsilon = 0;    // the paper's ε whose RMS is R (M = budget_max_ratio × its MAX)
+  double paper_epsilon = 0;    // the paper's ε whose RMS is R (M = budget_max_ratio × its MAX); 0 when no
+                               // ε reaches R (level 0 kept whole, the RMS saturates below it)
 };
 
 struct BudgetOptions {
@@ -95,9 +96,10 @@ Selection resolve_selection(const std::string& selection, bool epsilon_given, bo
 // rule at each of `epsilons` (none: skipped) and the budget at each of `rms_targets` (none:
 // skipped), each compared with the dense Ξ (compare_with_dense). Rows: scheme-major; the paper's
 // rule at every ε first (rms_target 0), then per R the budget's row and, when `epsilons` is not
-// empty and R > 0, the paper's rule at the ε where its RMS is R (BudgetSearch::paper_epsilon; the
-// row's rms_target is R): the two rules at equal RMS, compared without interpolating across the
-// swept ε. With no `rms_targets` this is the paper's sweep of Fig. 14-15.
+// empty and some ε reaches R > 0, the paper's rule at the ε where its RMS is R
+// (BudgetSearch::paper_epsilon; the row's rms_target is R): the two rules at equal RMS, compared
+// without interpolating across the swept ε. With no `rms_targets` this is the paper's sweep of
+// Fig. 14-15.
 std::vector<SweepRow> sweep_selections(const MultiresMesh& mesh, const Support& support,
                                        const Eigen::Ref<const Eigen::MatrixXd>& xi,
                                        const std::vector<std::int32_t>& column_vertices,

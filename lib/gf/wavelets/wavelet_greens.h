@@ -132,5 +132,4 @@ struct SweepRow {
   double rms_target = 0;  // budget: R; paper: the R its ε was matched to (0: one of the swept ε)
 };
 
-
 }  // namespace gf
