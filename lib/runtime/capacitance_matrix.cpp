@@ -25,6 +25,18 @@ CapacitanceMatrix::CapacitanceMatrix(const GreensOperator& op, CapacitanceOption
   gather_ = op_.column_scratch();
 }
 
+void CapacitanceMatrix::reset_to_empty() {
+  if (!constraints_.empty())
+    throw Error(fmt::format("reset_to_empty: {} constrained vertices are still in the set", constraints_.size()));
+  lru_.clear();
+  cache_.clear();
+  cached_bytes_ = 0;
+  counters_ = CapacitanceCounters{};
+  ++counters_.factorisations;  // the empty set, as at construction
+  updates_since_factor_ = 0;
+  ++version_;
+}
+
 void CapacitanceMatrix::reserve_capacity(std::int64_t nodes, std::int64_t scalars) {
   capacity_nodes_ = nodes;
   capacity_scalars_ = scalars;

@@ -50,6 +50,37 @@ ContactOptions contact_options(const SimulatorOptions& options) {
 }
 }  // namespace
 
+namespace {
+// SimulatorOptions::warm_up: a throwaway simulator (same model and options) constrains the first
+// free vertex with a GF column, solves and evaluates the field, releases it, presses a sphere of
+// 5% of the model's size 0.1% deep onto it (the contact solver's active set), solves and evaluates
+// the field again. Best effort: an error here is left for a real solve to report.
+void warm_up_code_paths(const std::shared_ptr<const GreensOperator>& model, SimulatorOptions options) {
+  options.warm_up = false;
+  std::int32_t v = -1;
+  for (std::int64_t i = 0; i < model->num_vertices() && v < 0; ++i)
+    if (!model->is_fixed(static_cast<std::int32_t>(i)) && model->has_column(static_cast<std::int32_t>(i)))
+      v = static_cast<std::int32_t>(i);
+  if (v < 0) return;
+  try {
+    Simulator sim(model, options);
+    sim.displace(v, Eigen::Vector3d::Zero());
+    (void)sim.solve();
+    (void)sim.displacements();
+    sim.release(v);
+    const Eigen::Vector3d x = model->mesh().V.row(v).transpose(), n = sim.vertex_normals().row(v).transpose();
+    Obstacle sphere;
+    sphere.kind = Obstacle::Kind::sphere;
+    sphere.radius = 0.05 * sim.model_size();
+    sphere.center = x + (sphere.radius - 1e-3 * sim.model_size()) * n;
+    sim.set_obstacle(sphere);
+    (void)sim.solve();
+    (void)sim.displacements();
+  } catch (const Error&) {
+  }
+}
+}  // namespace
+
 Simulator::Simulator(std::shared_ptr<const GreensOperator> model, SimulatorOptions options)
     : Simulator(std::move(model), nullptr, options) {}
 
@@ -102,6 +133,41 @@ Simulator::Simulator(std::shared_ptr<const GreensOperator> model, std::shared_pt
   // the first frame of a haptic loop.
   DenseLU warm(Eigen::MatrixXd::Identity(4, 4));
   (void)warm;
+  if (options_.warm_up && !reference_) {
+    warm_up_code_paths(model_, options_);
+    warm_up_storage();
+  }
+}
+
+// SimulatorOptions::warm_up, on this simulator: zero displacements on two free vertices with GF
+// columns, solved and evaluated, then released and the empty set solved. What it leaves is
+// storage already sized (the capacitance matrix's, the sums' scratch) and nothing else: the
+// constraint's tractions are exactly zero, so the field sums never add a column, and the
+// capacitance matrix is reset to its constructed state, so every later solve follows the route
+// and round-off of a simulator without the warm-up (a test checks them bit for bit).
+void Simulator::warm_up_storage() {
+  // Two vertices, so that bordering a non-empty set runs too; apart in index, so rarely adjacent.
+  std::vector<std::int32_t> vs;
+  for (std::int64_t i = 0; i < num_vertices() && vs.size() < 2; i += 7)
+    if (!model_->is_fixed(static_cast<std::int32_t>(i)) && model_->has_column(static_cast<std::int32_t>(i)))
+      vs.push_back(static_cast<std::int32_t>(i));
+  if (vs.empty()) return;
+  std::size_t constrained = 0;
+  try {
+    for (std::int32_t v : vs) {
+      displace(v, Eigen::Vector3d::Zero());
+      ++constrained;
+    }
+    (void)solve();
+    (void)displacements();
+    for (; constrained > 0; --constrained) release(vs[constrained - 1]);
+    (void)solve();
+    capacitance_.reset_to_empty();
+  } catch (const Error&) {  // best effort: a real solve reports what fails
+    for (; constrained > 0; --constrained) release(vs[constrained - 1]);
+  }
+  last_ = SolveReport{};
+  field_valid_ = false;
 }
 
 Simulator::~Simulator() = default;

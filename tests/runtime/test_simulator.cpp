@@ -208,6 +208,30 @@ TEST(Capacitance, CacheReturnsAFactorisationWhenASetComesBack) {
   EXPECT_EQ(cap.counters().additions, 1);
 }
 
+// reset_to_empty (the Simulator's warm-up): back to a new matrix's state, the cache empty, and
+// the same route afterwards (a set that was cached is factorised again); refused with a set.
+TEST(Capacitance, ResetToEmptyForgetsTheHistory) {
+  const Model& m = small_model();
+  const std::vector<std::int32_t> free = m.mesh.support->free_domain();
+  CapacitanceMatrix cap(*m.dense);
+  std::vector<Constraint> a;
+  for (int i = 0; i < 20; ++i) a.push_back(Constraint{free[static_cast<std::size_t>(i)]});
+  cap.set(a);
+  EXPECT_THROW(cap.reset_to_empty(), Error);
+  cap.set({});
+  EXPECT_GT(cap.cached_bytes(), 0);
+  cap.reset_to_empty();
+  EXPECT_EQ(cap.cached_bytes(), 0);
+  EXPECT_EQ(cap.counters().factorisations, 1);
+  EXPECT_EQ(cap.counters().additions + cap.counters().removals + cap.counters().cache_hits, 0);
+  cap.set(a);
+  EXPECT_EQ(cap.counters().cache_hits, 0);
+  CapacitanceMatrix fresh(*m.dense);
+  fresh.set(a);
+  EXPECT_EQ(cap.counters().factorisations, fresh.counters().factorisations);
+  EXPECT_EQ(cap.inverse(), fresh.inverse());
+}
+
 TEST(Capacitance, RefusesBadSetsAndKeepsTheCurrentOne) {
   const Model& m = small_model();
   const std::vector<std::int32_t> free = m.mesh.support->free_domain();
@@ -322,6 +346,63 @@ TEST(Contact, SphereIndentationStiffens) {
   for (std::size_t i = 2; i < force.size(); ++i) {
     const double hertz = 4.0 / 3.0 * E / (1 - nu * nu) * std::sqrt(Re) * std::pow(depth[i], 1.5);
     EXPECT_NEAR(force[i] / hertz, 1.0, 0.15) << depth[i];
+  }
+}
+
+// The warm-up at construction (SimulatorOptions::warm_up) changes when costs are paid, never an
+// answer: a long scripted session (one vertex in or out a step, past the capacitance matrix's
+// refactor_after updates and the field sums' rebuild rule, with tractions and gravity, then a
+// sphere pressed in and moved) gives bit-identical forces and displacements with and without it, on dense and on
+// thresholded GFs.
+TEST(Simulator, WarmUpLeavesEverySolveBitForBitAsWithout) {
+  const Model& m = medium_model();
+  const formats::WaveletGreensFile w = wavelet_transform_model(*m.greens, {});
+  const std::shared_ptr<const GreensOperator> sparse =
+      std::make_shared<WaveletGreensOperator>(threshold_wavelet_model(w, {.epsilon = 0.05}));
+  for (const std::shared_ptr<const GreensOperator>& op : {std::shared_ptr<const GreensOperator>(m.dense), sparse}) {
+    SimulatorOptions off;
+    off.warm_up = false;
+    Simulator a(op), b(op, off);
+    const double top = m.mesh.mesh.V.col(2).maxCoeff();
+    std::vector<std::int32_t> free = op->support().free_domain(), held;
+    std::mt19937 rng(7);
+    std::shuffle(free.begin(), free.end(), rng);
+    std::uniform_real_distribution<double> u(-1, 1);
+    for (int step = 0; step < 150; ++step) {
+      if (step == 0) {  // loads on the far end of the list; the set grows from empty by updates
+        for (Simulator* sim : {&a, &b}) {
+          for (std::size_t i = free.size() - 5; i < free.size(); ++i)
+            sim->set_traction(free[i], Eigen::Vector3d(0.03, -0.02, 0.05 * static_cast<double>(i % 3)));
+          sim->set_body_force(Eigen::Vector3d(0.02, -0.01, -0.3));
+        }
+      } else if (step < 130) {  // one vertex in or out a step: capacitance updates, incremental sums
+        if (step % 3 == 2 && !held.empty()) {
+          const std::int32_t v = held[static_cast<std::size_t>(rng() % held.size())];
+          held.erase(std::find(held.begin(), held.end(), v));
+          a.release(v);
+          b.release(v);
+        } else {
+          const std::int32_t v = free[static_cast<std::size_t>(step)];
+          const Eigen::Vector3d d = 0.01 * a.model_size() * Eigen::Vector3d(u(rng), u(rng), u(rng));
+          held.push_back(v);
+          a.displace(v, d);
+          b.displace(v, d);
+        }
+      } else {
+        Obstacle s;
+        s.kind = Obstacle::Kind::sphere;
+        s.radius = 0.5;
+        s.center = Eigen::Vector3d(0.002 * (step - 130), 0, top + 0.5 - 0.01 - 0.002 * (step - 130));
+        for (Simulator* sim : {&a, &b}) {
+          if (step == 130) sim->clear();
+          sim->set_obstacle(s);
+        }
+      }
+      const SolveReport ra = a.solve(), rb = b.solve();
+      ASSERT_EQ(ra.force, rb.force) << op->kind() << " step " << step;
+      ASSERT_EQ(ra.contact_vertices, rb.contact_vertices) << step;
+      ASSERT_EQ((a.displacements() - b.displacements()).cwiseAbs().maxCoeff(), 0.0) << op->kind() << " step " << step;
+    }
   }
 }
 

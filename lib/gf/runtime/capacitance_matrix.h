@@ -76,6 +76,11 @@ class CapacitanceMatrix {
   // allocate nothing for sets within the capacity when the cache is off (cache_bytes = 0). A set
   // beyond it throws gf::CapacityError (the current set is then unchanged).
   void reserve_capacity(std::int64_t nodes, std::int64_t scalars);
+  // Back to the state of construction once the set is empty again: no cached factorisations, the
+  // counters as constructed (one factorisation: the empty set) and no updates since it, so that
+  // every later set takes the route and the round-off a new matrix would; the storage and scratch
+  // grown so far are kept (Simulator's warm-up). Throws gf::Error when the set is not empty.
+  void reset_to_empty();
 
   const std::vector<Constraint>& constraints() const { return constraints_; }
   std::int64_t scalar_size() const { return m_; }  // m

@@ -72,6 +72,14 @@ struct SimulatorOptions {
   // capacitance cache is off (capacitance.cache_bytes = 0; the cache copies factorisations).
   std::int64_t max_constraints = 0;
   std::int64_t max_contact_vertices = 0;
+  // No first-touch stall: construction runs a throwaway Simulator on the same model through what a
+  // poke runs (a displacement constraint, a sphere pressed in by contact, the whole field) and
+  // discards it, so that the code a first solve would run for the first time (its text pages,
+  // the dynamic linker's first lookups, LAPACK's buffers) is paid here, not in the first frame of a
+  // haptic loop; then a zero displacement solved and released on this one sizes its own storage.
+  // Later solves are bit for bit those of a simulator without it. Off: the first solve pays
+  // (bench_first_touch measures both).
+  bool warm_up = true;
   // Sphere obstacles: check penetration only near the sphere and evaluate the field only at those
   // vertices (ContactSolver::run_active_set_near), never the whole field; displacements() then
   // evaluates it on demand. Off: every vertex is checked against the whole field each round.
@@ -206,6 +214,7 @@ class Simulator {
   void solve_fixed_set();    // one solve of constraints_ (user + contact)
   void solve_current_set();  // g_S and the traction field for the factorised set and prescribed_
   void solve_reference();
+  void warm_up_storage();  // SimulatorOptions::warm_up on this simulator (construction only)
   void evaluate_field();
   void solve_contact();  // the active set against a sphere or plane
 
