@@ -422,6 +422,16 @@ void remove_band(Eigen::MatrixXd& A, std::int64_t n, std::int64_t b, std::int64_
 }
 }  // namespace
 
+namespace {
+// Moves rows and columns [from, from + k) of the active n x n corner of A onto [to, to + k) (to <
+// from; the band at `to` is overwritten): columns first, then rows, so the corner block lands at
+// (to, to). O(n k), against remove_band's O(n^2).
+void move_band(Eigen::MatrixXd& A, std::int64_t n, std::int64_t from, std::int64_t to, std::int64_t k) {
+  for (std::int64_t c = 0; c < k; ++c) A.col(to + c).head(n) = A.col(from + c).head(n);
+  for (std::int64_t r = 0; r < k; ++r) A.row(to + r).head(n) = A.row(from + r).head(n);
+}
+}  // namespace
+
 void CapacitanceMatrix::remove(std::int32_t vertex) {
   std::size_t i = 0;
   while (i < constraints_.size() && constraints_[i].vertex != vertex) ++i;
@@ -442,11 +452,29 @@ void CapacitanceMatrix::remove(std::int32_t vertex) {
   pij.noalias() = Eigen::FullPivLU<Small>(pii).inverse() * inv_.block(b0, 0, k, m);
   inv_.topLeftCorner(m, m).noalias() -= pji * pij;
   for (std::int64_t j = 0; j < m; ++j) column_norm_[j] -= C_.block(b0, j, k, 1).cwiseAbs().sum();
-  remove_band(inv_, m, b0, k);
-  remove_band(C_, m, b0, k);
-  remove_band(X_, 3 * s_, 3 * static_cast<std::int64_t>(i), 3);
-  for (std::int64_t j = b0; j < m - k; ++j) column_norm_[j] = column_norm_[j + k];
-  constraints_.erase(constraints_.begin() + static_cast<std::ptrdiff_t>(i));
+  // Cutting the band out of C^-1, C and X: the last constraint takes the removed one's place when
+  // it has as many rows (a symmetric permutation, so C^-1 of the permuted set is C^-1 permuted:
+  // O(m k) moves), else everything after the band moves up (O(m^2) moves, about 2 MB at m = 300,
+  // which used to dominate a removal).
+  const std::size_t last = constraints_.size() - 1;
+  if (i == last) {
+    // the band is at the end: nothing moves
+  } else if (constraints_[last].size() == k) {
+    const std::int64_t bl = offset_[last];
+    move_band(inv_, m, bl, b0, k);
+    move_band(C_, m, bl, b0, k);
+    move_band(X_, 3 * s_, 3 * static_cast<std::int64_t>(last), 3 * static_cast<std::int64_t>(i), 3);
+    for (std::int64_t j = 0; j < k; ++j) column_norm_[b0 + j] = column_norm_[bl + j];
+    constraints_[i] = constraints_[last];
+  } else {
+    remove_band(inv_, m, b0, k);
+    remove_band(C_, m, b0, k);
+    remove_band(X_, 3 * s_, 3 * static_cast<std::int64_t>(i), 3);
+    for (std::int64_t j = b0; j < m - k; ++j) column_norm_[j] = column_norm_[j + k];
+    std::rotate(constraints_.begin() + static_cast<std::ptrdiff_t>(i),
+                constraints_.begin() + static_cast<std::ptrdiff_t>(i) + 1, constraints_.end());
+  }
+  constraints_.pop_back();
   recompute_offsets();
   ++version_;
   ++counters_.removals;

@@ -208,6 +208,29 @@ TEST(Capacitance, CacheReturnsAFactorisationWhenASetComesBack) {
   EXPECT_EQ(cap.counters().additions, 1);
 }
 
+// A removal moves the last constraint into the gap when it has as many rows (a symmetric
+// permutation of C^-1, O(m k)), and keeps the order otherwise; either way C^-1 is that of the set in
+// the order constraints() reports, to round-off.
+TEST(Capacitance, RemovalMovesTheLastConstraintIntoTheGap) {
+  const Model& m = small_model();
+  const std::vector<std::int32_t> f = m.mesh.support->free_domain();
+  const Eigen::Vector3d n = Eigen::Vector3d(0.2, -0.3, 1).normalized();
+  CapacitanceMatrix cap(*m.dense), fresh(*m.dense);
+  cap.refactor({Constraint{f[0]}, Constraint{f[5]}, Constraint{f[10]}, Constraint{f[15]}, Constraint{f[20], true, n}});
+  cap.remove(f[5]);  // the last (normal) has 1 row, f[5] 3: the rest moves up
+  ASSERT_EQ(cap.constraints().size(), 4u);
+  EXPECT_EQ(cap.constraints()[1].vertex, f[10]);
+  EXPECT_EQ(cap.constraints()[3].vertex, f[20]);
+  cap.remove(f[20]);  // the last itself
+  cap.remove(f[0]);   // the last (f[15], 3 rows) takes its place
+  ASSERT_EQ(cap.constraints().size(), 2u);
+  EXPECT_EQ(cap.constraints()[0].vertex, f[15]);
+  EXPECT_EQ(cap.constraints()[1].vertex, f[10]);
+  fresh.refactor(cap.constraints());
+  EXPECT_LT(relative(cap.inverse(), fresh.inverse()), 1e-13);
+  EXPECT_LT(relative(cap.matrix(), fresh.matrix()), 1e-15);
+}
+
 // reset_to_empty (the Simulator's warm-up): back to a new matrix's state, the cache empty, and
 // the same route afterwards (a set that was cached is factorised again); refused with a set.
 TEST(Capacitance, ResetToEmptyForgetsTheHistory) {

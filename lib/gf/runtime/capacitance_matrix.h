@@ -82,6 +82,8 @@ class CapacitanceMatrix {
   // grown so far are kept (Simulator's warm-up). Throws gf::Error when the set is not empty.
   void reset_to_empty();
 
+  // The current set in C's order: as added, except that remove() moves the last constraint into
+  // the removed one's place when both have as many scalar rows (O(m k) instead of O(m^2) moves).
   const std::vector<Constraint>& constraints() const { return constraints_; }
   std::int64_t scalar_size() const { return m_; }  // m
   // Scalar offset of constraint i in C's rows (constraints()[i] owns rows offset .. offset+size-1).
