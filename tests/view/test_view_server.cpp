@@ -11,6 +11,9 @@
 #include <thread>
 #include <vector>
 
+#include <sys/socket.h>
+#include <sys/time.h>
+
 #include <fmt/core.h>
 #include <boost/asio/connect.hpp>
 #include <boost/asio/ip/tcp.hpp>
@@ -250,6 +253,9 @@ TEST(ViewServer, ClientsOverTheLimitAreRefusedAndTheOthersServed) {
   Client first(r.port());
   first.read();
   EXPECT_THROW(Client(r.port()), boost::system::system_error);  // HTTP 503 instead of the upgrade
+  // The refused connection's server thread may still be closing and would count as one of the four
+  // below (then an idle one is refused and the extra one held): let it finish first.
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
   first.send("solve");
   EXPECT_EQ(first.read().first.rfind("ok force ", 0), 0u);
   EXPECT_EQ(first.read().first.substr(0, 4), "GFVF");
@@ -263,6 +269,8 @@ TEST(ViewServer, ClientsOverTheLimitAreRefusedAndTheOthersServed) {
   std::this_thread::sleep_for(std::chrono::milliseconds(100));  // the server has accepted them
   tcp::socket extra(ioc);
   extra.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), r.port()));
+  const timeval deadline{10, 0};  // a held connection fails the test instead of hanging it
+  setsockopt(extra.native_handle(), SOL_SOCKET, SO_RCVTIMEO, &deadline, sizeof deadline);
   char byte = 0;
   boost::system::error_code ec;
   extra.read_some(asio::buffer(&byte, 1), ec);
