@@ -9,12 +9,17 @@
 // simulate/<model>/patch100_full    100 held vertices moved each frame: solve + every displacement
 // simulate/<model>/capacitance100   one vertex removed or added at s = 100 (m = 300)
 // simulate/<model>/capacitance100n  the same with normal-only constraints (m = 100)
+// simulate/<model>/capacitance100_frame8  4 vertices out and 4 in by one set() (a frame of contact
+//                                   changes: one downdating and one bordering); per change
 // simulate/<model>/column_sum       one GF column summed (dense: 3n rows; sparse: its kept blocks)
 //
 // After the benchmarks, a summary per model from gf::measure_runtime with the ratios the targets
 // are stated in: fast summation speedup per column against the dense model's (baseline in the
 // same run) beside the compression factor, and the CMA frame against a direct solve (when
-// GF_BENCH_REFERENCE=1, or the model has at most 1000 vertices).
+// GF_BENCH_REFERENCE=1, or the model has at most 1000 vertices), and the capacitance figures
+// beside the bounds measured in the same run (bench/hardware_bounds.h): one change (a join or a
+// leave) by its streaming of C^-1 or its flops at the matrix product's rate, whichever is larger;
+// a factorisation by dgetrf's rate.
 #include <benchmark/benchmark.h>
 
 #include <cstdio>
@@ -38,6 +43,7 @@
 #include "gf/runtime/greens_operator.h"
 #include "gf/runtime/simulator.h"
 #include "gf/studies/runtime_figures.h"
+#include "hardware_bounds.h"
 
 namespace {
 
@@ -174,6 +180,30 @@ void capacitance(benchmark::State& state, const BenchModel& m, bool normal_only)
   state.counters["m"] = static_cast<double>(cap.scalar_size());
 }
 
+void capacitance_frame(benchmark::State& state, const BenchModel& m, std::size_t changes) {
+  gf::CapacitanceOptions opt;
+  opt.cache_bytes = 0;
+  opt.refactor_after = 1 << 30;
+  gf::CapacitanceMatrix cap(*m.op, opt);
+  const std::vector<std::int32_t> vertices = patch(*m.op, top_vertex(*m.op), 100 + changes / 2);
+  std::vector<gf::Constraint> set;
+  for (std::int32_t v : vertices) set.push_back(gf::Constraint{v});
+  std::vector<gf::Constraint> out(set.end() - static_cast<std::ptrdiff_t>(changes / 2), set.end());
+  set.resize(set.size() - changes / 2);
+  cap.refactor(set);
+  for (auto _ : state) {
+    // The first changes/2 of the set leave, the ones out come back in.
+    std::vector<gf::Constraint> next(set.begin() + static_cast<std::ptrdiff_t>(changes / 2), set.end());
+    next.insert(next.end(), out.begin(), out.end());
+    out.assign(set.begin(), set.begin() + static_cast<std::ptrdiff_t>(changes / 2));
+    cap.set(next);
+    set = cap.constraints();
+  }
+  state.counters["m"] = static_cast<double>(cap.scalar_size());
+  state.counters["us_per_change"] = benchmark::Counter(
+      static_cast<double>(changes), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+}
+
 void column_sum(benchmark::State& state, const BenchModel& m) {
   auto acc = m.op->accumulator();
   std::vector<std::int32_t> cols = patch(*m.op, top_vertex(*m.op), 64);
@@ -208,6 +238,9 @@ int main(int argc, char** argv) {
     benchmark::RegisterBenchmark((p + "capacitance100n").c_str(), [&m](benchmark::State& s) {
       capacitance(s, m, true);
     })->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark((p + "capacitance100_frame8").c_str(), [&m](benchmark::State& s) {
+      capacitance_frame(s, m, 8);
+    })->Unit(benchmark::kMicrosecond);
     benchmark::RegisterBenchmark((p + "column_sum64").c_str(), [&m](benchmark::State& s) {
       column_sum(s, m);
     })->Unit(benchmark::kMicrosecond);
@@ -239,6 +272,29 @@ int main(int argc, char** argv) {
                 static_cast<long long>(f.vertices), f.point_force_us, f.point_full_us, f.patch_full_us,
                 f.capacitance_update_us, f.capacitance_update_normal_us, f.column_sum_us, f.blocks_per_column,
                 f.reference_frame_us > 0 ? fmt::format("{:.3g}", f.reference_frame_us / f.point_full_us).c_str() : "-");
+  }
+  // The capacitance figures beside their bounds, measured now.
+  const gf::bench::Bounds b300 = gf::bench::measure_bounds(300), b100 = gf::bench::measure_bounds(100);
+  gf::bench::print_bounds(b300);
+  gf::bench::print_bounds(b100);
+  // One change (the mean of a join and a leave, k = 3 or 1 rows): a join streams C^-1 once for its
+  // two products and once for its update (6 m^2 k flops), a leave once for its update (2 m^2 k);
+  // the bound is the larger of the streaming time and the flops at the matrix product's rate.
+  auto change_bound = [](const gf::bench::Bounds& b, double k) {
+    const double m = static_cast<double>(b.m);
+    const double stream = (b.read_us + 2 * b.update_us) / 2, flops = 4.0 * m * m * k / (b.gemm * 1e3);
+    return std::max(stream, flops);
+  };
+  const double change300 = change_bound(b300, 3), change100 = change_bound(b100, 1);
+  const double factor300 = gf::CapacitanceMatrix::factor_flops(300) / (b300.getrf * 1e3);
+  for (std::size_t i = 0; i < figs.size(); ++i) {
+    const auto& f = figs[i];
+    std::printf(
+        "%-28s one change at m = 300: %.3g us, bound %.3g us (%.0f%% of the bound's speed); at m = 100: %.3g us, bound "
+        "%.3g us (%.0f%%); factorisation at m = 300: %.3g us, LU plus inverse at dgetrf's rate %.3g us (%.0f%%)\n",
+        models()[i].name.c_str(), f.capacitance_update_us, change300, 100 * change300 / f.capacitance_update_us,
+        f.capacitance_update_normal_us, change100, 100 * change100 / f.capacitance_update_normal_us,
+        f.capacitance_factor_us, factor300, 100 * factor300 / f.capacitance_factor_us);
   }
   if (dense)
     for (const auto& f : figs)

@@ -3,12 +3,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <functional>
 
 #include <fmt/core.h>
 #include <Eigen/LU>
 
 #include "gf/core/dense_lu.h"
 #include "gf/core/error.h"
+#include "gf/runtime/thin_products.h"
 
 namespace gf {
 
@@ -48,10 +50,12 @@ void CapacitanceMatrix::reserve_capacity(std::int64_t nodes, std::int64_t scalar
   additions_.reserve(s);
   previous_.reserve(s);
   removals_.reserve(s);
+  positions_.reserve(s);
   vertices_.reserve(s + 1);
-  U_.resize(scalars, 3);
-  W_.resize(3, scalars);
-  US_.resize(scalars, 3);
+  U_.resize(scalars, kMaxBlock);
+  W_.resize(kMaxBlock, scalars);
+  US_.resize(scalars, kMaxBlock);
+  CT_.resize(scalars, kMaxBlock);
   lu_.resize(scalars, scalars);
   Xold_.resize(3 * nodes, 3 * nodes);
   old_.reserve(s);
@@ -325,60 +329,86 @@ void CapacitanceMatrix::refactor(const std::vector<Constraint>& set) {
   updates_since_factor_ = 0;
 }
 
+void CapacitanceMatrix::grow_workspace(std::int64_t rows) {
+  if (U_.rows() >= rows) return;  // reserve_capacity's, or grown before
+  const std::int64_t cap = std::max<std::int64_t>(rows, 2 * U_.rows());
+  U_.resize(cap, kMaxBlock);
+  W_.resize(kMaxBlock, cap);
+  US_.resize(cap, kMaxBlock);
+  CT_.resize(cap, kMaxBlock);
+}
+
 void CapacitanceMatrix::add(const Constraint& c) {
   validate_one(c);
-  const std::int64_t s = s_, m = m_, k = c.size();
-  if (capacity_scalars_ > 0 && (s + 1 > capacity_nodes_ || m + k > capacity_scalars_))
-    throw CapacityError(fmt::format("{} constrained vertices ({} scalar constraints), more than the {} reserved", s + 1,
+  border(&c, 1);
+}
+
+void CapacitanceMatrix::border(const Constraint* added, std::size_t count) {
+  const std::int64_t s = s_, m = m_, t = static_cast<std::int64_t>(count);
+  std::int64_t k = 0;
+  for (std::size_t i = 0; i < count; ++i) k += added[i].size();
+  if (capacity_scalars_ > 0 && (s + t > capacity_nodes_ || m + k > capacity_scalars_))
+    throw CapacityError(fmt::format("{} constrained vertices ({} scalar constraints), more than the {} reserved", s + t,
                                     m + k, capacity_nodes_));
-  reserve(s + 1, m + k);
-  if (U_.rows() < m + k) {  // no reserve_capacity: grow the workspace
-    const std::int64_t cap = std::max<std::int64_t>(m + k, 2 * U_.rows());
-    U_.resize(cap, 3);
-    W_.resize(3, cap);
-    US_.resize(cap, 3);
-  }
-  // The new node's block column (rows S ∪ {c}) and block row, into X's spare border.
+  reserve(s + t, m + k);
+  grow_workspace(m + k);
+  // The new nodes' block columns (rows S ∪ new) and block rows, into X's spare border.
   std::vector<std::int32_t>& vertices = vertices_;
-  vertices.resize(constraints_.size() + 1);
+  vertices.resize(constraints_.size() + count);
   for (std::size_t i = 0; i < constraints_.size(); ++i) vertices[i] = constraints_[i].vertex;
-  vertices.back() = c.vertex;
-  const std::int32_t oc = reuse_ ? old_index_[static_cast<std::size_t>(c.vertex)] : -1;
-  if (oc >= 0 && old_[static_cast<std::size_t>(oc)].level == c.level) {  // a column of the last set
-    for (std::int64_t a = 0; a <= s; ++a) gather_block(vertices[a], c.vertex, c.level, X_.block(3 * a, 3 * s, 3, 3));
-  } else {
-    op_.column_blocks_with(gather_.get(), c.vertex, vertices, X_.block(0, 3 * s, 3 * (s + 1), 3), c.level);
+  for (std::size_t i = 0; i < count; ++i) vertices[constraints_.size() + i] = added[i].vertex;
+  for (std::int64_t e = 0; e < t; ++e) {
+    const Constraint& c = added[e];
+    const std::int64_t col = s + e;
+    const std::int32_t oc = reuse_ ? old_index_[static_cast<std::size_t>(c.vertex)] : -1;
+    if (oc >= 0 && old_[static_cast<std::size_t>(oc)].level == c.level) {  // a column of the last set
+      for (std::int64_t a = 0; a < s + t; ++a)
+        gather_block(vertices[a], c.vertex, c.level, X_.block(3 * a, 3 * col, 3, 3));
+    } else {
+      op_.column_blocks_with(gather_.get(), c.vertex, vertices, X_.block(0, 3 * col, 3 * (s + t), 3), c.level);
+    }
+    for (std::int64_t b = 0; b < s; ++b)
+      gather_block(c.vertex, vertices[b], constraints_[b].level, X_.block(3 * col, 3 * b, 3, 3));
   }
-  for (std::int64_t b = 0; b < s; ++b)
-    gather_block(c.vertex, vertices[b], constraints_[b].level, X_.block(3 * s, 3 * b, 3, 3));
   // The border of C: b = C[:, new], c = C[new, :], d = C[new, new].
-  for (std::int64_t a = 0; a < s; ++a) {
-    const Constraint& ca = constraints_[a];
-    project(ca, c, X_.block<3, 3>(3 * a, 3 * s), C_.block(offset_[a], m, ca.size(), k));
-    project(c, ca, X_.block<3, 3>(3 * s, 3 * a), C_.block(m, offset_[a], k, ca.size()));
+  for (std::int64_t e = 0, oe = m; e < t; oe += added[e].size(), ++e) {
+    const Constraint& c = added[e];
+    const std::int64_t ke = c.size();
+    for (std::int64_t a = 0; a < s; ++a) {
+      const Constraint& ca = constraints_[a];
+      project(ca, c, X_.block<3, 3>(3 * a, 3 * (s + e)), C_.block(offset_[a], oe, ca.size(), ke));
+      project(c, ca, X_.block<3, 3>(3 * (s + e), 3 * a), C_.block(oe, offset_[a], ke, ca.size()));
+    }
+    for (std::int64_t f = 0, of = m; f < t; of += added[f].size(), ++f)
+      project(c, added[f], X_.block<3, 3>(3 * (s + e), 3 * (s + f)), C_.block(oe, of, ke, added[f].size()));
   }
-  project(c, c, X_.block<3, 3>(3 * s, 3 * s), C_.block(m, m, k, k));
   const auto bcol = C_.block(0, m, m, k);
   const auto crow = C_.block(m, 0, k, m);
-  const Small d = C_.block(m, m, k, k);
+  const Block d = C_.block(m, m, k, k);
   if (!bcol.allFinite() || !crow.allFinite() || !d.allFinite())
     throw Error("the capacitance matrix has non-finite entries (a corrupt model?)");
   // Bordering: with u = C^-1 b, w = c C^-1 and the Schur complement S = d - c u,
-  //   [C b; c d]^-1 = [C^-1 + u S^-1 w, -u S^-1; -S^-1 w, S^-1].
+  //   [C b; c d]^-1 = [C^-1 + u S^-1 w, -u S^-1; -S^-1 w, S^-1],
+  // u and w in one pass over C^-1, the rank-k update in another (thin_products.h).
   auto P = inv_.topLeftCorner(m, m);
   auto u = U_.topLeftCorner(m, k);
   auto w = W_.topLeftCorner(k, m);
-  u.noalias() = P * bcol;
-  w.noalias() = crow * P;
-  Small schur = d;
+  auto ct = CT_.topLeftCorner(m, k);
+  ct = crow.transpose();
+  thin_products(P, bcol, ct, u, w);
+  Block schur = d;
   schur.noalias() -= crow * u;
-  Eigen::FullPivLU<Small> slu(schur);
+  Eigen::FullPivLU<Block> slu(schur);
+  auto who = [&] {
+    return count == 1 ? fmt::format("adding vertex {}", added[0].vertex)
+                      : fmt::format("adding {} vertices ({} first)", count, added[0].vertex);
+  };
   if (!slu.isInvertible())
-    throw Error(fmt::format(
-        "adding vertex {} makes the capacitance matrix singular (cond_1 = inf): its constraint depends on the others",
-        c.vertex));
-  const Small sinv = slu.inverse();
-  // Lower bound of the new cond_1 (S^-1 is a block of the new inverse), in O(m).
+    throw Error(
+        fmt::format("{} makes the capacitance matrix singular (cond_1 = inf): {} constraint depends on the others",
+                    who(), count == 1 ? "its" : "their"));
+  const Block sinv = slu.inverse();
+  // Lower bound of the new cond_1 (S^-1 is a block of the new inverse), in O(m k).
   double norm_c = 0;
   for (std::int64_t j = 0; j < m; ++j) norm_c = std::max(norm_c, column_norm_[j] + crow.col(j).cwiseAbs().sum());
   for (std::int64_t j = 0; j < k; ++j)
@@ -386,25 +416,26 @@ void CapacitanceMatrix::add(const Constraint& c) {
   const double bound = norm_c * sinv.cwiseAbs().colwise().sum().maxCoeff();
   if (!(bound <= options_.max_condition))
     throw Error(
-        fmt::format("adding vertex {} makes the capacitance matrix of {} vertices ill-conditioned (cond_1 >= {:.3g}, "
-                    "limit {:.3g}): "
-                    "its constraint (nearly) depends on the others",
-                    c.vertex, s + 1, bound, options_.max_condition));
+        fmt::format("{} makes the capacitance matrix of {} vertices ill-conditioned (cond_1 >= {:.3g}, limit {:.3g}): "
+                    "{} constraint (nearly) depends on the others",
+                    who(), s + t, bound, options_.max_condition, count == 1 ? "its" : "their"));
   auto us = US_.topLeftCorner(m, k);
   us.noalias() = u * sinv;
   inv_.block(0, m, m, k) = -us;
   inv_.block(m, 0, k, m).noalias() = -sinv * w;
   inv_.block(m, m, k, k) = sinv;
-  P.noalias() += us * w;
+  thin_update(P, us, w);
   for (std::int64_t j = 0; j < m; ++j) column_norm_[j] += crow.col(j).cwiseAbs().sum();
   for (std::int64_t j = 0; j < k; ++j) column_norm_[m + j] = bcol.col(j).cwiseAbs().sum() + d.col(j).cwiseAbs().sum();
-  constraints_.push_back(c);
-  offset_.push_back(m + k);
-  s_ = s + 1;
+  for (std::size_t i = 0; i < count; ++i) {
+    constraints_.push_back(added[i]);
+    offset_.push_back(offset_.back() + added[i].size());
+  }
+  s_ = s + t;
   m_ = m + k;
   ++version_;
-  ++counters_.additions;
-  ++updates_since_factor_;
+  counters_.additions += t;
+  updates_since_factor_ += static_cast<int>(t);
 }
 
 namespace {
@@ -420,9 +451,7 @@ void remove_band(Eigen::MatrixXd& A, std::int64_t n, std::int64_t b, std::int64_
     }
   }
 }
-}  // namespace
 
-namespace {
 // Moves rows and columns [from, from + k) of the active n x n corner of A onto [to, to + k) (to <
 // from; the band at `to` is overwritten): columns first, then rows, so the corner block lands at
 // (to, to). O(n k), against remove_band's O(n^2).
@@ -436,49 +465,76 @@ void CapacitanceMatrix::remove(std::int32_t vertex) {
   std::size_t i = 0;
   while (i < constraints_.size() && constraints_[i].vertex != vertex) ++i;
   if (i == constraints_.size()) throw Error(fmt::format("vertex {} is not constrained", vertex));
-  const std::int64_t m = m_, b0 = offset_[i], k = constraints_[i].size();
+  std::size_t at[1] = {i};
+  downdate(at, 1);
+}
+
+void CapacitanceMatrix::downdate(std::size_t* positions, std::size_t count) {
+  const std::int64_t m = m_;
   // Downdating: with P = C^-1 split into kept (J) and removed (I) rows, the inverse of C_JJ is
-  // P_JJ - P_JI P_II^-1 P_IJ: a rank-k update of all of P, then the band I is cut out.
-  if (U_.rows() < m) {  // no reserve_capacity: grow the workspace
-    const std::int64_t cap = std::max<std::int64_t>(m, 2 * U_.rows());
-    U_.resize(cap, 3);
-    W_.resize(3, cap);
-    US_.resize(cap, 3);
-  }
-  const Small pii = inv_.block(b0, b0, k, k);
+  // P_JJ - P_JI P_II^-1 P_IJ: one rank-k update of all of P (thin_products.h), then the bands I
+  // are cut out (rows and columns I of the updated P are zero).
+  grow_workspace(m);
+  std::int64_t k = 0;
+  for (std::size_t e = 0; e < count; ++e) k += constraints_[positions[e]].size();
   auto pji = U_.topLeftCorner(m, k);
   auto pij = W_.topLeftCorner(k, m);
-  pji = inv_.block(0, b0, m, k);
-  pij.noalias() = Eigen::FullPivLU<Small>(pii).inverse() * inv_.block(b0, 0, k, m);
-  inv_.topLeftCorner(m, m).noalias() -= pji * pij;
-  for (std::int64_t j = 0; j < m; ++j) column_norm_[j] -= C_.block(b0, j, k, 1).cwiseAbs().sum();
-  // Cutting the band out of C^-1, C and X: the last constraint takes the removed one's place when
-  // it has as many rows (a symmetric permutation, so C^-1 of the permuted set is C^-1 permuted:
-  // O(m k) moves), else everything after the band moves up (O(m^2) moves, about 2 MB at m = 300,
-  // which used to dominate a removal).
-  const std::size_t last = constraints_.size() - 1;
-  if (i == last) {
-    // the band is at the end: nothing moves
-  } else if (constraints_[last].size() == k) {
-    const std::int64_t bl = offset_[last];
-    move_band(inv_, m, bl, b0, k);
-    move_band(C_, m, bl, b0, k);
-    move_band(X_, 3 * s_, 3 * static_cast<std::int64_t>(last), 3 * static_cast<std::int64_t>(i), 3);
-    for (std::int64_t j = 0; j < k; ++j) column_norm_[b0 + j] = column_norm_[bl + j];
-    constraints_[i] = constraints_[last];
-  } else {
-    remove_band(inv_, m, b0, k);
-    remove_band(C_, m, b0, k);
-    remove_band(X_, 3 * s_, 3 * static_cast<std::int64_t>(i), 3);
-    for (std::int64_t j = b0; j < m - k; ++j) column_norm_[j] = column_norm_[j + k];
-    std::rotate(constraints_.begin() + static_cast<std::ptrdiff_t>(i),
-                constraints_.begin() + static_cast<std::ptrdiff_t>(i) + 1, constraints_.end());
+  Block pii(k, k);
+  for (std::size_t e = 0, oe = 0; e < count; oe += static_cast<std::size_t>(constraints_[positions[e]].size()), ++e) {
+    const std::int64_t be = offset_[positions[e]], ke = constraints_[positions[e]].size();
+    pji.middleCols(static_cast<Eigen::Index>(oe), ke) = inv_.block(0, be, m, ke);
+    pij.middleRows(static_cast<Eigen::Index>(oe), ke) = inv_.block(be, 0, ke, m);
   }
-  constraints_.pop_back();
-  recompute_offsets();
+  // P_II: the removed rows at the removed columns.
+  for (std::size_t e = 0, oe = 0; e < count; oe += static_cast<std::size_t>(constraints_[positions[e]].size()), ++e)
+    for (std::size_t f = 0, of = 0; f < count; of += static_cast<std::size_t>(constraints_[positions[f]].size()), ++f)
+      pii.block(static_cast<Eigen::Index>(oe), static_cast<Eigen::Index>(of), constraints_[positions[e]].size(),
+                constraints_[positions[f]].size()) =
+          inv_.block(offset_[positions[e]], offset_[positions[f]], constraints_[positions[e]].size(),
+                     constraints_[positions[f]].size());
+  Eigen::FullPivLU<Block> plu(pii);
+  if (!plu.isInvertible())
+    throw Error(
+        fmt::format("removing vertex {} leaves a singular capacitance matrix", constraints_[positions[0]].vertex));
+  auto pji_scaled = US_.topLeftCorner(m, k);
+  pji_scaled.noalias() = -pji * plu.inverse();
+  thin_update(inv_.topLeftCorner(m, m), pji_scaled, pij);
+  for (std::size_t e = 0; e < count; ++e) {
+    const std::int64_t be = offset_[positions[e]], ke = constraints_[positions[e]].size();
+    for (std::int64_t j = 0; j < m; ++j) column_norm_[j] -= C_.block(be, j, ke, 1).cwiseAbs().sum();
+  }
+  // Cutting the bands out of C^-1, C and X, from the last position down: the last constraint
+  // takes a removed one's place when it has as many rows (a symmetric permutation, so C^-1 of the
+  // permuted set is C^-1 permuted: O(m k) moves), else everything after the band moves up (O(m^2)
+  // moves, about 2 MB at m = 300, which used to dominate a removal). In descending order every
+  // constraint after the one being cut is kept, so the one moved in is never a removed one.
+  std::sort(positions, positions + count, std::greater<>());
+  for (std::size_t e = 0; e < count; ++e) {
+    const std::size_t i = positions[e], last = constraints_.size() - 1;
+    const std::int64_t mm = m_, b0 = offset_[i], ki = constraints_[i].size();
+    if (i == last) {
+      // the band is at the end: nothing moves
+    } else if (constraints_[last].size() == ki) {
+      const std::int64_t bl = offset_[last];
+      move_band(inv_, mm, bl, b0, ki);
+      move_band(C_, mm, bl, b0, ki);
+      move_band(X_, 3 * s_, 3 * static_cast<std::int64_t>(last), 3 * static_cast<std::int64_t>(i), 3);
+      for (std::int64_t j = 0; j < ki; ++j) column_norm_[b0 + j] = column_norm_[bl + j];
+      constraints_[i] = constraints_[last];
+    } else {
+      remove_band(inv_, mm, b0, ki);
+      remove_band(C_, mm, b0, ki);
+      remove_band(X_, 3 * s_, 3 * static_cast<std::int64_t>(i), 3);
+      for (std::int64_t j = b0; j < mm - ki; ++j) column_norm_[j] = column_norm_[j + ki];
+      std::rotate(constraints_.begin() + static_cast<std::ptrdiff_t>(i),
+                  constraints_.begin() + static_cast<std::ptrdiff_t>(i) + 1, constraints_.end());
+    }
+    constraints_.pop_back();
+    recompute_offsets();
+  }
   ++version_;
-  ++counters_.removals;
-  ++updates_since_factor_;
+  counters_.removals += static_cast<std::int64_t>(count);
+  updates_since_factor_ += static_cast<int>(count);
 }
 
 std::string CapacitanceMatrix::key_of(std::vector<Constraint> set) {
@@ -593,8 +649,40 @@ void CapacitanceMatrix::set(const std::vector<Constraint>& set) {
   std::vector<Constraint>& previous = previous_;
   previous = constraints_;
   try {
-    for (std::int32_t v : removals) remove(v);
-    for (const Constraint& c : additions) add(c);
+    // All removals as one downdating and all additions as one bordering (a rank-k update each, in
+    // blocks of at most kMaxBlock scalar constraints): two passes over C^-1 cost about what one
+    // does at k = 1, so k changes in one frame cost little more than one.
+    struct Unmark {  // current_ is all -1 again however this leaves
+      std::vector<std::int32_t>& by_vertex;
+      const std::vector<std::int32_t>& vertices;
+      ~Unmark() {
+        for (std::int32_t v : vertices) by_vertex[static_cast<std::size_t>(v)] = -1;
+      }
+    } unmark{current_, removals};
+    for (std::int32_t v : removals) current_[static_cast<std::size_t>(v)] = 1;
+    std::size_t left = removals.size();
+    while (left > 0) {
+      positions_.clear();
+      std::int64_t k = 0;
+      for (std::size_t i = 0; i < constraints_.size(); ++i) {
+        const Constraint& c = constraints_[i];
+        if (current_[static_cast<std::size_t>(c.vertex)] != 1) continue;
+        if (k + c.size() > kMaxBlock) break;
+        positions_.push_back(i);
+        k += c.size();
+      }
+      for (std::size_t i : positions_) current_[static_cast<std::size_t>(constraints_[i].vertex)] = -1;
+      left -= positions_.size();
+      downdate(positions_.data(), positions_.size());
+    }
+    for (std::size_t i = 0; i < additions.size();) {
+      std::size_t count = 0;
+      std::int64_t k = 0;
+      while (i + count < additions.size() && k + additions[i + count].size() <= kMaxBlock)
+        k += additions[i + count++].size();
+      border(additions.data() + i, count);
+      i += count;
+    }
   } catch (...) {
     const std::vector<Constraint> back = previous;  // refactor may use previous_ itself
     refactor(back);

@@ -146,13 +146,23 @@ class CapacitanceMatrix {
   std::int64_t cached_bytes_ = 0;
 
   // Scratch (sized by reserve_capacity, or grown as needed without it).
-  using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 3, 3>;  // k x k, k <= 3: no heap
-  mutable std::vector<char> seen_;                                               // by vertex, all 0 between calls
+  // The most scalar constraints one bordering or downdating takes (set() splits larger changes):
+  // its k x k Schur complement lives on the stack, so updates allocate nothing.
+  static constexpr int kMaxBlock = 24;
+  using Block = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxBlock, kMaxBlock>;
+  mutable std::vector<char> seen_;     // by vertex, all 0 between calls
   std::vector<std::int32_t> current_;  // by vertex: index into constraints_, -1 between calls
   std::vector<char> keep_;
   std::vector<Constraint> additions_, previous_;
   std::vector<std::int32_t> removals_, vertices_, one_row_;
-  Eigen::MatrixXd U_, W_, US_, lu_, row_block_;             // bordering / downdating / refactoring workspace
+  std::vector<std::size_t> positions_;                // one downdating's constraints (set())
+  Eigen::MatrixXd U_, W_, US_, CT_, lu_, row_block_;  // bordering / downdating / refactoring workspace
+  void grow_workspace(std::int64_t rows);             // U_, W_, US_, CT_ for m = rows (no reserve_capacity)
+  // One bordering for `count` constraints (validated, at most kMaxBlock scalars together), and one
+  // downdating for the constraints at `positions` (distinct, at most kMaxBlock scalars; sorted
+  // here): a rank-k update each, O(m^2 k) flops in two passes / one pass over C^-1.
+  void border(const Constraint* added, std::size_t count);
+  void downdate(std::size_t* positions, std::size_t count);
   std::int64_t capacity_nodes_ = 0, capacity_scalars_ = 0;  // reserve_capacity's, 0: none
   bool restoring_ = false;
   // The last set's node blocks, kept across one set() in real-time mode: a constraint that comes
