@@ -1,5 +1,6 @@
 #include "gf/core/dense_lu.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -13,6 +14,7 @@ extern "C" {
 void dgetrf_(const int* m, const int* n, double* a, const int* lda, int* ipiv, int* info);
 void dgetrs_(const char* trans, const int* n, const int* nrhs, const double* a, const int* lda, const int* ipiv,
              double* b, const int* ldb, int* info, std::size_t trans_len);
+void dgetri_(const int* n, double* a, const int* lda, const int* ipiv, double* work, const int* lwork, int* info);
 void dgecon_(const char* norm, const int* n, const double* a, const int* lda, const double* anorm, double* rcond,
              double* work, int* iwork, int* info, std::size_t norm_len);
 // OpenBLAS extensions; weak so that another LAPACK still links (then thread control is a no-op).
@@ -71,6 +73,32 @@ double DenseLU::rcond_1() const {
   dgecon_(&norm, &n, lu_.data(), &n, &norm_1_, &rcond, work.data(), iwork.data(), &info, 1);
   if (info != 0) throw Error(fmt::format("dense LU: dgecon failed (info {})", info));
   return rcond;
+}
+
+int inverse_work_size(Eigen::Index n) {
+  const int size = lapack_int(std::max<Eigen::Index>(n, 1), "matrix size");
+  int lwork = -1, info = 0;
+  double query = 0;
+  dgetri_(&size, nullptr, &size, nullptr, &query, &lwork, &info);
+  return std::max(size, static_cast<int>(query));
+}
+
+void invert_in_place(Eigen::Ref<Eigen::MatrixXd> a, std::vector<int>& ipiv, std::vector<double>& work) {
+  if (a.rows() != a.cols())
+    throw Error(fmt::format("dense inverse: matrix is {} x {}, not square", a.rows(), a.cols()));
+  if (a.rows() == 0) return;
+  if (!a.allFinite()) throw Error("dense inverse: the matrix has non-finite entries");
+  const int n = lapack_int(a.rows(), "matrix size"), lda = lapack_int(a.outerStride(), "leading dimension");
+  if (ipiv.size() < static_cast<std::size_t>(n)) ipiv.resize(static_cast<std::size_t>(n));
+  if (work.size() < static_cast<std::size_t>(n)) work.resize(static_cast<std::size_t>(n));
+  const int lwork = lapack_int(static_cast<Eigen::Index>(work.size()), "workspace");
+  int info = 0;
+  dgetrf_(&n, &n, a.data(), &lda, ipiv.data(), &info);
+  if (info < 0) throw Error(fmt::format("dense inverse: dgetrf rejected argument {}", -info));
+  if (info > 0)
+    throw Error(fmt::format("dense inverse: the {} x {} matrix is singular (zero pivot in column {})", n, n, info));
+  dgetri_(&n, a.data(), &lda, ipiv.data(), work.data(), &lwork, &info);
+  if (info != 0) throw Error(fmt::format("dense inverse: dgetri failed (info {})", info));
 }
 
 void set_blas_threads(int threads) {

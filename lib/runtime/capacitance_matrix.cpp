@@ -56,7 +56,8 @@ void CapacitanceMatrix::reserve_capacity(std::int64_t nodes, std::int64_t scalar
   W_.resize(kMaxBlock, scalars);
   US_.resize(scalars, kMaxBlock);
   CT_.resize(scalars, kMaxBlock);
-  lu_.resize(scalars, scalars);
+  ipiv_.resize(static_cast<std::size_t>(scalars));
+  work_.resize(static_cast<std::size_t>(inverse_work_size(scalars)));
   Xold_.resize(3 * nodes, 3 * nodes);
   old_.reserve(s);
 }
@@ -193,38 +194,17 @@ void CapacitanceMatrix::restore(const State& st) {
 }
 
 void CapacitanceMatrix::invert_in_place(std::int64_t m) {
-  // Gauss-Jordan with partial pivoting on a copy of C in lu_, building C^-1 in inv_.
-  auto A = lu_.topLeftCorner(m, m);
+  // LAPACK's LU and inverse on C^-1's storage, with the pivots and workspace reserve_capacity sized
+  // (Gauss-Jordan by rows on column-major storage used to take 65 ms at m = 300, against 2 ms).
   auto P = inv_.topLeftCorner(m, m);
-  A = C_.topLeftCorner(m, m);
-  P.setIdentity();
-  for (std::int64_t k = 0; k < m; ++k) {
-    std::int64_t p = k;
-    double best = std::abs(A(k, k));
-    for (std::int64_t i = k + 1; i < m; ++i)
-      if (std::abs(A(i, k)) > best) {
-        best = std::abs(A(i, k));
-        p = i;
-      }
-    if (!(best > 0))
-      throw Error(
-          fmt::format("the capacitance matrix of {} constrained vertices is singular (cond_1 = inf): the constraints "
-                      "are dependent, or more than the model can hold",
-                      constraints_.size()));
-    if (p != k) {
-      A.row(k).swap(A.row(p));
-      P.row(k).swap(P.row(p));
-    }
-    const double inv_pivot = 1.0 / A(k, k);
-    A.row(k) *= inv_pivot;
-    P.row(k) *= inv_pivot;
-    for (std::int64_t i = 0; i < m; ++i) {
-      if (i == k) continue;
-      const double f = A(i, k);
-      if (f == 0) continue;
-      A.row(i) -= f * A.row(k);
-      P.row(i) -= f * P.row(k);
-    }
+  P = C_.topLeftCorner(m, m);
+  try {
+    gf::invert_in_place(P, ipiv_, work_);
+  } catch (const Error&) {
+    throw Error(
+        fmt::format("the capacitance matrix of {} constrained vertices is singular (cond_1 = inf): the constraints "
+                    "are dependent, or more than the model can hold",
+                    constraints_.size()));
   }
 }
 
@@ -293,8 +273,15 @@ void CapacitanceMatrix::refactor(const std::vector<Constraint>& set) {
   State st;
   st.constraints = set;
   st.blocks.resize(3 * s, 3 * s);
-  for (std::int64_t b = 0; b < s; ++b)
-    op_.column_blocks_with(gather_.get(), vertices[b], vertices, st.blocks.middleCols(3 * b, 3), set[b].level);
+  for (std::int64_t b = 0; b < s; ++b) {
+    const std::int32_t ob = reuse_ ? old_index_[static_cast<std::size_t>(vertices[b])] : -1;
+    if (ob >= 0 && old_[static_cast<std::size_t>(ob)].level == set[b].level) {  // a column of the last set
+      for (std::int64_t a = 0; a < s; ++a)
+        gather_block(vertices[a], vertices[b], set[b].level, st.blocks.block(3 * a, 3 * b, 3, 3));
+    } else {
+      op_.column_blocks_with(gather_.get(), vertices[b], vertices, st.blocks.middleCols(3 * b, 3), set[b].level);
+    }
+  }
   std::vector<std::int64_t> off(set.size() + 1, 0);
   for (std::size_t i = 0; i < set.size(); ++i) off[i + 1] = off[i] + set[i].size();
   const std::int64_t m = off.back();
@@ -305,9 +292,11 @@ void CapacitanceMatrix::refactor(const std::vector<Constraint>& set) {
               st.matrix.block(off[a], off[b], set[a].size(), set[b].size()));
   if (!st.matrix.allFinite()) throw Error("the capacitance matrix has non-finite entries (a corrupt model?)");
   if (m > 0) {
-    DenseLU lu;
+    st.inverse = st.matrix;
+    const std::size_t best = static_cast<std::size_t>(inverse_work_size(m));  // dgetri's blocked optimum
+    if (work_.size() < best) work_.resize(best);
     try {
-      lu.factor(st.matrix);
+      gf::invert_in_place(st.inverse, ipiv_, work_);
     } catch (const Error&) {
       throw Error(
           fmt::format("the capacitance matrix of {} constrained vertices is singular (cond_1 = inf): the constraints "
@@ -315,7 +304,6 @@ void CapacitanceMatrix::refactor(const std::vector<Constraint>& set) {
                       "or more than the model can hold",
                       s));
     }
-    st.inverse = lu.solve(Eigen::MatrixXd::Identity(m, m));
     const double cond =
         st.matrix.cwiseAbs().colwise().sum().maxCoeff() * st.inverse.cwiseAbs().colwise().sum().maxCoeff();
     if (!(cond <= options_.max_condition))
@@ -605,7 +593,8 @@ void CapacitanceMatrix::set(const std::vector<Constraint>& set) {
                                       set.size(), m, capacity_nodes_));
   }
 
-  // Real-time mode: keep this set's node blocks for the constraints that stay or come back.
+  // Keep this set's node blocks for the constraints that stay or come back (with another normal:
+  // the active set re-aims every contact normal each round), so that they read no GF entries.
   struct Forget {  // old_index_ is all -1 again however set() leaves
     CapacitanceMatrix& cm;
     ~Forget() {
@@ -614,7 +603,8 @@ void CapacitanceMatrix::set(const std::vector<Constraint>& set) {
       cm.reuse_ = false;
     }
   } forget{*this};
-  if (capacity_scalars_ > 0 && s_ > 0 && !additions.empty()) {
+  if (s_ > 0 && !additions.empty()) {
+    if (Xold_.rows() < 3 * s_) Xold_.resize(X_.rows(), X_.cols());  // reserved in real-time mode
     Xold_.topLeftCorner(3 * s_, 3 * s_) = X_.topLeftCorner(3 * s_, 3 * s_);
     old_ = constraints_;
     for (std::size_t i = 0; i < old_.size(); ++i)

@@ -20,6 +20,10 @@ using detail::kMaxMagnitude;
 using detail::require_finite;
 
 namespace {
+double microseconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+}
+
 // The density is checked first (the degradation policy checks its own options next).
 const SimulatorOptions& checked(const SimulatorOptions& options) {
   if (!(options.density >= 0) || !std::isfinite(options.density))
@@ -423,7 +427,9 @@ void Simulator::solve_fixed_set() {
     }
     try {
       const CapacitanceCounters before = capacitance_.counters();
+      const auto t_set = std::chrono::steady_clock::now();
       capacitance_.set(constraints_);
+      last_.capacitance_us += microseconds_since(t_set);
       const CapacitanceCounters& after = capacitance_.counters();
       const bool changed = after.factorisations != before.factorisations || after.additions != before.additions ||
                            after.removals != before.removals || after.cache_hits != before.cache_hits;
@@ -432,7 +438,9 @@ void Simulator::solve_fixed_set() {
       if (degrading && changed && !(capacitance_.condition_1() <= degradation_.max_condition()))
         throw Error(fmt::format("cond_1 = {:.3g} is above the degradation limit {:.3g}", capacitance_.condition_1(),
                                 degradation_.max_condition()));
+      const auto t_solve = std::chrono::steady_clock::now();
       solve_current_set();  // throws, before changing the solution, when the error model refuses the set
+      last_.constraint_solve_us += microseconds_since(t_solve);
       break;
     } catch (const Error&) {
       // Degrading, a set the capacitance matrix refuses (thresholded GFs cannot tell adjacent
@@ -621,11 +629,18 @@ void Simulator::solve_contact() {
   if (options_.local_contact && contact_.obstacle().kind == Obstacle::Kind::sphere) {
     // Only near the tool: rows of the field at the vertices the contact looks at (selective
     // evaluation, §3.2.4), never all of it.
-    auto row = [this](std::int32_t v) -> Eigen::Vector3d { return field_sum_.row(v); };
+    auto row = [this](std::int32_t v) -> Eigen::Vector3d {
+      const auto t_row = std::chrono::steady_clock::now();
+      const Eigen::Vector3d u = field_sum_.row(v);
+      last_.field_us += microseconds_since(t_row);
+      return u;
+    };
     const ContactSolver::ActiveSetReport active = contact_.run_active_set_near(
         [this] {
           solve_fixed_set();
+          const auto t_field = std::chrono::steady_clock::now();
           field_sum_.sync(field_terms_, body_force_);
+          last_.field_us += microseconds_since(t_field);
         },
         row, traction_field_, user_index_);
     last_.contact_converged = active.converged;
@@ -636,7 +651,9 @@ void Simulator::solve_contact() {
   const ContactSolver::ActiveSetReport active = contact_.run_active_set(
       [this] {
         solve_fixed_set();
+        const auto t_field = std::chrono::steady_clock::now();
         evaluate_field();
+        last_.field_us += microseconds_since(t_field);
       },
       displacement_, traction_field_, user_index_);
   last_.contact_converged = active.converged;
@@ -649,6 +666,7 @@ SolveReport Simulator::solve() {
   const SolveReport previous = last_;
   try {
     last_.contact_iterations = 0;
+    last_.capacitance_us = last_.constraint_solve_us = last_.field_us = 0;
     last_.contact_converged = true;
     last_.max_penetration = 0;
     switch (contact_.obstacle().kind) {

@@ -231,6 +231,33 @@ TEST(Capacitance, ManyChangesInOneSetAreBlockUpdatesThatAgreeWithRefactoring) {
   RecordProperty("worst_relative_difference", text);
 }
 
+// Each active-set round re-aims every contact normal, which changes every constraint: set() takes
+// the node blocks of the vertices that stay from its last set instead of the GFs, on wavelet GFs
+// too, and the result is bit for bit that of reading them afresh (the same blocks, copied).
+TEST(Capacitance, ReAimedNormalsTakeTheirNodeBlocksFromTheLastSetBitForBit) {
+  const Model& m = medium_model();
+  const std::vector<std::int32_t> free = m.mesh.support->free_domain();
+  const formats::WaveletGreensFile w = wavelet_transform_model(*m.greens, {.scheme = WaveletScheme::lifted_linear});
+  const WaveletGreensOperator op(w);
+  CapacitanceOptions opt;
+  opt.cache_bytes = 0;
+  CapacitanceMatrix kept(op, opt), fresh(op, opt);
+  auto set_of = [&](double tilt, std::size_t first, std::size_t count) {
+    std::vector<Constraint> set;
+    for (std::size_t i = first; i < first + count; ++i)
+      set.push_back(Constraint{free[i], true, Eigen::Vector3d(tilt * static_cast<double>(i % 5), 0.1, 1).normalized()});
+    return set;
+  };
+  kept.set(set_of(0.1, 0, 30));
+  for (int round = 1; round < 4; ++round) {
+    const std::vector<Constraint> next = set_of(0.1 + 0.05 * round, static_cast<std::size_t>(round), 30);
+    kept.set(next);  // every normal new, one vertex out and one in
+    fresh.refactor(kept.constraints());
+    EXPECT_EQ(kept.matrix(), fresh.matrix()) << "round " << round;
+    EXPECT_EQ(kept.inverse(), fresh.inverse()) << "round " << round;
+  }
+}
+
 TEST(Capacitance, CacheReturnsAFactorisationWhenASetComesBack) {
   const Model& m = small_model();
   const std::vector<std::int32_t> free = m.mesh.support->free_domain();

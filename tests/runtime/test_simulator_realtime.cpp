@@ -81,6 +81,26 @@ TEST(SimulatorRealtime, UserConstraintsBeyondTheCapacityThrowAndThePreviousSolut
   EXPECT_LE((sim.solve().force - two.force).norm(), 1e-12 * two.force.norm());
 }
 
+// SolveReport's parts of the solve time (capacitance, constraint solve, field) are each measured
+// inside it: none is negative, and together they are not more than the whole.
+TEST(SimulatorRealtime, TheSolveTimePartsAddUpToAtMostTheWhole) {
+  const auto op = dense_sphere();
+  for (const bool local : {true, false}) {
+    SimulatorOptions o;
+    o.local_contact = local;
+    Simulator sim(op, o);
+    for (int k = 0; k < 10; ++k) {
+      sim.set_obstacle(sphere_at(*op, 0.03, 0.3, 0.02 * k - 0.1));
+      const SolveReport r = sim.solve();
+      ASSERT_GT(r.contact_vertices, 0) << k;
+      EXPECT_GT(r.capacitance_us, 0) << k;
+      EXPECT_GT(r.field_us, 0) << k;
+      EXPECT_GE(r.constraint_solve_us, 0) << k;
+      EXPECT_LE(r.capacitance_us + r.constraint_solve_us + r.field_us, r.microseconds) << k;
+    }
+  }
+}
+
 TEST(SimulatorRealtime, NegativeCapacitiesAreUsageErrors) {
   SimulatorOptions o;
   o.max_constraints = -1;

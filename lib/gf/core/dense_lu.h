@@ -42,6 +42,15 @@ class DenseLU {
   double norm_1_ = 0;
 };
 
+// The inverse of `a` in place (n x n, any outer stride) by LAPACK dgetrf and dgetri: 2 n^3 flops,
+// a third fewer than solving against the identity (8/3 n^3). `ipiv` (n entries) and `work` (at
+// least n, best inverse_work_size(n)) are the caller's, so that nothing is allocated here (OpenBLAS
+// keeps its own buffers from its first call on): the real-time capacitance matrix's refactoring.
+// Throws gf::Error for a non-finite entry or an exactly singular matrix (a zero pivot); `a` is
+// then overwritten.
+void invert_in_place(Eigen::Ref<Eigen::MatrixXd> a, std::vector<int>& ipiv, std::vector<double>& work);
+int inverse_work_size(Eigen::Index n);  // dgetri's optimal workspace for n x n, in doubles
+
 // The BLAS/LAPACK thread count (OpenBLAS); 0 leaves the library's default (all cores, or
 // OPENBLAS_NUM_THREADS).
 void set_blas_threads(int threads);

@@ -6,11 +6,15 @@
 // contact). With D the 3n x m matrix of those directions (E of eq. 13 when every constraint is
 // full), C = -D^T Ξ D (m x m, E-scaled; eq. 19). The class keeps
 //   - the node blocks X = Ξ_SS (3s x 3s) read once per vertex pair, so that changing a normal
-//     costs no GF access,
+//     costs no GF access (set() copies the blocks of the vertices that stay, also when it
+//     refactors),
 //   - the explicit inverse C^-1, so that a solve is one m x m product and
-//   - adding a constraint borders C^-1 (a k x k Schur complement, O(m^2 k)), removing one
-//     downdates it (O(m^2 k)) instead of refactoring (O(m^3)); after `refactor_after` updates the
-//     next change refactors, to bound the round-off updates accumulate; each update checks a
+//   - adding constraints borders C^-1 (a k x k Schur complement, O(m^2 k)), removing them
+//     downdates it (O(m^2 k)) instead of refactoring (O(m^3)); set() makes all the removals and
+//     all the additions of one change one downdating and one bordering (rank k, in blocks of at
+//     most kMaxBlock scalars; thin_products.h streams C^-1 once per product); after
+//     `refactor_after` updates the next change refactors, to bound the round-off updates
+//     accumulate; each update checks a
 //     lower bound of cond_1 (||C||_1 ||S^-1||_1, S the new Schur complement: S^-1 is a block of
 //     the new inverse) in O(m), a refactorisation the exact cond_1;
 //   - a cache of whole factorisations keyed by the constraint set, bounded in bytes (least
@@ -67,12 +71,12 @@ class CapacitanceMatrix {
   void set(const std::vector<Constraint>& set);
   // The same from scratch, bypassing the cache and updates (the reference of the update tests).
   void refactor(const std::vector<Constraint>& set);
-  // One constraint more / fewer, by bordering / downdating (O(m^2)).
+  // One constraint more / fewer, by bordering / downdating (O(m^2 k)).
   void add(const Constraint& c);
   void remove(std::int32_t vertex);
   // Real-time use: reserves storage and every scratch for up to `nodes` constrained vertices and
-  // `scalars` scalar constraints, and from then on refactors in place (Gauss-Jordan with partial
-  // pivoting instead of LAPACK, which may lock and allocate), so that set(), add() and remove()
+  // `scalars` scalar constraints (LAPACK's pivots and workspace among them), and from then on
+  // refactors in place in C^-1's storage, so that set(), add() and remove()
   // allocate nothing for sets within the capacity when the cache is off (cache_bytes = 0). A set
   // beyond it throws gf::CapacityError (the current set is then unchanged).
   void reserve_capacity(std::int64_t nodes, std::int64_t scalars);
@@ -100,7 +104,7 @@ class CapacitanceMatrix {
   std::int64_t cached_bytes() const { return cached_bytes_; }
 
   // Flops of the ways to reach a set (a multiply-add counts 2, docs/algorithms.md §0).
-  static double factor_flops(double m) { return 8.0 / 3.0 * m * m * m; }  // LU plus inverse
+  static double factor_flops(double m) { return 2.0 * m * m * m; }  // LU (2/3 m^3), inverse from it (4/3 m^3)
   static double update_flops(double m, double k) { return 6.0 * m * m * k; }
 
  private:
@@ -155,9 +159,11 @@ class CapacitanceMatrix {
   std::vector<char> keep_;
   std::vector<Constraint> additions_, previous_;
   std::vector<std::int32_t> removals_, vertices_, one_row_;
-  std::vector<std::size_t> positions_;                // one downdating's constraints (set())
-  Eigen::MatrixXd U_, W_, US_, CT_, lu_, row_block_;  // bordering / downdating / refactoring workspace
-  void grow_workspace(std::int64_t rows);             // U_, W_, US_, CT_ for m = rows (no reserve_capacity)
+  std::vector<std::size_t> positions_;           // one downdating's constraints (set())
+  Eigen::MatrixXd U_, W_, US_, CT_, row_block_;  // bordering / downdating workspace
+  std::vector<int> ipiv_;                        // refactoring (dense_lu.h invert_in_place)
+  std::vector<double> work_;
+  void grow_workspace(std::int64_t rows);  // U_, W_, US_, CT_ for m = rows (no reserve_capacity)
   // One bordering for `count` constraints (validated, at most kMaxBlock scalars together), and one
   // downdating for the constraints at `positions` (distinct, at most kMaxBlock scalars; sorted
   // here): a rank-k update each, O(m^2 k) flops in two passes / one pass over C^-1.
@@ -165,7 +171,7 @@ class CapacitanceMatrix {
   void downdate(std::size_t* positions, std::size_t count);
   std::int64_t capacity_nodes_ = 0, capacity_scalars_ = 0;  // reserve_capacity's, 0: none
   bool restoring_ = false;
-  // The last set's node blocks, kept across one set() in real-time mode: a constraint that comes
+  // The last set's node blocks, kept across one set(): a constraint that comes
   // back with another normal (a probe re-aims every contact normal each round) or stays takes its
   // X entries from here instead of the GFs (bit-identical: the same blocks, copied).
   void gather_block(std::int32_t row, std::int32_t column, int level, Eigen::Ref<Eigen::MatrixXd> out);

@@ -115,6 +115,12 @@ struct SolveReport {
   double predicted_error = 0;
   bool inaccurate = false;
   CapacitanceCounters capacitance;  // cumulative
+  // Where `microseconds` went, summed over the contact rounds (steady_clock, about 20 ns a
+  // reading): the capacitance matrix reaching each round's set (updates or a factorisation, with
+  // the new constraints' GF entries); the constraint solve (the load sum D^T v0, the m x m product
+  // with C^-1, the error estimate); the field where contact reads it (its sum and the rows asked,
+  // with local contact; the whole field without). The rest is the active set's own bookkeeping.
+  double capacitance_us = 0, constraint_solve_us = 0, field_us = 0;
 };
 
 class Simulator {
