@@ -26,14 +26,10 @@
 #include <string>
 #include <vector>
 
+#include "bench_models.h"
 #include "formats/greens_file.h"
 #include "formats/hier_greens_file.h"
 #include "formats/sparse_greens_file.h"
-#include "gf/bem/bem_greens_functions.h"
-#include "gf/mesh/closed_manifold.h"
-#include "gf/mesh/loop_subdivide.h"
-#include "gf/mesh/shapes.h"
-#include "gf/mesh/support.h"
 #include "gf/models/compressed_models.h"
 #include "gf/models/hierarchical_model.h"
 #include "gf/runtime/greens_operator.h"
@@ -49,14 +45,7 @@ double us_since(Clock::time_point t0) { return std::chrono::duration<double, std
 constexpr int kSets = 31;
 
 std::vector<std::string> write_sphere(const std::string& dir) {
-  const gf::TriMesh base = gf::make_icosahedron();
-  gf::formats::MeshFile mesh;
-  mesh.topology = gf::check_closed_manifold(base, "icosahedron");
-  mesh.mesh = gf::loop_subdivide(base, 3);
-  mesh.support = gf::select_support(mesh.mesh, {"lowest:0.15"}, "icosahedron");
-  gf::GreensFunctions gfs =
-      gf::compute_greens_functions(mesh.mesh.finest_mesh(), mesh.support->fixed, gf::Material{1.0, 0.3});
-  const gf::formats::GreensFile greens = gf::formats::make_greens_file(mesh, std::move(gfs), "free", false, "{}");
+  const gf::formats::GreensFile greens = gf::bench::sphere642(0.15);
   const std::vector<std::string> paths{dir + "/sphere3.greens.h5", dir + "/sphere3.sparse.h5",
                                        dir + "/sphere3.hier.h5"};
   gf::h5::Provenance p;

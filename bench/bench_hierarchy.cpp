@@ -22,11 +22,9 @@
 
 #include <fmt/core.h>
 
+#include "bench_models.h"
 #include "formats/greens_file.h"
 #include "formats/hier_greens_file.h"
-#include "gf/bem/bem_greens_functions.h"
-#include "gf/mesh/loop_subdivide.h"
-#include "gf/mesh/shapes.h"
 #include "gf/models/hierarchical_model.h"
 #include "gf/runtime/greens_operator.h"
 #include "gf/studies/degradation_study.h"
@@ -39,14 +37,7 @@ double env_number(const char* name, double fallback) {
 }
 
 std::shared_ptr<const gf::GreensOperator> sphere_hierarchy() {
-  gf::formats::MeshFile mesh;
-  const gf::TriMesh base = gf::make_icosahedron();
-  mesh.topology = gf::check_closed_manifold(base, "icosahedron");
-  mesh.mesh = gf::loop_subdivide(base, 3);
-  mesh.support = gf::select_support(mesh.mesh, {"lowest:0.15"}, "icosahedron");
-  gf::GreensFunctions gfs =
-      gf::compute_greens_functions(mesh.mesh.finest_mesh(), mesh.support->fixed, gf::Material{1.0, 0.3});
-  const gf::formats::GreensFile dense = gf::formats::make_greens_file(mesh, std::move(gfs), "free", false, "{}");
+  const gf::formats::GreensFile dense = gf::bench::sphere642(0.15);
   const gf::formats::HierGreensFile h =
       gf::build_hierarchical_model(dense, "icosahedron", {.filter = gf::HierarchicalFilter::linear, .dense = true});
   return std::make_shared<gf::DenseGreensOperator>(h);

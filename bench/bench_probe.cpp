@@ -22,14 +22,10 @@
 
 #include <unistd.h>
 
+#include "bench_models.h"
 #include "formats/greens_file.h"
 #include "formats/sparse_greens_file.h"
-#include "gf/bem/bem_greens_functions.h"
 #include "gf/gf.h"
-#include "gf/mesh/closed_manifold.h"
-#include "gf/mesh/loop_subdivide.h"
-#include "gf/mesh/shapes.h"
-#include "gf/mesh/support.h"
 #include "gf/models/compressed_models.h"
 
 namespace {
@@ -41,14 +37,7 @@ struct Sphere {
 };
 
 Sphere write_sphere(const std::string& dir) {
-  const gf::TriMesh base = gf::make_icosahedron();
-  gf::formats::MeshFile mesh;
-  mesh.topology = gf::check_closed_manifold(base, "ico");
-  mesh.mesh = gf::loop_subdivide(base, 3);
-  mesh.support = gf::select_support(mesh.mesh, {"lowest:0.2"}, "ico");
-  gf::GreensFunctions gfs =
-      gf::compute_greens_functions(mesh.mesh.finest_mesh(), mesh.support->fixed, gf::Material{1.0, 0.3});
-  const gf::formats::GreensFile greens = gf::formats::make_greens_file(mesh, std::move(gfs), "free", false, "{}");
+  const gf::formats::GreensFile greens = gf::bench::sphere642(0.2);
   Sphere s{dir + "/sphere3.greens.h5", dir + "/sphere3.sparse.h5"};
   gf::h5::Provenance p;
   p.writer = "bench_probe";

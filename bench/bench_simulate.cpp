@@ -11,6 +11,9 @@
 // simulate/<model>/capacitance100n  the same with normal-only constraints (m = 100)
 // simulate/<model>/capacitance100_frame8  4 vertices out and 4 in by one set() (a frame of contact
 //                                   changes: one downdating and one bordering); per change
+// simulate/<model>/factor100        the capacitance matrix of 100 vertices (m = 300) from scratch:
+//                                   its GF blocks, LU and inverse
+// simulate/<model>/factor100_realtime  the same after reserve_capacity (the C API's mode)
 // simulate/<model>/column_sum       one GF column summed (dense: 3n rows; sparse: its kept blocks)
 //
 // After the benchmarks, a summary per model from gf::measure_runtime with the ratios the targets
@@ -31,12 +34,10 @@
 
 #include <fmt/core.h>
 
+#include "bench_models.h"
 #include "formats/greens_file.h"
 #include "formats/sparse_greens_file.h"
 #include "formats/wavelet_greens_file.h"
-#include "gf/bem/bem_greens_functions.h"
-#include "gf/mesh/loop_subdivide.h"
-#include "gf/mesh/shapes.h"
 #include "gf/models/compressed_models.h"
 #include "gf/precompute/reference_solvers.h"
 #include "gf/runtime/capacitance_matrix.h"
@@ -64,15 +65,7 @@ std::vector<BenchModel> load_models() {
     }
     return out;
   }
-  gf::formats::MeshFile mesh;
-  const gf::TriMesh base = gf::make_icosahedron();
-  mesh.topology = gf::check_closed_manifold(base, "icosahedron");
-  mesh.mesh = gf::loop_subdivide(base, 3);
-  mesh.support = gf::select_support(mesh.mesh, {"lowest:0.15"}, "icosahedron");
-  gf::GreensFunctions gfs =
-      gf::compute_greens_functions(mesh.mesh.finest_mesh(), mesh.support->fixed, gf::Material{1.0, 0.3});
-  auto dense = std::make_shared<gf::formats::GreensFile>(
-      gf::formats::make_greens_file(mesh, std::move(gfs), "free", false, "{}"));
+  auto dense = std::make_shared<gf::formats::GreensFile>(gf::bench::sphere642(0.15));
   const gf::formats::WaveletGreensFile w =
       gf::wavelet_transform_model(*dense, {.scheme = gf::WaveletScheme::lifted_linear});
   out.push_back({"sphere642.dense", std::make_shared<gf::DenseGreensOperator>(dense)});
@@ -86,43 +79,8 @@ std::vector<BenchModel>& models() {
   return m;
 }
 
-std::int32_t top_vertex(const gf::GreensOperator& op) {
-  Eigen::Vector3d c = Eigen::Vector3d::Zero();
-  std::int64_t k = 0;
-  for (std::int64_t v = 0; v < op.num_vertices(); ++v)
-    if (op.is_fixed(static_cast<std::int32_t>(v))) {
-      c += op.mesh().V.row(v).transpose();
-      ++k;
-    }
-  c /= static_cast<double>(k);
-  std::int32_t best = -1;
-  double d = -1;
-  for (std::int64_t v = 0; v < op.num_vertices(); ++v) {
-    const std::int32_t vi = static_cast<std::int32_t>(v);
-    if (op.is_fixed(vi) || !op.has_column(vi)) continue;
-    const double dv = (op.mesh().V.row(v).transpose() - c).squaredNorm();
-    if (dv > d) {
-      d = dv;
-      best = vi;
-    }
-  }
-  return best;
-}
-
-std::vector<std::int32_t> patch(const gf::GreensOperator& op, std::int32_t top, std::size_t s) {
-  std::vector<std::int32_t> free;
-  for (std::int64_t v = 0; v < op.num_vertices(); ++v)
-    if (!op.is_fixed(static_cast<std::int32_t>(v)) && op.has_column(static_cast<std::int32_t>(v)))
-      free.push_back(static_cast<std::int32_t>(v));
-  s = std::min(s, free.size());
-  const auto& V = op.mesh().V;
-  std::partial_sort(free.begin(), free.begin() + static_cast<std::ptrdiff_t>(s), free.end(),
-                    [&](std::int32_t a, std::int32_t b) {
-                      return (V.row(a) - V.row(top)).squaredNorm() < (V.row(b) - V.row(top)).squaredNorm();
-                    });
-  free.resize(s);
-  return free;
-}
+using gf::bench::patch;
+using gf::bench::top_vertex;
 
 void point(benchmark::State& state, const BenchModel& m, bool full) {
   gf::Simulator sim(m.op);
@@ -204,6 +162,17 @@ void capacitance_frame(benchmark::State& state, const BenchModel& m, std::size_t
       static_cast<double>(changes), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 
+void factorisation(benchmark::State& state, const BenchModel& m, bool real_time) {
+  gf::CapacitanceOptions opt;
+  opt.cache_bytes = 0;
+  gf::CapacitanceMatrix cap(*m.op, opt);
+  if (real_time) cap.reserve_capacity(100, 300);
+  std::vector<gf::Constraint> set;
+  for (std::int32_t v : patch(*m.op, top_vertex(*m.op), 100)) set.push_back(gf::Constraint{v});
+  for (auto _ : state) cap.refactor(set);
+  state.counters["m"] = static_cast<double>(cap.scalar_size());
+}
+
 void column_sum(benchmark::State& state, const BenchModel& m) {
   auto acc = m.op->accumulator();
   std::vector<std::int32_t> cols = patch(*m.op, top_vertex(*m.op), 64);
@@ -240,6 +209,12 @@ int main(int argc, char** argv) {
     })->Unit(benchmark::kMicrosecond);
     benchmark::RegisterBenchmark((p + "capacitance100_frame8").c_str(), [&m](benchmark::State& s) {
       capacitance_frame(s, m, 8);
+    })->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark((p + "factor100").c_str(), [&m](benchmark::State& s) {
+      factorisation(s, m, false);
+    })->Unit(benchmark::kMicrosecond);
+    benchmark::RegisterBenchmark((p + "factor100_realtime").c_str(), [&m](benchmark::State& s) {
+      factorisation(s, m, true);
     })->Unit(benchmark::kMicrosecond);
     benchmark::RegisterBenchmark((p + "column_sum64").c_str(), [&m](benchmark::State& s) {
       column_sum(s, m);
