@@ -21,7 +21,7 @@
 //     frame's λ, for at most 100 sweeps, until no λ_i changes the normal displacement by more than
 //     1e-3 of the depth, or 0.8 ms.
 // Per frame (to --csv): contact vertices, active-set rounds, joins and leaves, solve µs and its
-// parts (capacitance updates, the constraint solve, the field sums the contact reads), the
+// parts (capacitance, the constraint solve, the field sum, the active set's checks), the
 // reconstruction µs; the baseline's µs (compliance reading and iterations apart), sweeps, and its
 // force and penetration error against the exact solution. The summary gives medians, the 99th
 // percentile and the maximum, beside the bounds measured in this run (hardware_bounds.h).
@@ -43,6 +43,7 @@
 #include "formats/wavelet_greens_file.h"
 #include "gf/core/error.h"
 #include "gf/models/compressed_models.h"
+#include "gf/runtime/capacitance_matrix.h"
 #include "gf/runtime/greens_operator.h"
 #include "gf/runtime/simulator.h"
 #include "hardware_bounds.h"
@@ -393,12 +394,22 @@ int main(int argc, char** argv) {
         "200 contact vertices); goals: every frame with <= 200 contacts under 1 ms, median under 300 us\n",
         s.median, s.p99, s.max, over_1ms, over_1ms_200, frames_200);
     std::printf(
-        "  shares of the solve time: capacitance updates %.0f%%, constraint solve %.0f%%, field sums %.0f%%, "
-        "active-set bookkeeping %.0f%%\n",
+        "  shares of the solve time: capacitance %.0f%%, constraint solve %.0f%%, field sum %.0f%%, the active set's "
+        "checks with the field rows they read %.0f%%\n",
         100 * tcap / total, 100 * tcs / total, 100 * tfield / total, 100 * (total - tcap - tcs - tfield) / total);
     const Stats pc = stats(per_change);
-    std::printf("  capacitance per update (a constraint in or out, frames without a factorisation): median %.3g us\n",
-                pc.median);
+    double total_rounds = 0;
+    for (double x : rounds) total_rounds += x;
+    if (per_change.empty())
+      std::printf(
+          "  capacitance per round: %.3g us (no frame was solved by updates alone: each round re-aims every "
+          "contact normal, and a set that changed that much is refactored)\n",
+          tcap / std::max(total_rounds, 1.0));
+    else
+      std::printf(
+          "  capacitance per round: %.3g us; per update (a constraint in or out, frames without a "
+          "factorisation): median %.3g us\n",
+          tcap / std::max(total_rounds, 1.0), pc.median);
     std::printf("  reconstruction (the whole field, for display): median %.4g us, max %.4g\n", stats(recon_us).median,
                 stats(recon_us).max);
     std::printf("  penetration left, in depths: max %.3g\n", stats(exact_pen).max);
@@ -418,10 +429,11 @@ int main(int argc, char** argv) {
     const Eigen::Index m = std::max<Eigen::Index>(8, static_cast<Eigen::Index>(c.median));
     const gf::bench::Bounds b = gf::bench::measure_bounds(m);
     gf::bench::print_bounds(b);
-    const double change_bound =
-        std::max((b.read_us + 2 * b.update_us) / 2, 4.0 * static_cast<double>(m * m) / (b.gemm * 1e3));
-    std::printf("  one join or leave at m = %lld: %.3g us against the bound %.3g us (%.0f%%)\n",
-                static_cast<long long>(m), pc.median, change_bound, 100 * change_bound / std::max(pc.median, 1e-9));
+    // A round's capacitance work is at least a factorisation of the contact set's m x m matrix.
+    const double factor_bound = gf::CapacitanceMatrix::factor_flops(static_cast<double>(m)) / (b.getrf * 1e3);
+    std::printf("  capacitance per round at m = %lld: %.3g us; its LU and inverse at dgetrf's rate: %.3g us (%.0f%%)\n",
+                static_cast<long long>(m), tcap / std::max(total_rounds, 1.0), factor_bound,
+                100 * factor_bound / std::max(tcap / std::max(total_rounds, 1.0), 1e-9));
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_drag: %s\n", e.what());

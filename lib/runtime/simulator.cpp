@@ -629,12 +629,7 @@ void Simulator::solve_contact() {
   if (options_.local_contact && contact_.obstacle().kind == Obstacle::Kind::sphere) {
     // Only near the tool: rows of the field at the vertices the contact looks at (selective
     // evaluation, §3.2.4), never all of it.
-    auto row = [this](std::int32_t v) -> Eigen::Vector3d {
-      const auto t_row = std::chrono::steady_clock::now();
-      const Eigen::Vector3d u = field_sum_.row(v);
-      last_.field_us += microseconds_since(t_row);
-      return u;
-    };
+    auto row = [this](std::int32_t v) -> Eigen::Vector3d { return field_sum_.row(v); };
     const ContactSolver::ActiveSetReport active = contact_.run_active_set_near(
         [this] {
           solve_fixed_set();

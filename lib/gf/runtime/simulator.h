@@ -118,8 +118,10 @@ struct SolveReport {
   // Where `microseconds` went, summed over the contact rounds (steady_clock, about 20 ns a
   // reading): the capacitance matrix reaching each round's set (updates or a factorisation, with
   // the new constraints' GF entries); the constraint solve (the load sum D^T v0, the m x m product
-  // with C^-1, the error estimate); the field where contact reads it (its sum and the rows asked,
-  // with local contact; the whole field without). The rest is the active set's own bookkeeping.
+  // with C^-1, the error estimate); the field's sum for the contact checks (with local contact the
+  // sum's update only: the rows the checks read, a selective reconstruction each on wavelet GFs,
+  // are not timed one by one, which would cost about 50 ns a row; without, the whole field). The
+  // rest is the active set's own: its checks, with those rows.
   double capacitance_us = 0, constraint_solve_us = 0, field_us = 0;
 };
 
