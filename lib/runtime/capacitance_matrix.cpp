@@ -22,8 +22,9 @@ CapacitanceMatrix::CapacitanceMatrix(const GreensOperator& op, CapacitanceOption
   seen_.assign(n, 0);
   current_.assign(n, -1);
   old_index_.assign(n, -1);
+  one_row_.reserve(static_cast<std::size_t>(kMaxBlock));
   one_row_.assign(1, 0);
-  row_block_.resize(3, 3);
+  row_block_.resize(3 * kMaxBlock, 3);
   gather_ = op_.column_scratch();
 }
 
@@ -52,6 +53,7 @@ void CapacitanceMatrix::reserve_capacity(std::int64_t nodes, std::int64_t scalar
   removals_.reserve(s);
   positions_.reserve(s);
   vertices_.reserve(s + 1);
+  one_row_.reserve(static_cast<std::size_t>(kMaxBlock));
   U_.resize(scalars, kMaxBlock);
   W_.resize(kMaxBlock, scalars);
   US_.resize(scalars, kMaxBlock);
@@ -71,9 +73,9 @@ void CapacitanceMatrix::gather_block(std::int32_t row, std::int32_t column, int 
       return;
     }
   }
-  one_row_[0] = row;
-  op_.column_blocks_with(gather_.get(), column, one_row_, row_block_, level);
-  out = row_block_;
+  one_row_.assign(1, row);
+  op_.column_blocks_with(gather_.get(), column, one_row_, row_block_.topRows(3), level);
+  out = row_block_.topRows(3);
 }
 
 namespace {
@@ -355,8 +357,32 @@ void CapacitanceMatrix::border(const Constraint* added, std::size_t count) {
     } else {
       op_.column_blocks_with(gather_.get(), c.vertex, vertices, X_.block(0, 3 * col, 3 * (s + t), 3), c.level);
     }
-    for (std::int64_t b = 0; b < s; ++b)
-      gather_block(c.vertex, vertices[b], constraints_[b].level, X_.block(3 * col, 3 * b, 3, 3));
+  }
+  // The new nodes' block rows at the old columns: one read of each old column for all the new
+  // rows it lacks (on wavelet GFs a read scatters the column's kept blocks: once, not once per
+  // new node), the rest copied from the last set.
+  for (std::int64_t b = 0; b < s; ++b) {
+    const std::int32_t column = vertices[b];
+    const int level = constraints_[b].level;
+    const std::int32_t ob = reuse_ ? old_index_[static_cast<std::size_t>(column)] : -1;
+    const bool column_kept = ob >= 0 && old_[static_cast<std::size_t>(ob)].level == level;
+    one_row_.clear();
+    for (std::int64_t e = 0; e < t; ++e) {
+      const std::int32_t oe = reuse_ ? old_index_[static_cast<std::size_t>(added[e].vertex)] : -1;
+      if (column_kept && oe >= 0)
+        X_.block<3, 3>(3 * (s + e), 3 * b) = Xold_.block<3, 3>(3 * static_cast<Eigen::Index>(oe), 3 * ob);
+      else
+        one_row_.push_back(added[e].vertex);
+    }
+    if (one_row_.empty()) continue;
+    const Eigen::Index rows = 3 * static_cast<Eigen::Index>(one_row_.size());
+    op_.column_blocks_with(gather_.get(), column, one_row_, row_block_.topRows(rows), level);
+    for (std::size_t q = 0, e = 0; e < static_cast<std::size_t>(t); ++e) {
+      const std::int32_t oe = reuse_ ? old_index_[static_cast<std::size_t>(added[e].vertex)] : -1;
+      if (column_kept && oe >= 0) continue;
+      X_.block<3, 3>(3 * (s + static_cast<std::int64_t>(e)), 3 * b) =
+          row_block_.block<3, 3>(3 * static_cast<Eigen::Index>(q++), 0);
+    }
   }
   // The border of C: b = C[:, new], c = C[new, :], d = C[new, new].
   for (std::int64_t e = 0, oe = m; e < t; oe += added[e].size(), ++e) {

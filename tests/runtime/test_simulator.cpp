@@ -191,40 +191,45 @@ TEST(Capacitance, UpdatesAgreeWithRefactoring) {
 // blocks of at most kMaxBlock scalars): the inverse agrees with refactoring to 1e-12, as one-at-a-time updates do.
 TEST(Capacitance, ManyChangesInOneSetAreBlockUpdatesThatAgreeWithRefactoring) {
   const Model& m = medium_model();
-  std::vector<std::int32_t> free = m.mesh.support->free_domain();
-  std::mt19937 rng(5);
-  std::shuffle(free.begin(), free.end(), rng);
-  CapacitanceOptions opt;
-  opt.refactor_after = 1 << 30;
-  opt.cache_bytes = 0;
-  CapacitanceMatrix updated(*m.dense, opt), fresh(*m.dense, opt);
-  std::uniform_real_distribution<double> u(-1, 1);
-  auto constraint = [&](std::size_t i) {
-    Constraint c{free[i]};
-    c.normal_only = i % 3 == 1;
-    if (c.normal_only) c.normal = Eigen::Vector3d(u(rng), u(rng), u(rng) + 2).normalized();
-    return c;
-  };
-  std::vector<Constraint> set;
-  for (std::size_t i = 0; i < 40; ++i) set.push_back(constraint(i));
-  updated.refactor(set);
-  std::size_t next = 40;
+  const WaveletGreensOperator wavelet(wavelet_transform_model(*m.greens, {.scheme = WaveletScheme::lifted_linear}));
   double worst = 0;
-  // Frames of 1 to 12 leaves and joins: 12 full joins are 36 scalars, two blocks.
-  for (int frame = 0; frame < 12; ++frame) {
-    const std::size_t leaves = 1 + static_cast<std::size_t>(frame) % 12, joins = 12 - static_cast<std::size_t>(frame);
-    std::shuffle(set.begin(), set.end(), rng);
-    set.resize(set.size() - leaves);
-    for (std::size_t j = 0; j < joins; ++j) set.push_back(constraint(next++));
-    const CapacitanceCounters before = updated.counters();
-    updated.set(set);
-    EXPECT_EQ(updated.counters().factorisations, before.factorisations) << "frame " << frame;
-    EXPECT_EQ(updated.counters().removals - before.removals, static_cast<std::int64_t>(leaves));
-    EXPECT_EQ(updated.counters().additions - before.additions, static_cast<std::int64_t>(joins));
-    fresh.refactor(updated.constraints());  // same order
-    worst = std::max(worst, relative(updated.inverse(), fresh.inverse()));
-    EXPECT_LT(relative(updated.inverse(), fresh.inverse()), 1e-12) << "frame " << frame;
-    EXPECT_LT(relative(updated.matrix(), fresh.matrix()), 1e-15) << "frame " << frame;
+  for (const GreensOperator* op :
+       {static_cast<const GreensOperator*>(m.dense.get()), static_cast<const GreensOperator*>(&wavelet)}) {
+    std::vector<std::int32_t> free = m.mesh.support->free_domain();
+    std::mt19937 rng(5);
+    std::shuffle(free.begin(), free.end(), rng);
+    CapacitanceOptions opt;
+    opt.refactor_after = 1 << 30;
+    opt.cache_bytes = 0;
+    CapacitanceMatrix updated(*op, opt), fresh(*op, opt);
+    std::uniform_real_distribution<double> u(-1, 1);
+    auto constraint = [&](std::size_t i) {
+      Constraint c{free[i]};
+      c.normal_only = i % 3 == 1;
+      if (c.normal_only) c.normal = Eigen::Vector3d(u(rng), u(rng), u(rng) + 2).normalized();
+      return c;
+    };
+    std::vector<Constraint> set;
+    for (std::size_t i = 0; i < 40; ++i) set.push_back(constraint(i));
+    updated.refactor(set);
+    std::size_t next = 40;
+    // Frames of 1 to 12 leaves and joins: 12 full joins are 36 scalars, two blocks.
+    for (int frame = 0; frame < 12; ++frame) {
+      const std::size_t leaves = 1 + static_cast<std::size_t>(frame) % 12, joins = 12 - static_cast<std::size_t>(frame);
+      std::shuffle(set.begin(), set.end(), rng);
+      set.resize(set.size() - leaves);
+      for (std::size_t j = 0; j < joins; ++j) set.push_back(constraint(next++));
+      const CapacitanceCounters before = updated.counters();
+      updated.set(set);
+      EXPECT_EQ(updated.counters().factorisations, before.factorisations) << op->kind() << " frame " << frame;
+      EXPECT_EQ(updated.counters().removals - before.removals, static_cast<std::int64_t>(leaves));
+      EXPECT_EQ(updated.counters().additions - before.additions, static_cast<std::int64_t>(joins));
+      fresh.refactor(updated.constraints());  // same order
+      worst = std::max(worst, relative(updated.inverse(), fresh.inverse()));
+      EXPECT_LT(relative(updated.inverse(), fresh.inverse()), 1e-12) << op->kind() << " frame " << frame;
+      // The node blocks of the joins (read a column at a time for all of them) are the GFs'.
+      EXPECT_EQ(updated.matrix(), fresh.matrix()) << op->kind() << " frame " << frame;
+    }
   }
   char text[32];
   std::snprintf(text, sizeof text, "%.3g", worst);
