@@ -309,7 +309,8 @@ struct DomainColumns {
 struct WaveletGreensOperator::Columns {
   DomainColumns free, fixed;
 };
-// For column_blocks: a zeroed 3|D| x 3 buffer per domain and its reconstructions (not thread-safe).
+// For column_blocks: a zeroed buffer of one 3x3 block per vertex per domain (scatter) and its
+// reconstructions (not thread-safe).
 struct WaveletGreensOperator::Scratch : GreensOperator::ColumnScratch {
   std::vector<double> free, fixed;
   std::unique_ptr<SelectiveReconstruction> rec_free, rec_fixed;
@@ -393,22 +394,20 @@ void axpy_column(const DomainColumns& d, std::int64_t j, const Eigen::Vector3d& 
     axpy_blocks(d, d.pf.data(), j, w, g4);
 }
 
-// Scatters column j into a zeroed column-major 3|D| x 3 buffer; unscatter zeroes it again.
+// Scatters column j into a zeroed buffer of one 3x3 block per vertex (9 doubles, column-major:
+// vertex i's (r, c) at 9 i + r + 3 c, which selective reconstruction reads with vertex stride 9
+// and column stride 3); unscatter zeroes it again. A block is one or two cache lines here, where
+// a 3|D| x 3 column-major buffer spread it over three (the scatter dominated a column read).
 void scatter(const DomainColumns& d, std::int64_t j, std::vector<double>& buf) {
-  const std::int64_t rows = 3 * d.block_rows;
   for (std::int64_t k = d.col_ptr[j]; k < d.col_ptr[j + 1]; ++k) {
-    const std::int64_t i = d.row[k];
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) buf[3 * i + a + b * rows] = d.at(k, a, b);
+    double* out = buf.data() + 9 * static_cast<std::int64_t>(d.row[k]);
+    for (int c = 0; c < 3; ++c)
+      for (int r = 0; r < 3; ++r) out[r + 3 * c] = d.at(k, r, c);
   }
 }
 void unscatter(const DomainColumns& d, std::int64_t j, std::vector<double>& buf) {
-  const std::int64_t rows = 3 * d.block_rows;
-  for (std::int64_t k = d.col_ptr[j]; k < d.col_ptr[j + 1]; ++k) {
-    const std::int64_t i = d.row[k];
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) buf[3 * i + a + b * rows] = 0;
-  }
+  for (std::int64_t k = d.col_ptr[j]; k < d.col_ptr[j + 1]; ++k)
+    std::fill_n(buf.data() + 9 * static_cast<std::int64_t>(d.row[k]), 9, 0.0);
 }
 
 }  // namespace
@@ -593,14 +592,14 @@ void WaveletGreensOperator::column_blocks_with(ColumnScratch* scratch, std::int3
     if (r < num_free_) {
       if (!scattered_free) {
         scatter(C.free, c, S.free);
-        S.rec_free->set_coefficients(S.free.data(), 3, 3 * C.free.block_rows);
+        S.rec_free->set_coefficients(S.free.data(), 3, 3, 9);
         scattered_free = true;
       }
       S.rec_free->value(r, b.data());
     } else {
       if (!scattered_fixed) {
         scatter(C.fixed, c, S.fixed);
-        S.rec_fixed->set_coefficients(S.fixed.data(), 3, 3 * C.fixed.block_rows);
+        S.rec_fixed->set_coefficients(S.fixed.data(), 3, 3, 9);
         scattered_fixed = true;
       }
       S.rec_fixed->value(r - num_free_, b.data());
