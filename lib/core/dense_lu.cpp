@@ -90,7 +90,9 @@ void invert_in_place(Eigen::Ref<Eigen::MatrixXd> a, std::vector<int>& ipiv, std:
   if (!a.allFinite()) throw Error("dense inverse: the matrix has non-finite entries");
   const int n = lapack_int(a.rows(), "matrix size"), lda = lapack_int(a.outerStride(), "leading dimension");
   if (ipiv.size() < static_cast<std::size_t>(n)) ipiv.resize(static_cast<std::size_t>(n));
-  if (work.size() < static_cast<std::size_t>(n)) work.resize(static_cast<std::size_t>(n));
+  // dgetri's blocked optimum (reserved by real-time callers, so that this allocates nothing there).
+  const std::size_t best = static_cast<std::size_t>(inverse_work_size(n));
+  if (work.size() < best) work.resize(best);
   const int lwork = lapack_int(static_cast<Eigen::Index>(work.size()), "workspace");
   int info = 0;
   dgetrf_(&n, &n, a.data(), &lda, ipiv.data(), &info);

@@ -295,8 +295,6 @@ void CapacitanceMatrix::refactor(const std::vector<Constraint>& set) {
   if (!st.matrix.allFinite()) throw Error("the capacitance matrix has non-finite entries (a corrupt model?)");
   if (m > 0) {
     st.inverse = st.matrix;
-    const std::size_t best = static_cast<std::size_t>(inverse_work_size(m));  // dgetri's blocked optimum
-    if (work_.size() < best) work_.resize(best);
     try {
       gf::invert_in_place(st.inverse, ipiv_, work_);
     } catch (const Error&) {
@@ -361,6 +359,9 @@ void CapacitanceMatrix::border(const Constraint* added, std::size_t count) {
   // The new nodes' block rows at the old columns: one read of each old column for all the new
   // rows it lacks (on wavelet GFs a read scatters the column's kept blocks: once, not once per
   // new node), the rest copied from the last set.
+  std::int32_t added_old[kMaxBlock];  // each new node's index in the last set, -1: none
+  for (std::int64_t e = 0; e < t; ++e)
+    added_old[e] = reuse_ ? old_index_[static_cast<std::size_t>(added[e].vertex)] : -1;
   for (std::int64_t b = 0; b < s; ++b) {
     const std::int32_t column = vertices[b];
     const int level = constraints_[b].level;
@@ -368,21 +369,16 @@ void CapacitanceMatrix::border(const Constraint* added, std::size_t count) {
     const bool column_kept = ob >= 0 && old_[static_cast<std::size_t>(ob)].level == level;
     one_row_.clear();
     for (std::int64_t e = 0; e < t; ++e) {
-      const std::int32_t oe = reuse_ ? old_index_[static_cast<std::size_t>(added[e].vertex)] : -1;
-      if (column_kept && oe >= 0)
-        X_.block<3, 3>(3 * (s + e), 3 * b) = Xold_.block<3, 3>(3 * static_cast<Eigen::Index>(oe), 3 * ob);
+      if (column_kept && added_old[e] >= 0)
+        X_.block<3, 3>(3 * (s + e), 3 * b) = Xold_.block<3, 3>(3 * static_cast<Eigen::Index>(added_old[e]), 3 * ob);
       else
         one_row_.push_back(added[e].vertex);
     }
     if (one_row_.empty()) continue;
     const Eigen::Index rows = 3 * static_cast<Eigen::Index>(one_row_.size());
     op_.column_blocks_with(gather_.get(), column, one_row_, row_block_.topRows(rows), level);
-    for (std::size_t q = 0, e = 0; e < static_cast<std::size_t>(t); ++e) {
-      const std::int32_t oe = reuse_ ? old_index_[static_cast<std::size_t>(added[e].vertex)] : -1;
-      if (column_kept && oe >= 0) continue;
-      X_.block<3, 3>(3 * (s + static_cast<std::int64_t>(e)), 3 * b) =
-          row_block_.block<3, 3>(3 * static_cast<Eigen::Index>(q++), 0);
-    }
+    for (std::int64_t e = 0, q = 0; e < t; ++e)
+      if (!(column_kept && added_old[e] >= 0)) X_.block<3, 3>(3 * (s + e), 3 * b) = row_block_.block<3, 3>(3 * q++, 0);
   }
   // The border of C: b = C[:, new], c = C[new, :], d = C[new, new].
   for (std::int64_t e = 0, oe = m; e < t; oe += added[e].size(), ++e) {
@@ -499,13 +495,10 @@ void CapacitanceMatrix::downdate(std::size_t* positions, std::size_t count) {
     pji.middleCols(static_cast<Eigen::Index>(oe), ke) = inv_.block(0, be, m, ke);
     pij.middleRows(static_cast<Eigen::Index>(oe), ke) = inv_.block(be, 0, ke, m);
   }
-  // P_II: the removed rows at the removed columns.
-  for (std::size_t e = 0, oe = 0; e < count; oe += static_cast<std::size_t>(constraints_[positions[e]].size()), ++e)
-    for (std::size_t f = 0, of = 0; f < count; of += static_cast<std::size_t>(constraints_[positions[f]].size()), ++f)
-      pii.block(static_cast<Eigen::Index>(oe), static_cast<Eigen::Index>(of), constraints_[positions[e]].size(),
-                constraints_[positions[f]].size()) =
-          inv_.block(offset_[positions[e]], offset_[positions[f]], constraints_[positions[e]].size(),
-                     constraints_[positions[f]].size());
+  // P_II: the removed rows (gathered in pij) at the removed columns.
+  for (std::size_t f = 0, of = 0; f < count; of += static_cast<std::size_t>(constraints_[positions[f]].size()), ++f)
+    pii.middleCols(static_cast<Eigen::Index>(of), constraints_[positions[f]].size()) =
+        pij.middleCols(offset_[positions[f]], constraints_[positions[f]].size());
   Eigen::FullPivLU<Block> plu(pii);
   if (!plu.isInvertible())
     throw Error(
@@ -666,8 +659,8 @@ void CapacitanceMatrix::set(const std::vector<Constraint>& set) {
   previous = constraints_;
   try {
     // All removals as one downdating and all additions as one bordering (a rank-k update each, in
-    // blocks of at most kMaxBlock scalar constraints): two passes over C^-1 cost about what one
-    // does at k = 1, so k changes in one frame cost little more than one.
+    // blocks of at most kMaxBlock scalar constraints): the k changes of one frame share their passes
+    // over C^-1 (their flops are not shared: from k of about 12 the update is compute-bound).
     struct Unmark {  // current_ is all -1 again however this leaves
       std::vector<std::int32_t>& by_vertex;
       const std::vector<std::int32_t>& vertices;

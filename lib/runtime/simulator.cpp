@@ -689,7 +689,7 @@ SolveReport Simulator::solve() {
   last_.constraints = static_cast<std::int64_t>(constraints_.size());
   last_.contact_vertices = static_cast<std::int64_t>(contact_.constraints().size());
   last_.capacitance = capacitance_.counters();
-  last_.microseconds = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  last_.microseconds = microseconds_since(t0);
   // The cost model learns from what solves really take (a plain solve, no contact rounds).
   if (contact_.obstacle().kind == Obstacle::Kind::none) degradation_.learn(last_.microseconds);
   return last_;

@@ -43,9 +43,10 @@ class DenseLU {
 };
 
 // The inverse of `a` in place (n x n, any outer stride) by LAPACK dgetrf and dgetri: 2 n^3 flops,
-// a third fewer than solving against the identity (8/3 n^3). `ipiv` (n entries) and `work` (at
-// least n, best inverse_work_size(n)) are the caller's, so that nothing is allocated here (OpenBLAS
-// keeps its own buffers from its first call on): the real-time capacitance matrix's refactoring.
+// a third fewer than solving against the identity (8/3 n^3). `ipiv` and `work` are the caller's and
+// grow to n and inverse_work_size(n) when smaller, so that nothing is allocated here once they are
+// that big (OpenBLAS keeps its own buffers from its first call on): the real-time capacitance
+// matrix's refactoring.
 // Throws gf::Error for a non-finite entry or an exactly singular matrix (a zero pivot); `a` is
 // then overwritten.
 void invert_in_place(Eigen::Ref<Eigen::MatrixXd> a, std::vector<int>& ipiv, std::vector<double>& work);
