@@ -54,12 +54,10 @@ void integrate_row(int i, const TriMesh& mesh, const std::vector<BemTriangle>& t
   h.middleCols<3>(3 * i) = -sum;
 }
 
-// Calls sink(i, g_row, h_row) once per vertex i, from `threads` workers (distinct i concurrently).
-template <class Sink>
-void for_each_row(const TriMesh& mesh, const KelvinKernel& kernel, const BemAssemblyOptions& options, Sink&& sink) {
-  const std::vector<BemTriangle> tris = bem_triangles(mesh);
-  const TriangleQuadrature quad(options.quadrature);
-  const int n = mesh.num_vertices();
+// Calls row(worker_state, i) once per collocation vertex i, from `threads` workers (distinct i
+// concurrently); each worker owns one State, made by make_state().
+template <class MakeState, class Row>
+void parallel_rows(int n, const BemAssemblyOptions& options, MakeState&& make_state, Row&& row) {
   const int threads = std::min(resolve_threads(options.threads), std::max(n, 1));
   std::atomic<int> next{0}, done{0};
   std::exception_ptr failure;
@@ -69,10 +67,9 @@ void for_each_row(const TriMesh& mesh, const KelvinKernel& kernel, const BemAsse
 
   auto work = [&](int worker) {
     try {
-      RowBlock g(3, 3 * n), h(3, 3 * n);
+      auto state = make_state();
       for (int i; (i = next.fetch_add(1)) < n;) {
-        integrate_row(i, mesh, tris, kernel, quad, g, h);
-        sink(i, g, h);
+        row(state, i);
         const int d = done.fetch_add(1) + 1;
         if (worker == 0 && progress) progress->update(static_cast<std::size_t>(d));
       }
@@ -88,6 +85,26 @@ void for_each_row(const TriMesh& mesh, const KelvinKernel& kernel, const BemAsse
   for (std::thread& t : pool) t.join();
   if (failure) std::rethrow_exception(failure);
   if (progress) progress->finish();
+}
+
+// Calls sink(i, g_row, h_row) once per vertex i, from `threads` workers (distinct i concurrently).
+template <class Sink>
+void for_each_row(const TriMesh& mesh, const KelvinKernel& kernel, const BemAssemblyOptions& options, Sink&& sink) {
+  const std::vector<BemTriangle> tris = bem_triangles(mesh);
+  const TriangleQuadrature quad(options.quadrature);
+  const int n = mesh.num_vertices();
+  struct Rows {
+    RowBlock g, h;
+  };
+  parallel_rows(
+      n, options,
+      [n] {
+        return Rows{RowBlock(3, 3 * n), RowBlock(3, 3 * n)};
+      },
+      [&](Rows& r, int i) {
+        integrate_row(i, mesh, tris, kernel, quad, r.g, r.h);
+        sink(i, r.g, r.h);
+      });
 }
 
 }  // namespace
@@ -190,6 +207,81 @@ RbvpSystem assemble_rbvp(const TriMesh& mesh, const std::vector<std::uint8_t>& f
       sys.r_specified[b].middleRows<3>(3 * i).noalias() = r_row * request.specified[b];
   });
   return sys;
+}
+
+Eigen::MatrixXd assemble_r_columns(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed, double poisson_ratio,
+                                   const std::vector<std::int32_t>& nodes, const BemAssemblyOptions& options) {
+  const Material scaled{1.0, poisson_ratio};
+  validate_material(scaled, "Poisson's ratio");
+  const int n = mesh.num_vertices();
+  if (fixed.size() != static_cast<std::size_t>(n))
+    throw Error(fmt::format("BEM support: {} fixed/free flags for {} vertices", fixed.size(), n));
+  std::vector<int> column_of(static_cast<std::size_t>(n), -1);
+  for (std::size_t c = 0; c < nodes.size(); ++c) {
+    const std::int32_t j = nodes[c];
+    if (j < 0 || j >= n) throw Error(fmt::format("BEM: requested column of vertex {} of {}", j, n));
+    if (column_of[static_cast<std::size_t>(j)] >= 0)
+      throw Error(fmt::format("BEM: the column of vertex {} is requested twice", j));
+    column_of[static_cast<std::size_t>(j)] = static_cast<int>(c);
+  }
+  // The triangles that carry a requested hat function, ascending: integrate_row adds each column's
+  // triangles in this order, so every entry is the same sum of the same terms (the same bits).
+  std::vector<int> carrying;
+  for (int f = 0; f < mesh.num_faces(); ++f)
+    for (int k = 0; k < 3; ++k)
+      if (column_of[static_cast<std::size_t>(mesh.F(f, k))] >= 0) {
+        carrying.push_back(f);
+        break;
+      }
+  const Eigen::Index m = 3 * static_cast<Eigen::Index>(n);
+  Eigen::MatrixXd out = Eigen::MatrixXd::Zero(m, 3 * static_cast<Eigen::Index>(nodes.size()));
+  const std::vector<BemTriangle> tris = bem_triangles(mesh);
+  const TriangleQuadrature quad(options.quadrature);
+  const KelvinKernel kernel(scaled);
+  struct State {
+    TriangleIntegrals ti;
+    RowBlock g, h;  // whole rows, only for a fixed requested vertex's own row (H_ii needs all of it)
+  };
+  parallel_rows(
+      n, options, [] { return State{}; },
+      [&](State& s, int i) {
+        const int own = column_of[static_cast<std::size_t>(i)];
+        if (own >= 0 && fixed[static_cast<std::size_t>(i)]) {
+          s.g.resize(3, m);
+          s.h.resize(3, m);
+          integrate_row(i, mesh, tris, kernel, quad, s.g, s.h);
+          for (std::size_t c = 0; c < nodes.size(); ++c) {
+            const Eigen::Index j = nodes[c];
+            auto block = out.block<3, 3>(3 * static_cast<Eigen::Index>(i), 3 * static_cast<Eigen::Index>(c));
+            if (fixed[static_cast<std::size_t>(j)])
+              block = -s.h.middleCols<3>(3 * j);
+            else
+              block = s.g.middleCols<3>(3 * j);
+          }
+          return;
+        }
+        const Eigen::Vector3d x = mesh.V.row(i).transpose();
+        auto rows = out.middleRows<3>(3 * static_cast<Eigen::Index>(i));
+        for (int f : carrying) {
+          int corner = -1;
+          for (int k = 0; k < 3; ++k)
+            if (mesh.F(f, k) == i) corner = k;
+          quad.integrate(kernel, x, tris[static_cast<std::size_t>(f)], corner, s.ti);
+          for (int k = 0; k < 3; ++k) {
+            const int j = mesh.F(f, k);
+            const int c = column_of[static_cast<std::size_t>(j)];
+            if (c < 0) continue;
+            // R = G for a free vertex, -H for a fixed one (summed as H, negated below: the same bits).
+            if (!fixed[static_cast<std::size_t>(j)])
+              rows.middleCols<3>(3 * c) += s.ti.u[k];
+            else if (j != i)
+              rows.middleCols<3>(3 * c) += s.ti.t[k];
+          }
+        }
+        for (std::size_t c = 0; c < nodes.size(); ++c)
+          if (fixed[static_cast<std::size_t>(nodes[c])]) rows.middleCols<3>(3 * static_cast<Eigen::Index>(c)) *= -1.0;
+      });
+  return out;
 }
 
 std::int64_t rbvp_assembly_bytes(std::int64_t num_vertices, std::int64_t num_r_column_nodes, std::int64_t num_specified,

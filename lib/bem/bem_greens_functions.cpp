@@ -37,6 +37,51 @@ void check_support(const std::vector<std::uint8_t>& fixed, int num_vertices) {
       "rigid motions are free and the BEM system is singular");
 }
 
+void check_request(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed, const Material& material,
+                   const GreensRequest& request) {
+  validate_material(material);
+  const int n = mesh.num_vertices();
+  check_support(fixed, n);
+  const Eigen::Index m = 3 * static_cast<Eigen::Index>(n);
+  if (request.specified.size() > 0 && request.specified.rows() != m)
+    throw Error(
+        fmt::format("specified values: {} rows, expected 3 x {} vertices = {}", request.specified.rows(), n, m));
+}
+
+// What compute_greens_functions() and StreamedGreensFunctions share: A assembled with `rbvp`'s R
+// columns, the caller's fields and the body force's particular data, factored into `lu`, and all of
+// them solved. The body force solves the homogeneous problem for the data minus the particular
+// field's data, then adds the particular unknowns back (docs/algorithms.md §4): B = v_p + A^-1 R (-vbar_p).
+// Fills out's timings, rcond_1, responses and body force (out.material set); returns R's columns solved.
+Eigen::MatrixXd assemble_and_solve(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed,
+                                   const GreensRequest& request, RbvpRequest rbvp, const GreensOptions& options,
+                                   DenseLU& lu, GreensFunctions& out) {
+  BodyForceParticular particular;
+  Eigen::MatrixXd minus_particular_data;
+  if (request.specified.size() > 0) rbvp.specified.emplace_back(request.specified);
+  if (request.body_force) {
+    out.body_force_origin = vertex_centroid(mesh);
+    particular = body_force_particular(mesh, fixed, out.material.poisson_ratio, out.body_force_origin);
+    minus_particular_data = -particular.specified;
+    rbvp.specified.emplace_back(minus_particular_data);
+  }
+  auto t0 = std::chrono::steady_clock::now();
+  RbvpSystem sys = assemble_rbvp(mesh, fixed, out.material.poisson_ratio, rbvp, options.assembly);
+  out.timings.assembly_seconds = seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  lu.factor(std::move(sys.A));
+  out.rcond_1 = lu.rcond_1();
+  out.timings.factor_seconds = seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  lu.solve_in_place(sys.r_columns);
+  for (Eigen::MatrixXd& block : sys.r_specified) lu.solve_in_place(block);
+  out.timings.solve_seconds = seconds_since(t0);
+  std::size_t b = 0;
+  if (request.specified.size() > 0) out.responses = std::move(sys.r_specified[b++]);
+  if (request.body_force) out.body_force = std::move(sys.r_specified[b++]) + particular.unknowns;
+  return std::move(sys.r_columns);
+}
+
 }  // namespace
 
 BodyForceParticular body_force_particular(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed,
@@ -91,23 +136,12 @@ GreensMemory predict_greens_memory(std::int64_t num_vertices, std::int64_t num_f
 GreensFunctions compute_greens_functions(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed,
                                          const Material& material, const GreensRequest& request,
                                          const GreensOptions& options) {
-  validate_material(material);
-  const int n = mesh.num_vertices();
-  check_support(fixed, n);
-  const Eigen::Index m = 3 * static_cast<Eigen::Index>(n);
-  if (request.specified.size() > 0 && request.specified.rows() != m)
-    throw Error(
-        fmt::format("specified values: {} rows, expected 3 x {} vertices = {}", request.specified.rows(), n, m));
+  check_request(mesh, fixed, material, request);
   set_blas_threads(options.blas_threads);
 
   GreensFunctions out;
   out.material = material;
   out.column_nodes = column_nodes_of(fixed, request.columns);
-
-  // Body force: solve the homogeneous problem for the data minus the particular field's data,
-  // then add the particular unknowns back (docs/algorithms.md §4): B = v_p + A^-1 R (-vbar_p).
-  BodyForceParticular particular;
-  Eigen::MatrixXd minus_particular_data;
   RbvpRequest rbvp;
   rbvp.r_column_nodes = out.column_nodes;
   // The conditioning check's rim columns (unit displacements at the support's rim), appended
@@ -128,43 +162,88 @@ GreensFunctions compute_greens_functions(const TriMesh& mesh, const std::vector<
       }
     }
   }
-  if (request.specified.size() > 0) rbvp.specified.emplace_back(request.specified);
-  if (request.body_force) {
-    out.body_force_origin = vertex_centroid(mesh);
-    particular = body_force_particular(mesh, fixed, material.poisson_ratio, out.body_force_origin);
-    minus_particular_data = -particular.specified;
-    rbvp.specified.emplace_back(minus_particular_data);
-  }
-
-  auto t0 = std::chrono::steady_clock::now();
-  RbvpSystem sys = assemble_rbvp(mesh, fixed, material.poisson_ratio, rbvp, options.assembly);
-  out.timings.assembly_seconds = seconds_since(t0);
-
-  t0 = std::chrono::steady_clock::now();
-  DenseLU lu(std::move(sys.A));
-  out.rcond_1 = lu.rcond_1();
-  out.timings.factor_seconds = seconds_since(t0);
-
-  t0 = std::chrono::steady_clock::now();
-  lu.solve_in_place(sys.r_columns);
-  for (Eigen::MatrixXd& block : sys.r_specified) lu.solve_in_place(block);
-  out.timings.solve_seconds = seconds_since(t0);
-
+  DenseLU lu;
+  Eigen::MatrixXd r_columns = assemble_and_solve(mesh, fixed, request, std::move(rbvp), options, lu, out);
   if (!free_columns.empty()) {
-    out.rim_change = rim_release_change(sys.r_columns, free_columns, rim_columns, rim, fixed);
+    out.rim_change = rim_release_change(r_columns, free_columns, rim_columns, rim, fixed);
     out.rim_vertices = static_cast<std::int64_t>(rim.size());
   }
-  sys.r_columns.conservativeResize(Eigen::NoChange, 3 * static_cast<Eigen::Index>(out.column_nodes.size()));
-  out.xi = std::move(sys.r_columns);
-  std::size_t b = 0;
-  if (request.specified.size() > 0) out.responses = std::move(sys.r_specified[b++]);
-  if (request.body_force) out.body_force = std::move(sys.r_specified[b++]) + particular.unknowns;
+  r_columns.conservativeResize(Eigen::NoChange, 3 * static_cast<Eigen::Index>(out.column_nodes.size()));
+  out.xi = std::move(r_columns);
   detail(
       "BEM Green's functions: {} vertices, {} columns, rcond_1(A) {:.3g}, rim change {:.3g}; "
       "assembly {:.2f} s, LU {:.2f} s, solve {:.2f} s",
-      n, out.xi.cols(), out.rcond_1, out.rim_change, out.timings.assembly_seconds, out.timings.factor_seconds,
-      out.timings.solve_seconds);
+      mesh.num_vertices(), out.xi.cols(), out.rcond_1, out.rim_change, out.timings.assembly_seconds,
+      out.timings.factor_seconds, out.timings.solve_seconds);
   return out;
+}
+
+StreamedGreensFunctions::StreamedGreensFunctions(const TriMesh& mesh, std::vector<std::uint8_t> fixed,
+                                                 const Material& material, const GreensRequest& request,
+                                                 const GreensOptions& options)
+    : mesh_(mesh), fixed_(std::move(fixed)), options_(options) {
+  check_request(mesh_, fixed_, material, request);
+  set_blas_threads(options.blas_threads);
+  out_.material = material;
+  out_.column_nodes = column_nodes_of(fixed_, request.columns);
+  for (std::size_t c = 0; c < out_.column_nodes.size(); ++c)
+    if (!fixed_[static_cast<std::size_t>(out_.column_nodes[c])]) free_columns_.push_back(static_cast<Eigen::Index>(c));
+  // As compute_greens_functions(), but R's block columns of the GF nodes are left to solve():
+  // only the rim's (the conditioning check) are assembled with A.
+  RbvpRequest rbvp;
+  if (!free_columns_.empty()) rbvp.r_column_nodes = support_rim(mesh_, fixed_);
+  std::vector<std::int32_t> rim = rbvp.r_column_nodes;
+  Eigen::MatrixXd rim_columns = assemble_and_solve(mesh_, fixed_, request, std::move(rbvp), options_, lu_, out_);
+  if (!free_columns_.empty()) {
+    out_.rim_vertices = static_cast<std::int64_t>(rim.size());
+    rim_change_ = std::make_unique<RimReleaseChange>(std::move(rim_columns), std::move(rim), fixed_);
+  }
+  options_.assembly.progress_label.clear();  // the caller reports the batches
+}
+
+Eigen::MatrixXd StreamedGreensFunctions::solve(Eigen::Index first, Eigen::Index count) {
+  if (first < 0 || count < 0 || first + count > block_columns())
+    throw Error(fmt::format("streamed GFs: block columns [{}, {}) of {}", first, first + count, block_columns()));
+  const auto begin = out_.column_nodes.begin() + first;
+  const std::vector<std::int32_t> nodes(begin, begin + count);
+  auto t0 = std::chrono::steady_clock::now();
+  Eigen::MatrixXd x = assemble_r_columns(mesh_, fixed_, out_.material.poisson_ratio, nodes, options_.assembly);
+  out_.timings.assembly_seconds += seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  lu_.solve_in_place(x);
+  out_.timings.solve_seconds += seconds_since(t0);
+  if (rim_change_) {
+    std::vector<Eigen::Index> loads;
+    for (Eigen::Index c = first; c < first + count; ++c)
+      if (std::binary_search(free_columns_.begin(), free_columns_.end(), c)) loads.push_back(c - first);
+    rim_change_->add(x, loads);
+  }
+  solved_ += count;
+  return x;
+}
+
+GreensFunctions StreamedGreensFunctions::finish() {
+  if (rim_change_ && solved_ == block_columns()) out_.rim_change = rim_change_->value();
+  detail(
+      "BEM Green's functions (streamed): {} vertices, {} block columns, rcond_1(A) {:.3g}, rim change {:.3g}; "
+      "assembly {:.2f} s, LU {:.2f} s, solve {:.2f} s",
+      mesh_.num_vertices(), block_columns(), out_.rcond_1, out_.rim_change, out_.timings.assembly_seconds,
+      out_.timings.factor_seconds, out_.timings.solve_seconds);
+  return std::move(out_);
+}
+
+std::int64_t predict_streamed_greens_memory(std::int64_t num_vertices, std::int64_t num_rim, std::int64_t num_specified,
+                                            bool body_force, std::int64_t batch_columns, const GreensOptions& options) {
+  const std::int64_t m = 3 * num_vertices, d = sizeof(double);
+  const std::int64_t body = body_force ? 3 : 0;
+  // A and its rows of assembly, the rim's R columns, R * specified (and the particular data).
+  std::int64_t bytes = rbvp_assembly_bytes(num_vertices, num_rim, num_specified + body, options.assembly.threads);
+  bytes += 4 * m;                                            // the pivots
+  bytes += m * num_specified * d;                            // the caller's specified fields
+  bytes += body_force ? 2 * m * 3 * d : 0;                   // the particular solution
+  bytes += m * 3 * batch_columns * d;                        // one batch
+  bytes += m * 3 * num_rim * d + 9 * num_rim * num_rim * d;  // X kept for the rim change, X_RR's LU
+  return bytes;
 }
 
 }  // namespace gf

@@ -55,11 +55,28 @@ void DenseLU::solve_in_place(Eigen::MatrixXd& rhs) const {
     throw Error(fmt::format("dense LU: right-hand side has {} rows, the matrix {}", rhs.rows(), lu_.rows()));
   if (rhs.cols() == 0) return;
   const int n = static_cast<int>(lu_.rows());
-  const int k = lapack_int(rhs.cols(), "right-hand sides");
-  int info = 0;
+  lapack_int(rhs.cols(), "right-hand sides");
   const char trans = 'N';
-  dgetrs_(&trans, &n, &k, lu_.data(), &n, ipiv_.data(), rhs.data(), &n, &info, 1);
-  if (info != 0) throw Error(fmt::format("dense LU: dgetrs failed (info {})", info));
+  auto getrs = [&](double* b, Eigen::Index cols) {
+    const int k = static_cast<int>(cols);
+    int info = 0;
+    dgetrs_(&trans, &n, &k, lu_.data(), &n, ipiv_.data(), b, &n, &info, 1);
+    if (info != 0) throw Error(fmt::format("dense LU: dgetrs failed (info {})", info));
+  };
+  // OpenBLAS's triangular solves take the right-hand sides in groups of its unroll width (4 columns
+  // here; at most 16 on any of its kernels) and solve the columns of a last, partial group by other
+  // code, which rounds differently. So that a column's solution has the same bits whatever batch it
+  // comes in (the streamed compression equals the dense path bit for bit), the columns are solved as
+  // full groups of 16: the last k mod 16 padded with zero columns.
+  constexpr Eigen::Index group = 16;
+  const Eigen::Index body = rhs.cols() / group * group;
+  if (body > 0) getrs(rhs.data(), body);
+  if (const Eigen::Index tail = rhs.cols() - body) {
+    Eigen::MatrixXd last = Eigen::MatrixXd::Zero(rhs.rows(), group);
+    last.leftCols(tail) = rhs.rightCols(tail);
+    getrs(last.data(), group);
+    rhs.rightCols(tail) = last.leftCols(tail);
+  }
 }
 
 double DenseLU::rcond_1() const {

@@ -28,49 +28,81 @@ double rim_release_change(const Eigen::MatrixXd& columns, const std::vector<Eige
                           const std::vector<Eigen::Index>& rim_blocks, const std::vector<std::int32_t>& rim,
                           const std::vector<std::uint8_t>& fixed) {
   const Eigen::Index m = 3 * static_cast<Eigen::Index>(fixed.size());
-  const Eigen::Index r = 3 * static_cast<Eigen::Index>(rim.size());
   if (columns.rows() != m || rim_blocks.size() != rim.size())
     throw Error(fmt::format("rim release: {} rows and {} rim blocks, expected {} rows and {} rim blocks",
                             columns.rows(), rim_blocks.size(), m, rim.size()));
   const Eigen::Index blocks = columns.cols() / 3;
-  for (const auto* list : {&load_blocks, &rim_blocks})
-    for (Eigen::Index b : *list)
-      if (b < 0 || b >= blocks) throw Error(fmt::format("rim release: block column {} of {}", b, blocks));
-  for (std::int32_t v : rim)
-    if (v < 0 || static_cast<std::size_t>(v) >= fixed.size() || !fixed[static_cast<std::size_t>(v)])
-      throw Error(fmt::format("rim release: rim vertex {} is not a fixed vertex", v));
-  if (r == 0 || load_blocks.empty()) return 0.0;
-  std::size_t num_fixed = 0;
-  for (std::uint8_t f : fixed) num_fixed += f ? 1 : 0;
-  if (rim.size() == num_fixed) return std::numeric_limits<double>::infinity();
-  const auto k = 3 * static_cast<Eigen::Index>(load_blocks.size());
-  // X (the rim responses, 3n x 3|R|), X_RR (traction at R per unit displacement at R) and P_R (the
-  // loads' tractions at R).
-  Eigen::MatrixXd x(m, r), x_rr(r, r), p_r(r, k);
+  for (Eigen::Index b : rim_blocks)
+    if (b < 0 || b >= blocks) throw Error(fmt::format("rim release: block column {} of {}", b, blocks));
+  Eigen::MatrixXd x(m, 3 * static_cast<Eigen::Index>(rim.size()));
   for (std::size_t b = 0; b < rim_blocks.size(); ++b)
     x.middleCols(3 * static_cast<Eigen::Index>(b), 3) = columns.middleCols(3 * rim_blocks[b], 3);
+  RimReleaseChange change(std::move(x), rim, fixed);
+  change.add(columns, load_blocks);
+  return change.value();
+}
+
+RimReleaseChange::RimReleaseChange(Eigen::MatrixXd rim_responses, std::vector<std::int32_t> rim,
+                                   std::vector<std::uint8_t> fixed)
+    : x_(std::move(rim_responses)), rim_(std::move(rim)), fixed_(std::move(fixed)) {
+  const Eigen::Index m = 3 * static_cast<Eigen::Index>(fixed_.size());
+  const Eigen::Index r = 3 * static_cast<Eigen::Index>(rim_.size());
+  if (x_.rows() != m || x_.cols() != r)
+    throw Error(fmt::format("rim release: {} x {} rim responses, expected {} x {}", x_.rows(), x_.cols(), m, r));
+  for (std::int32_t v : rim_)
+    if (v < 0 || static_cast<std::size_t>(v) >= fixed_.size() || !fixed_[static_cast<std::size_t>(v)])
+      throw Error(fmt::format("rim release: rim vertex {} is not a fixed vertex", v));
+  if (r == 0) return;
+  std::size_t num_fixed = 0;
+  for (std::uint8_t f : fixed_) num_fixed += f ? 1 : 0;
+  if (rim_.size() == num_fixed) {
+    infinite_ = true;
+    return;
+  }
+  // X_RR: the traction at R per unit displacement at R.
+  Eigen::MatrixXd x_rr(r, r);
+  for (Eigen::Index a = 0; a < r; ++a) x_rr.row(a) = x_.row(3 * rim_[static_cast<std::size_t>(a / 3)] + a % 3);
+  try {
+    x_rr_.factor(std::move(x_rr));
+  } catch (const Error&) {  // exactly singular
+    infinite_ = true;
+    return;
+  }
+  if (!(x_rr_.rcond_1() >= 1e-13)) infinite_ = true;
+}
+
+void RimReleaseChange::add(const Eigen::Ref<const Eigen::MatrixXd>& columns,
+                           const std::vector<Eigen::Index>& load_blocks) {
+  if (columns.rows() != x_.rows())
+    throw Error(fmt::format("rim release: {} rows, expected {}", columns.rows(), x_.rows()));
+  const Eigen::Index blocks = columns.cols() / 3;
+  for (Eigen::Index b : load_blocks)
+    if (b < 0 || b >= blocks) throw Error(fmt::format("rim release: block column {} of {}", b, blocks));
+  if (load_blocks.empty()) return;
+  any_load_ = true;
+  if (infinite_ || rim_.empty()) return;
+  const Eigen::Index r = x_.cols();
+  const auto k = 3 * static_cast<Eigen::Index>(load_blocks.size());
+  // P_R: the loads' tractions at R; d = X_RR^-1 P_R, the rim's displacements (negated) per load.
+  Eigen::MatrixXd p_r(r, k);
   for (Eigen::Index a = 0; a < r; ++a) {
-    const Eigen::Index row = 3 * rim[static_cast<std::size_t>(a / 3)] + a % 3;
-    x_rr.row(a) = x.row(row);
+    const Eigen::Index row = 3 * rim_[static_cast<std::size_t>(a / 3)] + a % 3;
     for (std::size_t b = 0; b < load_blocks.size(); ++b)
       p_r.block<1, 3>(a, 3 * static_cast<Eigen::Index>(b)) = columns.block<1, 3>(row, 3 * load_blocks[b]);
   }
-  DenseLU lu;
-  try {
-    lu.factor(std::move(x_rr));
-  } catch (const Error&) {  // exactly singular
-    return std::numeric_limits<double>::infinity();
-  }
-  if (!(lu.rcond_1() >= 1e-13)) return std::numeric_limits<double>::infinity();
-  const Eigen::MatrixXd d = lu.solve(std::move(p_r));  // the rim's displacements, negated, per load
-  double change = 0, base = 0;
-  for (std::size_t v = 0; v < fixed.size(); ++v) {
-    if (fixed[v]) continue;
+  const Eigen::MatrixXd d = x_rr_.solve(std::move(p_r));
+  for (std::size_t v = 0; v < fixed_.size(); ++v) {
+    if (fixed_[v]) continue;
     const auto row = 3 * static_cast<Eigen::Index>(v);
-    change += (x.middleRows(row, 3) * d).squaredNorm();
-    for (Eigen::Index b : load_blocks) base += columns.block<3, 3>(row, 3 * b).squaredNorm();
+    change_ += (x_.middleRows(row, 3) * d).squaredNorm();
+    for (Eigen::Index b : load_blocks) base_ += columns.block<3, 3>(row, 3 * b).squaredNorm();
   }
-  return base > 0 ? std::sqrt(change / base) : 0.0;
+}
+
+double RimReleaseChange::value() const {
+  if (rim_.empty() || !any_load_) return 0.0;
+  if (infinite_) return std::numeric_limits<double>::infinity();
+  return base_ > 0 ? std::sqrt(change_ / base_) : 0.0;
 }
 
 std::vector<std::string> support_warnings(const SupportConditioning& c, const std::string& name) {

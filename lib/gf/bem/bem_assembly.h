@@ -62,6 +62,16 @@ struct RbvpSystem {
 RbvpSystem assemble_rbvp(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed, double poisson_ratio,
                          const RbvpRequest& request, const BemAssemblyOptions& options = {});
 
+// Block columns of R (as assemble_rbvp's r_columns) for `nodes` alone, without forming A or whole
+// rows: each collocation row integrates only the triangles that carry a requested node's hat
+// function (plus one whole row per requested fixed node, whose H_ii needs it), so a batch of b
+// columns costs about n x (2 to 6) b triangle integrals instead of n x 2n. The result has the
+// same bits as r_columns. 3n x 3 |nodes|, E-scaled. Throws gf::Error for a node out of range or
+// requested twice, a wrong-sized `fixed` or a bad ν; the mesh is not validated here (the
+// caller's assemble_rbvp did).
+Eigen::MatrixXd assemble_r_columns(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed, double poisson_ratio,
+                                   const std::vector<std::int32_t>& nodes, const BemAssemblyOptions& options = {});
+
 // Bytes of the dense matrices assemble_rbvp allocates (A, r_columns, r_specified, per-thread rows).
 std::int64_t rbvp_assembly_bytes(std::int64_t num_vertices, std::int64_t num_r_column_nodes, std::int64_t num_specified,
                                  int threads);

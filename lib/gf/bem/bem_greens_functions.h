@@ -6,13 +6,16 @@
 // Λp = free), a material.
 #pragma once
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include <Eigen/Core>
 
 #include "gf/bem/bem_assembly.h"
+#include "gf/core/dense_lu.h"
 #include "gf/core/greens_functions.h"
 #include "gf/core/material.h"
+#include "gf/core/support_sensitivity.h"
 #include "gf/core/tri_mesh.h"
 
 namespace gf {
@@ -41,6 +44,46 @@ struct GreensMemory {
 };
 GreensMemory predict_greens_memory(std::int64_t num_vertices, std::int64_t num_fixed, GreensColumns columns,
                                    std::int64_t num_specified, bool body_force, const GreensOptions& options = {});
+
+// compute_greens_functions() one batch of GF columns at a time (gf-precompute's streamed
+// compression): the system A is assembled and factored once, with the body force, the specified
+// fields and the conditioning check's rim columns; then each solve() integrates the batch's block
+// columns of R alone (assemble_r_columns) and solves them. Only A and one batch are in memory.
+// Every value equals compute_greens_functions()'s (the same integrals, the same LU); the rim change
+// sums the same terms batch by batch (round-off apart). Throws as compute_greens_functions().
+class StreamedGreensFunctions {
+ public:
+  StreamedGreensFunctions(const TriMesh& mesh, std::vector<std::uint8_t> fixed, const Material& material,
+                          const GreensRequest& request, const GreensOptions& options = {});
+
+  // The vertices of the block columns, ascending (request.columns).
+  const std::vector<std::int32_t>& column_nodes() const { return out_.column_nodes; }
+  Eigen::Index block_columns() const { return static_cast<Eigen::Index>(out_.column_nodes.size()); }
+  // Block columns [first, first + count) of Ξ: 3n x 3 count, vertex-ordered rows, E-scaled. Throws
+  // gf::Error for a range outside [0, block_columns()).
+  Eigen::MatrixXd solve(Eigen::Index first, Eigen::Index count);
+  // The result without xi: B, the responses, rcond_1 and, once every block column has been solved
+  // exactly once, the rim change (NaN otherwise); timings: assembly (A's and the batches' column
+  // integrals), factor, solve (the batches' and the others' solves).
+  GreensFunctions finish();
+
+ private:
+  TriMesh mesh_;
+  std::vector<std::uint8_t> fixed_;
+  GreensOptions options_;
+  DenseLU lu_;
+  GreensFunctions out_;
+  std::vector<Eigen::Index> free_columns_;  // block columns whose node is free (the rim change's loads)
+  std::unique_ptr<RimReleaseChange> rim_change_;
+  Eigen::Index solved_ = 0;
+};
+
+// Memory StreamedGreensFunctions allocates with batches of `batch_columns` block columns: A (factored
+// in place), the body force, specified and rim columns, one batch's right-hand sides, the rows of
+// assembly. Bytes.
+std::int64_t predict_streamed_greens_memory(std::int64_t num_vertices, std::int64_t num_rim, std::int64_t num_specified,
+                                            bool body_force, std::int64_t batch_columns,
+                                            const GreensOptions& options = {});
 
 // The particular solution for a constant body force (docs/algorithms.md §4), scaled units (b / E):
 //   σp = -(b·x) I,  up = -(1 - 2ν) [(b·x) x - ½ |x|² b],  pp = -(b·x) n̄

@@ -20,7 +20,8 @@ class DenseLU {
   bool factored() const { return !ipiv_.empty(); }
   Eigen::Index size() const { return lu_.rows(); }
 
-  // Overwrites rhs (size() x k, any k) with A^-1 rhs.
+  // Overwrites rhs (size() x k, any k) with A^-1 rhs. Each column's result has the same bits
+  // whatever k and whatever columns it is solved with (solved in full groups of 16, see the source).
   void solve_in_place(Eigen::MatrixXd& rhs) const;
   Eigen::MatrixXd solve(Eigen::MatrixXd rhs) const {
     solve_in_place(rhs);

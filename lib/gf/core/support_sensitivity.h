@@ -18,6 +18,7 @@
 
 #include <Eigen/Core>
 
+#include "gf/core/dense_lu.h"
 #include "gf/core/tri_mesh.h"
 
 namespace gf {
@@ -36,6 +37,28 @@ std::vector<std::int32_t> support_rim(const TriMesh& mesh, const std::vector<std
 double rim_release_change(const Eigen::MatrixXd& columns, const std::vector<Eigen::Index>& load_blocks,
                           const std::vector<Eigen::Index>& rim_blocks, const std::vector<std::int32_t>& rim,
                           const std::vector<std::uint8_t>& fixed);
+
+// The same figure summed over loads that arrive in batches (gf-precompute's streamed compression
+// solves its GF columns a batch at a time): made from the rim responses X (3n x 3|R|, vertex-ordered
+// rows, in `rim` order), then add() per batch of loads. One add() of every load gives
+// rim_release_change()'s bits; several sum the same terms in another order (round-off apart).
+// Throws gf::Error for mismatched sizes, a rim vertex that is not fixed or a block outside `columns`.
+class RimReleaseChange {
+ public:
+  RimReleaseChange(Eigen::MatrixXd rim_responses, std::vector<std::int32_t> rim, std::vector<std::uint8_t> fixed);
+  // The loads at block columns `load_blocks` of `columns` (3n x 3c).
+  void add(const Eigen::Ref<const Eigen::MatrixXd>& columns, const std::vector<Eigen::Index>& load_blocks);
+  double value() const;  // as rim_release_change(): 0, +infinity or the relative change
+
+ private:
+  Eigen::MatrixXd x_;  // X, 3n x 3|R|
+  std::vector<std::int32_t> rim_;
+  std::vector<std::uint8_t> fixed_;
+  DenseLU x_rr_;           // X_RR's LU (unfactored when the rim is empty or the figure is infinite)
+  bool infinite_ = false;  // the rim is the whole support, or X_RR is (numerically) singular
+  bool any_load_ = false;
+  double change_ = 0, base_ = 0;
+};
 
 // The figures of the conditioning check and their warning thresholds.
 struct SupportConditioning {
