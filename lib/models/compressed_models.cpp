@@ -1,5 +1,6 @@
 #include "gf/models/compressed_models.h"
 
+#include <cmath>
 #include <utility>
 
 #include <fmt/core.h>
@@ -27,12 +28,19 @@ formats::WaveletGreensFile wavelet_transform_model(formats::GreensFile dense, co
   return w;
 }
 
-formats::SparseGreensFile threshold_wavelet_model(const formats::WaveletGreensFile& wavelet,
-                                                  const SparseModelOptions& options) {
+namespace {
+void check_sparse_options(const SparseModelOptions& options) {
   const int bits = options.quantize_bits;
   if (bits != 0 && bits != 8 && bits != 16) throw UsageError(fmt::format("--quantize must be 8 or 16, not {}", bits));
   if (options.near_field_rings < 0)
     throw UsageError(fmt::format("--near-field must be >= 0 rings, not {}", options.near_field_rings));
+}
+}  // namespace
+
+formats::SparseGreensFile threshold_wavelet_model(const formats::WaveletGreensFile& wavelet,
+                                                  const SparseModelOptions& options) {
+  const int bits = options.quantize_bits;
+  check_sparse_options(options);
   formats::SparseGreensFile s;
   s.scheme = wavelet.scheme;
   s.integrals = wavelet.integrals;
@@ -59,6 +67,149 @@ formats::SparseGreensFile threshold_wavelet_model(const formats::WaveletGreensFi
   s.greens.responses.resize(0, 0);
   s.greens.float32 = false;
   s.counts = count_figures(W, s.sparse, free_column);
+  return s;
+}
+
+namespace {
+void append_columns(SparseBlockColumns& to, const SparseBlockColumns& from) {
+  const std::int64_t base = to.nnz();
+  for (std::int64_t j = 1; j <= from.block_cols(); ++j) to.col_ptr.push_back(base + from.col_ptr[j]);
+  to.row.insert(to.row.end(), from.row.begin(), from.row.end());
+  to.blocks.insert(to.blocks.end(), from.blocks.begin(), from.blocks.end());
+}
+void append_columns(QuantizedBlockColumns& to, const QuantizedBlockColumns& from) {
+  to.bits = from.bits;
+  to.block_rows = from.block_rows;
+  const std::int64_t base = to.nnz();
+  for (std::int64_t j = 1; j <= from.block_cols(); ++j) to.col_ptr.push_back(base + from.col_ptr[j]);
+  to.row.insert(to.row.end(), from.row.begin(), from.row.end());
+  to.values.insert(to.values.end(), from.values.begin(), from.values.end());
+  to.scale.insert(to.scale.end(), from.scale.begin(), from.scale.end());
+}
+void add_stats(ThresholdStats& to, const ThresholdStats& from) {
+  for (std::size_t l = 0; l < to.kept.size() && l < from.kept.size(); ++l) {
+    to.kept[l] += from.kept[l];
+    to.total[l] += from.total[l];
+  }
+}
+// Block columns [first, first + count) of S, with zero statistics.
+SparseBlockColumns column_range(const SparseBlockColumns& S, std::int64_t first, std::int64_t count) {
+  SparseBlockColumns out;
+  out.block_rows = S.block_rows;
+  const std::int64_t k0 = S.col_ptr[first], k1 = S.col_ptr[first + count];
+  for (std::int64_t j = first + 1; j <= first + count; ++j) out.col_ptr.push_back(S.col_ptr[j] - k0);
+  out.row.assign(S.row.begin() + k0, S.row.begin() + k1);
+  out.blocks.assign(S.blocks.begin() + 9 * k0, S.blocks.begin() + 9 * k1);
+  return out;
+}
+}  // namespace
+
+StreamedSparseModel::StreamedSparseModel(const MultiresMesh& mesh, const Support& support,
+                                         std::vector<std::int32_t> column_vertices, const StreamedModelOptions& options)
+    : mesh_(mesh),
+      column_vertices_(std::move(column_vertices)),
+      free_column_(free_columns(column_vertices_, support)),
+      options_(options),
+      W_(mesh, support, options.scheme, LiftingIntegrals::refinable) {
+  check_sparse_options(options.sparse);
+  if (options.sparse.selection == Selection::budget)
+    check_rms_target(options.sparse.rms_target);
+  else if (!(options.sparse.epsilon >= 0) || !std::isfinite(options.sparse.epsilon))
+    throw UsageError(fmt::format("--epsilon must be a finite number >= 0, not {}", options.sparse.epsilon));
+  const auto c = static_cast<Eigen::Index>(column_vertices_.size());
+  reference_max_.resize(c, 2);
+  column_error_.resize(c);
+  S_.scheme = W_.scheme();
+  S_.selection = options.sparse.selection;
+  S_.epsilon = options.sparse.epsilon;
+  S_.free.block_rows = W_.num_free();
+  S_.fixed.block_rows = W_.num_fixed();
+  S_.free_stats.resize(W_.levels());
+  S_.fixed_stats.resize(W_.levels());
+  if (options.sparse.selection == Selection::budget)
+    scratch_ = std::make_unique<ScratchBlockColumns>(options.scratch_directory, W_.rows(), c, options.read_batch);
+}
+
+StreamedSparseModel::~StreamedSparseModel() = default;
+
+void StreamedSparseModel::add(Eigen::Index first, Eigen::MatrixXd& columns) {
+  const Eigen::Index c = reference_max_.rows();
+  if (first != added_ || columns.rows() != W_.rows() || columns.cols() % 3 != 0 || first + columns.cols() / 3 > c)
+    throw Error(fmt::format("streamed model: a {} x {} batch at block column {}, expected {} rows from column {} of {}",
+                            columns.rows(), columns.cols(), first, W_.rows(), added_, c));
+  const Eigen::Index k = columns.cols() / 3;
+  // §7's references are the largest physical responses: taken before W acts (wavelet_transform_model).
+  reference_max_.middleRows(first, k) = domain_reference_maxima(columns, W_.num_free());
+  W_.forward(columns);
+  added_ += k;
+  if (scratch_) {
+    scratch_->append(columns);
+    return;
+  }
+  SparseGreens batch = threshold_greens(W_, columns, reference_max_.middleRows(first, k), options_.sparse.epsilon);
+  add_stats(S_.free_stats, batch.free_stats);  // the selection's kept and examined blocks
+  add_stats(S_.fixed_stats, batch.fixed_stats);
+  finish_batch(first, columns, std::move(batch));
+}
+
+void StreamedSparseModel::finish_batch(Eigen::Index first, const Eigen::Ref<const Eigen::MatrixXd>& wxi,
+                                       SparseGreens batch) {
+  // threshold_wavelet_model's steps after the selection, on this batch's columns.
+  const Eigen::Index k = wxi.cols() / 3;
+  const auto begin = static_cast<std::ptrdiff_t>(first);
+  const std::vector<std::int32_t> vertices(column_vertices_.begin() + begin, column_vertices_.begin() + begin + k);
+  const std::vector<bool> free_column(free_column_.begin() + begin, free_column_.begin() + begin + k);
+  batch.free_stats.resize(W_.levels());  // what the near field adds (the selection's counts are S_'s already)
+  near_field_blocks_ += keep_near_field(W_, wxi, mesh_, vertices, options_.sparse.near_field_rings, batch);
+  add_stats(S_.free_stats, batch.free_stats);
+  if (const int bits = options_.sparse.quantize_bits) {
+    const QuantizedGreens q = quantize_greens(batch, bits);
+    dequantize_greens(q, batch);
+    append_columns(Q_.free, q.free);
+    append_columns(Q_.fixed, q.fixed);
+  }
+  add_threshold_errors(W_, wxi, batch, free_column, error_sums_, column_error_.segment(first, k));
+  append_columns(S_.free, batch.free);
+  append_columns(S_.fixed, batch.fixed);
+}
+
+formats::SparseGreensFile StreamedSparseModel::finish(formats::GreensFile greens) {
+  const Eigen::Index c = reference_max_.rows();
+  if (added_ != c) throw Error(fmt::format("streamed model: {} of {} block columns were added", added_, c));
+  if (scratch_) {
+    BudgetSearch search;
+    const SparseGreens all = select_budget(W_, *scratch_, reference_max_, free_column_,
+                                           BudgetOptions{.rms_target = options_.sparse.rms_target}, &search);
+    S_.epsilon = all.epsilon;
+    S_.rms_target = all.rms_target;
+    S_.free_stats = all.free_stats;
+    S_.fixed_stats = all.fixed_stats;
+    scratch_->for_each([&](Eigen::Index j0, const Eigen::Ref<const Eigen::MatrixXd>& X) {
+      const Eigen::Index k = X.cols() / 3;
+      SparseGreens batch;
+      batch.free = column_range(all.free, j0, k);
+      batch.fixed = column_range(all.fixed, j0, k);
+      finish_batch(j0, X, std::move(batch));
+    });
+    scratch_.reset();  // the scratch file's space goes back now
+  }
+  formats::SparseGreensFile s;
+  s.scheme = W_.scheme();
+  s.integrals = W_.integrals();
+  s.quantize_bits = options_.sparse.quantize_bits;
+  s.sparse = std::move(S_);
+  s.quantized = std::move(Q_);
+  s.error_model.column_error = column_error_;
+  s.error_model.rms_error = error_sums_.rms();
+  s.error_model.max_error = error_sums_.max();
+  s.error_model.near_field_rings = options_.sparse.near_field_rings;
+  s.error_model.near_field_blocks = near_field_blocks_;
+  if (greens.body_force.size() > 0) W_.forward(greens.body_force);
+  greens.xi.resize(0, 0);
+  greens.responses.resize(0, 0);
+  greens.float32 = false;
+  s.greens = std::move(greens);
+  s.counts = count_figures(W_, s.sparse, free_column_);
   return s;
 }
 

@@ -138,16 +138,18 @@ double column_cap(const SurfaceWaveletTransform& W, const Eigen::Ref<const Eigen
   return order[lo].first;
 }
 
-// Caps of every column of one domain (rows [r0, r0 + 3|D|) of wxi).
-std::vector<double> domain_caps(const SurfaceWaveletTransform& W, const Eigen::Ref<const Eigen::MatrixXd>& wxi,
-                                Eigen::Index r0, const std::vector<double>& w,
-                                const Eigen::Ref<const Eigen::VectorXd>& ref, double cap) {
-  const Eigen::Index c = wxi.cols() / 3;
-  std::vector<double> caps(static_cast<std::size_t>(c));
+// Caps of every column of one domain (rows [r0, r0 + 3|D|) of the source's columns).
+std::vector<double> domain_caps(const SurfaceWaveletTransform& W, const BlockColumnSource& wxi, Eigen::Index r0,
+                                const std::vector<double>& w, const Eigen::Ref<const Eigen::VectorXd>& ref,
+                                double cap) {
+  std::vector<double> caps(static_cast<std::size_t>(wxi.block_cols()));
   Eigen::MatrixXd col;
   std::vector<std::pair<double, std::int64_t>> order;
-  for (Eigen::Index j = 0; j < c; ++j)
-    caps[static_cast<std::size_t>(j)] = column_cap(W, wxi.block(r0, 3 * j, W.rows(), 3), w, ref(j), cap, col, order);
+  wxi.for_each([&](Eigen::Index j0, const Eigen::Ref<const Eigen::MatrixXd>& X) {
+    for (Eigen::Index q = 0; q < X.cols() / 3; ++q)
+      caps[static_cast<std::size_t>(j0 + q)] =
+          column_cap(W, X.block(r0, 3 * q, W.rows(), 3), w, ref(j0 + q), cap, col, order);
+  });
   return caps;
 }
 
@@ -208,26 +210,29 @@ namespace {
 struct PaperPoint {
   double eps = 0, rms = 0, max = 0;
 };
-PaperPoint paper_point(const SurfaceWaveletTransform& Wf, const Eigen::Ref<const Eigen::MatrixXd>& wxi,
+PaperPoint paper_point(const SurfaceWaveletTransform& Wf, const BlockColumnSource& wxi,
                        const Eigen::Ref<const Eigen::VectorXd>& ref, const std::vector<bool>& free_column, double den,
                        double eps, Eigen::MatrixXd& col) {
-  const Eigen::Index c = wxi.cols() / 3, nf = Wf.rows();
+  const Eigen::Index nf = Wf.rows();
   const std::vector<double> el = level_epsilons(Wf.levels(), eps);
   double num2 = 0, worst = 0;
-  for (Eigen::Index j = 0; j < c; ++j) {
-    if (!free_column[static_cast<std::size_t>(j)] || !(ref(j) > 0)) continue;
-    col.setZero(nf, 3);
-    for (std::int64_t i = 0; i < Wf.size(); ++i) {
-      const int l = Wf.level(i);
-      const auto b = wxi.block<3, 3>(3 * i, 3 * j);
-      if (l > 0 && b.norm() < el[static_cast<std::size_t>(l)] * ref(j)) col.middleRows<3>(3 * i) = b;
+  wxi.for_each([&](Eigen::Index j0, const Eigen::Ref<const Eigen::MatrixXd>& X) {
+    for (Eigen::Index q = 0; q < X.cols() / 3; ++q) {
+      const Eigen::Index j = j0 + q;
+      if (!free_column[static_cast<std::size_t>(j)] || !(ref(j) > 0)) continue;
+      col.setZero(nf, 3);
+      for (std::int64_t i = 0; i < Wf.size(); ++i) {
+        const int l = Wf.level(i);
+        const auto b = X.block<3, 3>(3 * i, 3 * q);
+        if (l > 0 && b.norm() < el[static_cast<std::size_t>(l)] * ref(j)) col.middleRows<3>(3 * i) = b;
+      }
+      Wf.inverse(col);
+      num2 += col.squaredNorm();
+      double m = 0;
+      for (std::int64_t i = 0; i < Wf.size(); ++i) m = std::max(m, col.middleRows<3>(3 * i).norm());
+      worst = std::max(worst, m / ref(j));
     }
-    Wf.inverse(col);
-    num2 += col.squaredNorm();
-    double m = 0;
-    for (std::int64_t i = 0; i < Wf.size(); ++i) m = std::max(m, col.middleRows<3>(3 * i).norm());
-    worst = std::max(worst, m / ref(j));
-  }
+  });
   return {eps, den > 0 ? std::sqrt(num2) / den : 0.0, worst};
 }
 
@@ -235,7 +240,7 @@ PaperPoint paper_point(const SurfaceWaveletTransform& Wf, const Eigen::Ref<const
 // then bisect geometrically until the RMS is within 2% of R, and interpolate MAX log-log in RMS
 // between the bracket's ends. If no ε reaches R (every non-level-0 block dropped is still below R),
 // the MAX of dropping them all.
-double paper_max_at(const SurfaceWaveletTransform& Wf, const Eigen::Ref<const Eigen::MatrixXd>& wxi,
+double paper_max_at(const SurfaceWaveletTransform& Wf, const BlockColumnSource& wxi,
                     const Eigen::Ref<const Eigen::VectorXd>& ref, const std::vector<bool>& free_column, double den,
                     double R, double* eps_out) {
   Eigen::MatrixXd col;
@@ -271,19 +276,32 @@ double paper_max_at(const SurfaceWaveletTransform& Wf, const Eigen::Ref<const Ei
 SparseGreens select_budget(const DomainWavelets& W, const Eigen::Ref<const Eigen::MatrixXd>& wxi,
                            const Eigen::Ref<const Eigen::MatrixXd>& reference_max, const std::vector<bool>& free_column,
                            const BudgetOptions& options, BudgetSearch* search) {
+  if (wxi.cols() % 3 != 0) throw Error(fmt::format("selection: {} GF columns are not block columns of 3", wxi.cols()));
+  return select_budget(W, MatrixBlockColumns(wxi), reference_max, free_column, options, search);
+}
+
+SparseGreens select_budget(const DomainWavelets& W, const BlockColumnSource& wxi,
+                           const Eigen::Ref<const Eigen::MatrixXd>& reference_max, const std::vector<bool>& free_column,
+                           const BudgetOptions& options, BudgetSearch* search) {
   check_rms_target(options.rms_target);
   if (wxi.rows() != W.rows())
     throw Error(
         fmt::format("selection: {} rows, but the domains have {} vertices (3 rows each)", wxi.rows(), W.rows() / 3));
-  const Eigen::Index c = wxi.cols() / 3;
-  if (wxi.cols() % 3 != 0 || reference_max.rows() != c || reference_max.cols() != 2 ||
-      static_cast<Eigen::Index>(free_column.size()) != c)
-    throw Error(fmt::format("selection: {} GF columns with {} x {} reference maxima and {} column flags", wxi.cols(),
+  const Eigen::Index c = wxi.block_cols();
+  if (reference_max.rows() != c || reference_max.cols() != 2 || static_cast<Eigen::Index>(free_column.size()) != c)
+    throw Error(fmt::format("selection: {} GF columns with {} x {} reference maxima and {} column flags", 3 * c,
                             reference_max.rows(), reference_max.cols(), free_column.size()));
   const SurfaceWaveletTransform& Wf = W.free();
   const Eigen::Index nf = 3 * W.num_free(), nx = 3 * W.num_fixed();
   const std::vector<double> wf = synthesis_norms(Wf), wx = synthesis_norms(W.fixed());
   const double R = options.rms_target;
+  // Every pass below visits the columns in ascending order, a batch at a time (one batch: the whole
+  // matrix in memory), so the sums run in the same order whatever the batches.
+  auto each_column = [&](auto&& f) {
+    wxi.for_each([&](Eigen::Index j0, const Eigen::Ref<const Eigen::MatrixXd>& X) {
+      for (Eigen::Index q = 0; q < X.cols() / 3; ++q) f(j0 + q, X.middleCols(3 * q, 3));
+    });
+  };
   // G: the largest reference of the free columns (the global scale of the cut t).
   double G = 0;
   for (Eigen::Index j = 0; j < c; ++j)
@@ -294,12 +312,12 @@ SparseGreens select_budget(const DomainWavelets& W, const Eigen::Ref<const Eigen
   // ||Ξ_ff||_F², the denominator of eq. 70.
   double den2 = 0;
   Eigen::MatrixXd col;
-  for (Eigen::Index j = 0; j < c; ++j) {
-    if (!free_column[static_cast<std::size_t>(j)]) continue;
-    col = wxi.block(0, 3 * j, nf, 3);
+  each_column([&](Eigen::Index j, const auto& x) {
+    if (!free_column[static_cast<std::size_t>(j)]) return;
+    col = x.topRows(nf);
     Wf.inverse(col);
     den2 += col.squaredNorm();
-  }
+  });
   const double den = std::sqrt(den2);
   // The per-column cap M of eq. 71: budget_max_ratio times the paper's MAX at the same RMS.
   double paper_eps = 0;
@@ -319,18 +337,18 @@ SparseGreens select_budget(const DomainWavelets& W, const Eigen::Ref<const Eigen
   // The predicted error of every cut t: Σ a² over the blocks below their column's cap whose a < t G.
   PredictedError predicted;
   double t_max = 0;  // beyond it every column is at its cap
-  for (Eigen::Index j = 0; j < c; ++j) {
-    if (!free_column[static_cast<std::size_t>(j)]) continue;
+  each_column([&](Eigen::Index j, const auto& x) {
+    if (!free_column[static_cast<std::size_t>(j)]) return;
     const double cj = cap_f[static_cast<std::size_t>(j)];
     double amax = 0;
     for (std::int64_t i = 0; i < Wf.size(); ++i) {
-      const double a = wf[static_cast<std::size_t>(i)] * wxi.block<3, 3>(3 * i, 3 * j).norm();
+      const double a = wf[static_cast<std::size_t>(i)] * x.template middleRows<3>(3 * i).norm();
       amax = std::max(amax, a);
       if (a < cj) predicted.add(a / G, a * a);
     }
     // The cut that takes this column to its cap (all of it, when the cap allows dropping everything).
     t_max = std::max(t_max, std::min(cj, std::nextafter(amax, std::numeric_limits<double>::infinity())) / G);
-  }
+  });
   predicted.finish();
 
   // The free-free RMS error at cut t, by reconstruction of the dropped blocks.
@@ -338,22 +356,22 @@ SparseGreens select_budget(const DomainWavelets& W, const Eigen::Ref<const Eigen
   auto measure = [&](double t) {
     ++reconstructions;
     double num2 = 0;
-    for (Eigen::Index j = 0; j < c; ++j) {
-      if (!free_column[static_cast<std::size_t>(j)]) continue;
+    each_column([&](Eigen::Index j, const auto& x) {
+      if (!free_column[static_cast<std::size_t>(j)]) return;
       col.setZero(nf, 3);
       const double cut = cut_f(t, j);
       bool any = false;
       for (std::int64_t i = 0; i < Wf.size(); ++i) {
-        const auto blk = wxi.block<3, 3>(3 * i, 3 * j);
+        const auto blk = x.template middleRows<3>(3 * i);
         if (wf[static_cast<std::size_t>(i)] * blk.norm() < cut) {
           col.middleRows<3>(3 * i) = blk;
           any = true;
         }
       }
-      if (!any) continue;
+      if (!any) return;
       Wf.inverse(col);
       num2 += col.squaredNorm();
-    }
+    });
     const double r = den > 0 ? std::sqrt(num2) / den : 0.0;
     detail("budget R {}: cut {:.6g} gives RMS {:.6g} (predicted {:.6g})", R, t, r,
            den > 0 ? std::sqrt(predicted.at(t)) / den : 0.0);
@@ -397,16 +415,13 @@ SparseGreens select_budget(const DomainWavelets& W, const Eigen::Ref<const Eigen
   // cancel less: verify those columns again and lower their cut until eq. 71's bound holds.
   if (lo > 0) {
     std::vector<std::pair<double, std::int64_t>> order;
-    auto verify = [&](const SurfaceWaveletTransform& Wd, Eigen::Index r0, const std::vector<double>& w,
-                      const Eigen::Ref<const Eigen::VectorXd>& ref, std::vector<double>& caps, double Gd) {
-      for (Eigen::Index j = 0; j < c; ++j) {
-        double& cj = caps[static_cast<std::size_t>(j)];
-        if (!(lo * Gd < cj)) continue;  // at its verified cap
-        cj = column_cap(Wd, wxi.block(r0, 3 * j, Wd.rows(), 3), w, ref(j), cap, col, order, lo * Gd);
-      }
-    };
-    verify(Wf, 0, wf, reference_max.col(0), cap_f, G);
-    verify(W.fixed(), nf, wx, reference_max.col(1), cap_x, Gx);
+    each_column([&](Eigen::Index j, const auto& x) {
+      double& cf = cap_f[static_cast<std::size_t>(j)];
+      if (lo * G < cf)  // below its verified cap
+        cf = column_cap(Wf, x.topRows(nf), wf, reference_max(j, 0), cap, col, order, lo * G);
+      double& cx = cap_x[static_cast<std::size_t>(j)];
+      if (lo * Gx < cx) cx = column_cap(W.fixed(), x.bottomRows(nx), wx, reference_max(j, 1), cap, col, order, lo * Gx);
+    });
     lo_r = measure(lo);
   }
 
@@ -419,10 +434,10 @@ SparseGreens select_budget(const DomainWavelets& W, const Eigen::Ref<const Eigen
   S.fixed.block_rows = W.num_fixed();
   S.free_stats.resize(W.levels());
   S.fixed_stats.resize(W.levels());
-  for (Eigen::Index j = 0; j < c; ++j) {
-    threshold_weighted_append(Wf, wxi.block(0, 3 * j, nf, 3), wf, cut_f(lo, j), S.free, &S.free_stats);
-    threshold_weighted_append(W.fixed(), wxi.block(nf, 3 * j, nx, 3), wx, cut_x(lo, j), S.fixed, &S.fixed_stats);
-  }
+  each_column([&](Eigen::Index j, const auto& x) {
+    threshold_weighted_append(Wf, x.topRows(nf), wf, cut_f(lo, j), S.free, &S.free_stats);
+    threshold_weighted_append(W.fixed(), x.bottomRows(nx), wx, cut_x(lo, j), S.fixed, &S.fixed_stats);
+  });
   if (search) *search = BudgetSearch{lo, lo_r, reconstructions, predicted_rms(lo), cap, paper_eps};
   return S;
 }

@@ -129,16 +129,16 @@ std::int64_t keep_near_field(const DomainWavelets& W, const Eigen::Ref<const Eig
   return added;
 }
 
-ThresholdErrorModel threshold_error_model(const DomainWavelets& W, const Eigen::Ref<const Eigen::MatrixXd>& wxi,
-                                          const SparseGreens& S, const std::vector<bool>& free_column) {
+void add_threshold_errors(const DomainWavelets& W, const Eigen::Ref<const Eigen::MatrixXd>& wxi, const SparseGreens& S,
+                          const std::vector<bool>& free_column, ColumnErrorSums& sums,
+                          Eigen::Ref<Eigen::VectorXd> column_error) {
   require_wavelet_columns(W, wxi, S);
-  if (static_cast<std::int64_t>(free_column.size()) != S.free.block_cols())
-    throw Error(
-        fmt::format("error model: {} column flags for {} block columns", free_column.size(), S.free.block_cols()));
+  if (static_cast<std::int64_t>(free_column.size()) != S.free.block_cols() ||
+      column_error.size() != S.free.block_cols())
+    throw Error(fmt::format("error model: {} column flags and {} errors for {} block columns", free_column.size(),
+                            column_error.size(), S.free.block_cols()));
   const Eigen::Index nf = 3 * W.num_free();
-  ThresholdErrorModel m;
-  m.column_error.resize(S.free.block_cols());
-  ColumnErrorSums sums, unused;
+  ColumnErrorSums unused;
   Eigen::MatrixXd kept, full;
   for (std::int64_t j = 0; j < S.free.block_cols(); ++j) {
     kept = S.free.column_dense(j);
@@ -146,8 +146,16 @@ ThresholdErrorModel threshold_error_model(const DomainWavelets& W, const Eigen::
     full = wxi.block(0, 3 * j, nf, 3);
     W.free().inverse(full);
     // Every column's own error; eq. 70-71 over the free columns only.
-    m.column_error[j] = std::sqrt((free_column[static_cast<std::size_t>(j)] ? sums : unused).add(full, kept));
+    column_error[j] = std::sqrt((free_column[static_cast<std::size_t>(j)] ? sums : unused).add(full, kept));
   }
+}
+
+ThresholdErrorModel threshold_error_model(const DomainWavelets& W, const Eigen::Ref<const Eigen::MatrixXd>& wxi,
+                                          const SparseGreens& S, const std::vector<bool>& free_column) {
+  ThresholdErrorModel m;
+  m.column_error.resize(S.free.block_cols());
+  ColumnErrorSums sums;
+  add_threshold_errors(W, wxi, S, free_column, sums, m.column_error);
   m.rms_error = sums.rms();
   m.max_error = sums.max();
   return m;

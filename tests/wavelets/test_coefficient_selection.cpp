@@ -253,3 +253,28 @@ TEST(CoefficientSelection, SweepPairsEachBudgetRowWithThePaperRuleAtTheSameRms) 
                 .size(),
             1u);
 }
+
+// Over a scratch file read a few columns at a time (the streamed compression's budget) the search
+// makes the same passes in the same order: the same cut and the same kept blocks, bit for bit.
+TEST(CoefficientSelection, BudgetOverAScratchFileInBatchesEqualsTheBudgetInMemory) {
+  const Fixture& f = sphere3();
+  const DomainWavelets W = formats::domain_wavelets(f.wavelet);
+  const Eigen::MatrixXd& wxi = f.wavelet.greens.xi;
+  BudgetSearch in_memory, streamed;
+  const SparseGreens a =
+      select_budget(W, wxi, f.wavelet.reference_max, f.free_column, BudgetOptions{.rms_target = 0.05}, &in_memory);
+  ScratchBlockColumns scratch(test::scratch_dir(), wxi.rows(), wxi.cols() / 3, 37);
+  for (Eigen::Index first = 0; first < wxi.cols(); first += 3 * 50)
+    scratch.append(wxi.middleCols(first, std::min<Eigen::Index>(3 * 50, wxi.cols() - first)));
+  const SparseGreens b =
+      select_budget(W, scratch, f.wavelet.reference_max, f.free_column, BudgetOptions{.rms_target = 0.05}, &streamed);
+  EXPECT_EQ(a.epsilon, b.epsilon);
+  EXPECT_EQ(in_memory.rms_error, streamed.rms_error);
+  EXPECT_EQ(in_memory.reconstructions, streamed.reconstructions);
+  EXPECT_EQ(a.free.col_ptr, b.free.col_ptr);
+  EXPECT_EQ(a.free.row, b.free.row);
+  EXPECT_EQ(a.free.blocks, b.free.blocks);
+  EXPECT_EQ(a.fixed.row, b.fixed.row);
+  EXPECT_EQ(a.fixed.blocks, b.fixed.blocks);
+  EXPECT_EQ(a.free_stats.kept, b.free_stats.kept);
+}

@@ -7,13 +7,17 @@
 // Rows are in domain order throughout (free vertices, then fixed; formats/gf-greens.md) and
 // values E-scaled, as in the files.
 #pragma once
+#include <memory>
 #include <string>
+#include <vector>
 
 #include "formats/greens_file.h"
 #include "formats/hdf5_file.h"
 #include "formats/sparse_greens_file.h"
 #include "formats/wavelet_greens_file.h"
+#include "gf/core/block_columns.h"
 #include "gf/wavelets/surface_wavelets.h"
+#include "gf/wavelets/wavelet_greens.h"
 #include "gf/wavelets/wavelet_threshold.h"
 
 namespace gf {
@@ -51,6 +55,62 @@ struct SparseModelOptions {
 // [0, 1) and for near_field_rings < 0.
 formats::SparseGreensFile threshold_wavelet_model(const formats::WaveletGreensFile& wavelet,
                                                   const SparseModelOptions& options);
+
+// threshold_wavelet_model(wavelet_transform_model(dense)) fed one batch of GF columns at a time, so
+// that the dense GFs never exist whole (gf-precompute --epsilon / --rms-target, the streamed
+// compression):
+//   - the paper's rule is per column: each batch is transformed, thresholded, given its near field,
+//     quantized and measured as it comes, and then dropped;
+//   - the budget needs every column at once (its cut is global): each batch is transformed and put in
+//     a scratch file (float64, gf/core/block_columns.h, in `scratch_directory`) and finish() runs the
+//     selection over that file, a batch per read.
+// The result equals the pipeline's (gf-precompute | gf-wavelet | gf-threshold, float64 files) bit
+// for bit: every column sees the same operations in the same order.
+struct StreamedModelOptions {
+  WaveletScheme scheme = WaveletScheme::lifted_linear;
+  SparseModelOptions sparse;
+  std::string scratch_directory = ".";  // budget only; the scratch file is unlinked as soon as it is made
+  Eigen::Index read_batch = 256;        // block columns per read of the scratch file
+};
+
+class StreamedSparseModel {
+ public:
+  // `column_vertices`: the vertex of each GF block column (all of them, in file order). Throws
+  // gf::UsageError for bad options (as threshold_wavelet_model), gf::Error for a scratch file the
+  // directory cannot hold.
+  StreamedSparseModel(const MultiresMesh& mesh, const Support& support, std::vector<std::int32_t> column_vertices,
+                      const StreamedModelOptions& options);
+  ~StreamedSparseModel();
+  StreamedSparseModel(const StreamedSparseModel&) = delete;
+  StreamedSparseModel& operator=(const StreamedSparseModel&) = delete;
+
+  // The next block columns [first, first + k) of Ξ (3n x 3k, rows in DOMAIN order, untransformed,
+  // E-scaled), in ascending order; `columns` is transformed in place (W Ξ) and may be reused.
+  // Throws gf::Error for columns out of order or of the wrong shape.
+  void add(Eigen::Index first, Eigen::MatrixXd& columns);
+  Eigen::Index added() const { return added_; }
+
+  // The file's content once every column was added: `greens` is the model without xi (rows in domain
+  // order, make_greens_file's; its body force is transformed here, its responses dropped).
+  formats::SparseGreensFile finish(formats::GreensFile greens);
+
+ private:
+  void finish_batch(Eigen::Index first, const Eigen::Ref<const Eigen::MatrixXd>& wavelet_columns, SparseGreens batch);
+
+  MultiresMesh mesh_;  // a copy: the caller moves its own into the file before finish()
+  std::vector<std::int32_t> column_vertices_;
+  std::vector<bool> free_column_;
+  StreamedModelOptions options_;
+  DomainWavelets W_;
+  Eigen::MatrixXd reference_max_;  // c x 2
+  Eigen::Index added_ = 0;
+  std::unique_ptr<ScratchBlockColumns> scratch_;  // budget only
+  SparseGreens S_;
+  QuantizedGreens Q_;
+  ColumnErrorSums error_sums_;
+  Eigen::VectorXd column_error_;
+  std::int64_t near_field_blocks_ = 0;
+};
 
 // The dense GFs of an open gf-greens file, or of a gf-wavelet-greens file transformed back
 // (Ξ = W^-1 Ξ~, B = W^-1 B~, responses likewise), columns read. Throws gf::Error for any other

@@ -36,6 +36,7 @@
 
 #include <Eigen/Core>
 
+#include "gf/core/block_columns.h"
 #include "gf/wavelets/surface_wavelets.h"
 #include "gf/wavelets/wavelet_greens.h"
 #include "gf/wavelets/wavelet_threshold.h"
@@ -77,6 +78,13 @@ struct BudgetOptions {
 // Throws UsageError for R outside [0, 1) or not finite (R = 1 is the error of dropping every block);
 // gf::Error for shapes that do not match W.
 SparseGreens select_budget(const DomainWavelets& W, const Eigen::Ref<const Eigen::MatrixXd>& wavelet_xi,
+                           const Eigen::Ref<const Eigen::MatrixXd>& reference_max, const std::vector<bool>& free_column,
+                           const BudgetOptions& options, BudgetSearch* search = nullptr);
+// The same over columns visited a batch at a time (a scratch file when Ξ~ is larger than memory,
+// gf/core/block_columns.h): every pass reads the columns in order, so the result has the same bits
+// as on the matrix in memory. About 20 to 40 passes (the paper's ε search, the caps, the cut's
+// reconstructions, the verification, the kept blocks).
+SparseGreens select_budget(const DomainWavelets& W, const BlockColumnSource& wavelet_xi,
                            const Eigen::Ref<const Eigen::MatrixXd>& reference_max, const std::vector<bool>& free_column,
                            const BudgetOptions& options, BudgetSearch* search = nullptr);
 

@@ -53,6 +53,13 @@ std::int64_t keep_near_field(const DomainWavelets& W, const Eigen::Ref<const Eig
 // The errors of the kept blocks S.free against the untruncated `wavelet_xi` (3n x 3c, domain order):
 // e_j per block column, and eq. 70-71 over the columns with free_column[j]. One column in memory at
 // a time. The result's near_field_* are left 0.
+// The same a batch of columns at a time: `wavelet_xi` and S hold the batch's block columns; each
+// column's e_j goes to column_error (one per block column of S), and eq. 70-71's sums to `sums`
+// (columns added in ascending order give threshold_error_model()'s bits).
+void add_threshold_errors(const DomainWavelets& W, const Eigen::Ref<const Eigen::MatrixXd>& wavelet_xi,
+                          const SparseGreens& S, const std::vector<bool>& free_column, ColumnErrorSums& sums,
+                          Eigen::Ref<Eigen::VectorXd> column_error);
+
 ThresholdErrorModel threshold_error_model(const DomainWavelets& W, const Eigen::Ref<const Eigen::MatrixXd>& wavelet_xi,
                                           const SparseGreens& S, const std::vector<bool>& free_column);
 
