@@ -1,4 +1,6 @@
-// gf-precompute: a gf-mesh file -> the Green's functions of its reference problem (gf-greens).
+// gf-precompute: a gf-mesh file -> the Green's functions of its reference problem (gf-greens), or,
+// with --epsilon / --rms-target, their compressed model written directly (gf-sparse-greens: the
+// streamed compression, gf/precompute/precompute.h).
 #include <unistd.h>
 
 #include <cmath>
@@ -7,11 +9,13 @@
 
 #include "formats/greens_file.h"
 #include "formats/mesh_file.h"
+#include "formats/sparse_greens_file.h"
 #include "gf/core/atomic_file.h"
 #include "gf/core/memory.h"
 #include "gf/core/support_sensitivity.h"
 #include "gf/precompute/error_estimate.h"
 #include "gf/precompute/precompute.h"
+#include "gf/wavelets/coefficient_selection.h"
 #include "tool_main.h"
 
 namespace {
@@ -27,6 +31,14 @@ struct Flags {
   gf::TetMeshOptions tets;
   double tet_max_volume = 0;                 // --tet-max-volume, when given (else the automatic bound)
   std::vector<const CLI::Option*> fem_only;  // the flags that need --method fem
+  // The streamed compression (gf-threshold's flags, and the batches).
+  std::string selection, scheme = "lifted-linear", scratch;
+  double epsilon = 0, rms_target = 0;
+  int quantize = 0, near_field = gf::SparseModelOptions{}.near_field_rings;
+  std::int64_t batch = 256;
+  CLI::Option *epsilon_opt = nullptr, *rms_target_opt = nullptr;
+  std::vector<const CLI::Option*> compression_only;  // the flags that need --epsilon or --rms-target
+  bool compressed() const { return epsilon_opt->count() > 0 || rms_target_opt->count() > 0; }
 };
 
 void add_flags(CLI::App& app, Flags& f) {
@@ -82,6 +94,31 @@ void add_flags(CLI::App& app, Flags& f) {
                      "stays the reference modulus of the E-scaled file"),
       app.add_option("--orthotropic", f.orthotropic,
                      "fem: the base material is orthotropic along x, y, z: EX,EY,EZ,NUXY,NUXZ,NUYZ,GXY,GXZ,GYZ")};
+  f.epsilon_opt = app.add_option("-e,--epsilon", f.epsilon,
+                                 "Write the compressed model (gf-sparse-greens) directly, by the paper's rule at this "
+                                 "eps >= 0 (as gf-threshold --epsilon)")
+                      ->check(gf::tool::finite_non_negative);
+  f.rms_target_opt = app.add_option("--rms-target", f.rms_target,
+                                    "Write the compressed model directly, by the RMS budget R in [0, 1) (as "
+                                    "gf-threshold --rms-target: the default selection)");
+  f.compression_only = {
+      app.add_option("--selection", f.selection, "With --epsilon/--rms-target: budget or paper (as gf-threshold)")
+          ->check(CLI::IsMember({"paper", "budget"})),
+      app.add_option("--scheme", f.scheme,
+                     "With --epsilon/--rms-target: the wavelet scheme (lifted-linear, linear, lifted-butterfly, "
+                     "butterfly)")
+          ->check(CLI::IsMember({"lifted-linear", "linear", "lifted-butterfly", "butterfly"})),
+      app.add_option("--quantize", f.quantize, "With --epsilon/--rms-target: 8- or 16-bit blocks (as gf-threshold)")
+          ->check(CLI::IsMember({8, 16})),
+      app.add_option("--near-field", f.near_field,
+                     "With --epsilon/--rms-target: the near field's rings (as gf-threshold; default 4)")
+          ->check(CLI::Range(0, 16)),
+      app.add_option("--batch", f.batch,
+                     "With --epsilon/--rms-target: GF block columns solved and compressed at a time (default 256; "
+                     "memory: 72 n bytes each)"),
+      app.add_option("--scratch", f.scratch,
+                     "With --rms-target: directory of the scratch file of transformed columns the budget reads "
+                     "(default: the output's directory; unlinked at once, nothing is left behind)")};
 }
 
 // The library's options from the flags, checked as flags (their names in the messages). The
@@ -113,6 +150,15 @@ gf::PrecomputeOptions options_from_flags(const CLI::App& app, Flags& f) {
   o.threads = f.threads;
   if (!f.max_memory.empty()) o.max_memory_bytes = gf::parse_byte_size(f.max_memory, "--max-memory");
   o.max_memory_name = "--max-memory";
+  for (const CLI::Option* opt : f.compression_only)
+    if (!f.compressed() && opt->count() > 0)
+      throw gf::UsageError(
+          fmt::format("{} needs --epsilon or --rms-target (the streamed compression)", opt->get_name()));
+  if (f.compressed()) {
+    if (f.float32)
+      throw gf::UsageError("--float32 is for dense GF files; the compressed model stores its blocks in float32 anyway");
+    if (!f.rhs_file.empty()) throw gf::UsageError("--rhs responses are not kept in a compressed model");
+  }
   o.progress = isatty(STDERR_FILENO) && gf::verbosity() >= gf::Verbosity::normal;
   o.name = f.input;
   return o;
@@ -142,7 +188,54 @@ gf::h5::JsonObject parameters_json(const Flags& f, const gf::PrecomputeOptions& 
       p.add("tet_max_volume", "automatic");  // the bound itself is in the discretisation record
     p.add("tet_order", f.tets.order).add("material_rules", f.material_rules).add("orthotropic", f.orthotropic);
   }
+  if (f.compressed()) {
+    const gf::Selection sel =
+        gf::resolve_selection(f.selection, f.epsilon_opt->count() > 0, f.rms_target_opt->count() > 0);
+    p.add("scheme", f.scheme).add("selection", gf::to_string(sel));
+    if (sel == gf::Selection::paper)
+      p.add("epsilon", f.epsilon);
+    else
+      p.add("rms_target", f.rms_target);
+    p.add("quantize", f.quantize).add("near_field", f.near_field).add("batch", f.batch);
+  }
   return p;
+}
+
+// The streamed compression's options from the flags (the scratch file beside the output by default).
+gf::StreamedCompressionOptions compression_from_flags(const Flags& f) {
+  gf::StreamedCompressionOptions c;
+  c.batch_columns = f.batch;
+  c.model.scheme = gf::wavelet_scheme_from_string(f.scheme);
+  c.model.sparse.selection =
+      gf::resolve_selection(f.selection, f.epsilon_opt->count() > 0, f.rms_target_opt->count() > 0);
+  c.model.sparse.epsilon = f.epsilon;
+  c.model.sparse.rms_target = f.rms_target;
+  c.model.sparse.quantize_bits = f.quantize;
+  c.model.sparse.near_field_rings = f.near_field;
+  if (!f.scratch.empty()) {
+    c.model.scratch_directory = f.scratch;
+  } else {
+    const std::string::size_type slash = f.output.rfind('/');
+    c.model.scratch_directory = f.output == "-" || slash == std::string::npos ? "." : f.output.substr(0, slash + 1);
+  }
+  return c;
+}
+
+void report_compressed(const gf::CompressedPrecomputeResult& r, const Flags& f) {
+  const gf::formats::SparseGreensFile& s = r.sparse;
+  const gf::BlockFigures& ff = s.counts.free_free;
+  gf::notice("{}: {} GF columns in batches of {}; assembly {:.2f} s, LU {:.2f} s, solve {:.2f} s, compression {:.2f} s",
+             f.output, s.greens.column_vertices.size() * 3, f.batch, r.timings.assembly_seconds,
+             r.timings.factor_seconds, r.timings.solve_seconds, r.compression_seconds);
+  const std::string rule = s.sparse.selection == gf::Selection::paper
+                               ? fmt::format("eps {}", f.epsilon)
+                               : fmt::format("budget R {} (cut {:.4g})", f.rms_target, s.sparse.epsilon);
+  gf::notice("{}: {} ({}): free-free block {} of {} blocks kept, compression {:.4g}; {} blocks in all", f.output, rule,
+             gf::to_string(s.scheme), ff.kept_blocks, ff.dense_blocks, ff.compression(),
+             s.sparse.free.nnz() + s.sparse.fixed.nnz());
+  gf::notice("{}: near field of {} rings: {} blocks; free-free RMS error {:.4g}, MAX error {:.4g} (eq. 70-71)",
+             f.output, s.error_model.near_field_rings, s.error_model.near_field_blocks, s.error_model.rms_error,
+             s.error_model.max_error);
 }
 
 void report_tetrahedra(const gf::PrecomputeResult& r, const Flags& f) {
@@ -187,14 +280,20 @@ int main(int argc, char** argv) {
       "Precompute the Green's functions of a model's reference problem by a linear collocation boundary\n"
       "element method on its finest mesh: one dense LU, then one solve per GF column. --method fem: by\n"
       "finite elements on a TetGen mesh of the interior (surface kept): one sparse Cholesky (CHOLMOD),\n"
-      "then multi-right-hand-side solves; same file, same meaning (inhomogeneous/orthotropic materials).\n\n"
+      "then multi-right-hand-side solves; same file, same meaning (inhomogeneous/orthotropic materials).\n"
+      "With --epsilon or --rms-target: the compressed model (gf-sparse-greens) written directly, the same file\n"
+      "as gf-precompute | gf-wavelet | gf-threshold, without ever holding the dense GFs: the columns are solved,\n"
+      "transformed and thresholded --batch at a time (the budget keeps the transformed columns in a scratch\n"
+      "file until its cut is found). Memory: the BEM system and one batch.\n\n"
       "Examples:\n"
       "  gf-precompute sphere3.mesh.h5 -o sphere3.greens.h5\n"
       "  gf-precompute rabbit4.mesh.h5 --youngs 1e5 --poisson 0.45 --float32 -o rabbit4.greens.h5\n"
       "  gf-subdivide base.obj -l 2 --fix 'z<0' -o - | gf-precompute - -o model.greens.h5\n"
       "  gf-precompute dragon3.mesh.h5 --max-memory 20G --threads 2 -o dragon3.greens.h5\n"
       "  gf-precompute sphere3.mesh.h5 --method fem -o sphere3.fem.greens.h5\n"
-      "  gf-precompute sphere3.mesh.h5 --method fem --material-rule 'sphere:0,0,0,0.5=100,0.3' -o core.greens.h5",
+      "  gf-precompute sphere3.mesh.h5 --method fem --material-rule 'sphere:0,0,0,0.5=100,0.3' -o core.greens.h5\n"
+      "  gf-precompute dragon3.mesh.h5 --rms-target 0.05 -o dragon3.sparse.h5        # streamed, the budget\n"
+      "  gf-precompute rabbit4.mesh.h5 --epsilon 0.05 --batch 512 -o rabbit4.paper.sparse.h5",
       "gf-precompute"};
   Flags f;
   add_flags(app, f);
@@ -217,6 +316,16 @@ int main(int argc, char** argv) {
     std::string checks;
     if (!f.check_error_estimate.empty())
       checks = gf::error_estimate_checks_json(gf::check_error_estimates(mesh, options));
+    if (f.compressed()) {
+      const gf::CompressedPrecomputeResult result =
+          gf::precompute_compressed(std::move(mesh), std::move(options), compression_from_flags(f));
+      gf::formats::write_sparse_greens_file(f.output, result.sparse,
+                                            gf::tool::provenance(app, argc, argv, parameters, inputs));
+      if (!f.timings_json.empty()) gf::write_file_atomic(f.timings_json, gf::compressed_timings_json(result));
+      if (!checks.empty()) gf::write_file_atomic(f.check_error_estimate, checks);
+      report_compressed(result, f);
+      return;
+    }
     const gf::PrecomputeResult result = gf::precompute(std::move(mesh), std::move(options));
     report_tetrahedra(result, f);
     gf::formats::write_greens_file(f.output, result.greens, gf::tool::provenance(app, argc, argv, parameters, inputs));

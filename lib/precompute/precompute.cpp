@@ -1,12 +1,15 @@
 #include "gf/precompute/precompute.h"
 
 #include <algorithm>
+#include <chrono>
+#include <memory>
 #include <utility>
 
 #include <fmt/core.h>
 
 #include "formats/hdf5_file.h"
 #include "gf/bem/bem_greens_functions.h"
+#include "gf/core/dense_lu.h"
 #include "gf/core/error.h"
 #include "gf/core/log.h"
 #include "gf/core/memory.h"
@@ -25,6 +28,23 @@ struct MemoryPlan {
   std::int64_t limit = -1;  // <= 0: none known
 };
 
+// Refuses a plan above the machine's available memory or the caller's limit.
+MemoryPlan check_memory(std::int64_t total, const PrecomputeOptions& options) {
+  MemoryPlan plan;
+  plan.total = total;
+  plan.limit = available_memory_bytes();
+  std::string limit_source = "available on this machine";
+  if (options.max_memory_bytes && (plan.limit < 0 || *options.max_memory_bytes < plan.limit)) {
+    plan.limit = *options.max_memory_bytes;
+    limit_source = "allowed by " + options.max_memory_name;
+  }
+  if (plan.limit > 0 && plan.total > plan.limit)
+    throw Error(fmt::format("{}: precomputation needs {} of memory, but only {} is {}", options.name,
+                            format_bytes(static_cast<double>(plan.total)),
+                            format_bytes(static_cast<double>(plan.limit)), limit_source));
+  return plan;
+}
+
 MemoryPlan plan_memory(std::int64_t n, const Support& support, const GreensRequest& request, const GreensOptions& bem,
                        const PrecomputeOptions& options) {
   GreensMemory need =
@@ -33,22 +53,11 @@ MemoryPlan plan_memory(std::int64_t n, const Support& support, const GreensReque
     need.system_bytes = 0;
     need.workspace_bytes = 0;
   }
-  MemoryPlan plan;
-  plan.total = need.total() + 3 * n * 8 + (16 << 20);
-  plan.limit = available_memory_bytes();
-  std::string limit_source = "available on this machine";
-  if (options.max_memory_bytes && (plan.limit < 0 || *options.max_memory_bytes < plan.limit)) {
-    plan.limit = *options.max_memory_bytes;
-    limit_source = "allowed by " + options.max_memory_name;
-  }
   notice("{}: {} vertices ({} free, {} fixed): needs {} (system matrix {}, right-hand sides {})", options.name, n,
-         support.num_free(), support.num_fixed(), format_bytes(static_cast<double>(plan.total)),
+         support.num_free(), support.num_fixed(),
+         format_bytes(static_cast<double>(need.total() + 3 * n * 8 + (16 << 20))),
          format_bytes(static_cast<double>(need.system_bytes)), format_bytes(static_cast<double>(need.rhs_bytes)));
-  if (plan.limit > 0 && plan.total > plan.limit)
-    throw Error(fmt::format("{}: precomputation needs {} of memory, but only {} is {}", options.name,
-                            format_bytes(static_cast<double>(plan.total)),
-                            format_bytes(static_cast<double>(plan.limit)), limit_source));
-  return plan;
+  return check_memory(need.total() + 3 * n * 8 + (16 << 20), options);
 }
 
 GreensOptions bem_options(const PrecomputeOptions& options) {
@@ -75,6 +84,43 @@ FemGreensOptions fem_options(const PrecomputeOptions& options, const MemoryPlan&
   fem.max_memory_bytes = plan.limit > 0 ? plan.limit : 0;
   if (options.progress) fem.progress_label = "FEM columns";
   return fem;
+}
+
+// The error estimate's loads on level L are solved with the GFs, after the caller's fields.
+void append_error_estimate_loads(GreensRequest& request, const formats::MeshFile& mesh_file) {
+  const Eigen::MatrixXd loads = error_estimate_loads(mesh_file.mesh, *mesh_file.support, mesh_file.mesh.levels);
+  if (request.specified.cols() == 0) {
+    request.specified = loads;
+    return;
+  }
+  Eigen::MatrixXd fields(loads.rows(), request.specified.cols() + loads.cols());
+  fields << request.specified, loads;
+  request.specified = std::move(fields);
+}
+
+// The estimate from the responses to those loads, which are then dropped from gfs.responses.
+std::optional<formats::GreensErrorEstimate> take_error_estimate(GreensFunctions& gfs, Eigen::Index caller_fields,
+                                                                const formats::MeshFile& mesh_file,
+                                                                const PrecomputeOptions& options, double& seconds) {
+  const Eigen::MatrixXd u_finest = gfs.responses.rightCols(error_estimate_num_loads);
+  if (caller_fields > 0)
+    gfs.responses = gfs.responses.leftCols(caller_fields).eval();
+  else
+    gfs.responses.resize(0, 0);
+  try {
+    return estimate_discretisation_error(mesh_file, u_finest, options, seconds);
+  } catch (const Error& e) {  // the model is still good: say why it comes without an estimate
+    if (options.error_estimate == ErrorEstimateMode::required) throw;
+    notice("{}: no error estimate: {}", options.name, e.what());
+  }
+  return std::nullopt;
+}
+
+// The conditioning check (gf/core/support_sensitivity.h): warn when the support is too small.
+void warn_about_support(const GreensFunctions& gfs, const std::string& name) {
+  for (const std::string& w :
+       support_warnings(SupportConditioning{gfs.rcond_1, gfs.rim_change, gfs.rim_vertices}, name))
+    notice("{}", w);
 }
 
 }  // namespace
@@ -120,19 +166,9 @@ PrecomputeResult precompute(formats::MeshFile mesh_file, PrecomputeOptions optio
   std::optional<HierarchicalBasis> basis;
   if (hierarchical) basis.emplace(mesh_file.mesh, support, options.filter);
   const std::int64_t hier_columns = hierarchical ? add_hierarchical_fields(request, *basis, options.level) : 0;
-  // The error estimate's loads on level L are solved with the GFs, after the caller's fields.
   const bool estimate = error_estimate_wanted(mesh_file, options, hierarchical);
   const Eigen::Index caller_fields = request.specified.cols();
-  if (estimate) {
-    const Eigen::MatrixXd loads = error_estimate_loads(mesh_file.mesh, support, finest);
-    if (caller_fields == 0) {
-      request.specified = loads;
-    } else {
-      Eigen::MatrixXd fields(loads.rows(), caller_fields + loads.cols());
-      fields << request.specified, loads;
-      request.specified = std::move(fields);
-    }
-  }
+  if (estimate) append_error_estimate_loads(request, mesh_file);
 
   const GreensOptions bem = bem_options(options);
   PrecomputeResult result;
@@ -153,23 +189,9 @@ PrecomputeResult precompute(formats::MeshFile mesh_file, PrecomputeOptions optio
   }
   if (hierarchical) take_hierarchical_columns(gfs, *basis, options.level, hier_columns);
   std::optional<formats::GreensErrorEstimate> error_estimate;
-  if (estimate) {
-    const Eigen::MatrixXd u_finest = gfs.responses.rightCols(error_estimate_num_loads);
-    if (caller_fields > 0)
-      gfs.responses = gfs.responses.leftCols(caller_fields).eval();
-    else
-      gfs.responses.resize(0, 0);
-    try {
-      error_estimate = estimate_discretisation_error(mesh_file, u_finest, options, result.error_estimate_seconds);
-    } catch (const Error& e) {  // the model is still good: say why it comes without an estimate
-      if (options.error_estimate == ErrorEstimateMode::required) throw;
-      notice("{}: no error estimate: {}", options.name, e.what());
-    }
-  }
-  // The conditioning check (gf/core/support_sensitivity.h): warn when the support is too small.
-  for (const std::string& w :
-       support_warnings(SupportConditioning{gfs.rcond_1, gfs.rim_change, gfs.rim_vertices}, options.name))
-    notice("{}", w);
+  if (estimate)
+    error_estimate = take_error_estimate(gfs, caller_fields, mesh_file, options, result.error_estimate_seconds);
+  warn_about_support(gfs, options.name);
   result.greens = formats::make_greens_file(std::move(mesh_file), std::move(gfs),
                                             hierarchical ? "hierarchical" : to_string(options.columns), options.float32,
                                             discretisation);
@@ -180,6 +202,109 @@ PrecomputeResult precompute(formats::MeshFile mesh_file, PrecomputeOptions optio
   }
   if (options.method == PrecomputeMethod::fem) result.greens.method = fem_method_name(options.tets.order);
   return result;
+}
+
+CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh_file, PrecomputeOptions options,
+                                                 const StreamedCompressionOptions& compression) {
+  if (!mesh_file.support)
+    throw Error(fmt::format("{}: the mesh has no support (run gf-subdivide with --fix)", options.name));
+  if (compression.batch_columns < 1)
+    throw Error(fmt::format("{}: the batch must hold at least one GF block column, not {}", options.name,
+                            compression.batch_columns));
+  if (options.method != PrecomputeMethod::bem)
+    throw Error(
+        fmt::format("{}: the streamed compression solves by the BEM only; with --method fem write the dense "
+                    "GFs and compress them with gf-wavelet | gf-threshold",
+                    options.name));
+  const int finest = mesh_file.mesh.levels;
+  if (options.level >= 0 && options.level < finest)
+    throw Error(
+        fmt::format("{}: the streamed compression writes the finest level's model; for --level {} write the "
+                    "dense hierarchical GFs",
+                    options.name, options.level));
+  if (options.columns == GreensColumns::none)
+    throw Error(fmt::format("{}: --columns none leaves no GFs to compress", options.name));
+  if (options.specified.size() > 0)
+    throw Error(
+        fmt::format("{}: a compressed model keeps no responses to given right-hand sides (--rhs)", options.name));
+  const Support& support = *mesh_file.support;
+  const TriMesh mesh = mesh_file.mesh.finest_mesh();
+  const std::int64_t n = mesh.num_vertices();
+
+  GreensRequest request;
+  request.columns = options.columns;
+  request.body_force = options.body_force;
+  const bool estimate = error_estimate_wanted(mesh_file, options, false);
+  if (estimate) append_error_estimate_loads(request, mesh_file);
+
+  // The memory plan: the system and one batch, the batch again as the scratch file's read buffer (the
+  // budget) and the selection's per-column work (small); the kept blocks are not known before.
+  const GreensOptions bem = bem_options(options);
+  const std::int64_t num_rim = static_cast<std::int64_t>(support_rim(mesh, support.fixed).size());
+  const std::int64_t batch = compression.batch_columns;
+  std::int64_t total =
+      predict_streamed_greens_memory(n, num_rim, request.specified.cols(), request.body_force, batch, bem);
+  if (compression.model.sparse.selection == Selection::budget)
+    total += 3 * n * 3 * std::min<std::int64_t>(compression.model.read_batch, batch) * 8;
+  total += 3 * n * 8 * 16 + (16 << 20);
+  notice(
+      "{}: {} vertices ({} free, {} fixed): the streamed compression needs {} besides the kept blocks (system "
+      "matrix {}, a batch of {} block columns {})",
+      options.name, n, support.num_free(), support.num_fixed(), format_bytes(static_cast<double>(total)),
+      format_bytes(static_cast<double>(DenseLU::bytes(3 * n))), batch,
+      format_bytes(static_cast<double>(3 * n * 3 * batch * 8)));
+  CompressedPrecomputeResult result;
+  result.planned_bytes = check_memory(total, options).total;
+
+  auto solver = std::make_unique<StreamedGreensFunctions>(mesh, support.fixed, options.material, request, bem);
+  StreamedSparseModel model(mesh_file.mesh, support, solver->column_nodes(), compression.model);
+  const std::vector<std::int32_t> row_vertices = formats::domain_row_order(support);
+  const Eigen::Index c = solver->block_columns();
+  std::unique_ptr<Progress> progress;
+  if (options.progress) progress = std::make_unique<Progress>("GF columns", static_cast<std::size_t>(c));
+  double compression_seconds = 0;
+  for (Eigen::Index first = 0; first < c; first += batch) {
+    const Eigen::Index k = std::min<Eigen::Index>(batch, c - first);
+    Eigen::MatrixXd columns = solver->solve(first, k);
+    const auto t0 = std::chrono::steady_clock::now();
+    formats::permute_rows_to(row_vertices, columns);
+    model.add(first, columns);
+    compression_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (progress) progress->update(static_cast<std::size_t>(first + k));
+  }
+  if (progress) progress->finish();
+  GreensFunctions gfs = solver->finish();
+  solver.reset();  // the system's memory goes back before the error estimate's coarse solves
+  std::optional<formats::GreensErrorEstimate> error_estimate;
+  if (estimate) error_estimate = take_error_estimate(gfs, 0, mesh_file, options, result.error_estimate_seconds);
+  warn_about_support(gfs, options.name);
+  result.timings = gfs.timings;
+  formats::GreensFile greens =
+      formats::make_greens_file(std::move(mesh_file), std::move(gfs), to_string(options.columns), false,
+                                to_json(BemDiscretisation{bem.assembly.quadrature}));
+  greens.error_estimate = error_estimate;
+  const auto t0 = std::chrono::steady_clock::now();
+  result.sparse = model.finish(std::move(greens));
+  result.compression_seconds =
+      compression_seconds + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return result;
+}
+
+std::string compressed_timings_json(const CompressedPrecomputeResult& result) {
+  const formats::SparseGreensFile& s = result.sparse;
+  return h5::JsonObject()
+             .add("vertices", s.greens.mesh.mesh.num_vertices())
+             .add("free", s.greens.mesh.support->num_free())
+             .add("gf_columns", static_cast<std::int64_t>(3 * s.greens.column_vertices.size()))
+             .add("assembly_seconds", result.timings.assembly_seconds)
+             .add("factor_seconds", result.timings.factor_seconds)
+             .add("solve_seconds", result.timings.solve_seconds)
+             .add("compression_seconds", result.compression_seconds)
+             .add("predicted_bytes", result.planned_bytes)
+             .add("kept_blocks", s.sparse.free.nnz() + s.sparse.fixed.nnz())
+             .add("error_estimate_seconds", result.error_estimate_seconds)
+             .str() +
+         "\n";
 }
 
 std::string precompute_timings_json(const PrecomputeResult& result) {

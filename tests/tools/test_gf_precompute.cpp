@@ -5,6 +5,7 @@
 
 #include "formats/greens_file.h"
 #include "formats/mesh_file.h"
+#include "formats/sparse_greens_file.h"
 #include "gf/bem/bem_greens_functions.h"
 #include "gf/core/support_sensitivity.h"
 #include "gf/mesh/loop_subdivide.h"
@@ -164,4 +165,43 @@ TEST(GfPrecompute, WarnsWhenTheSupportIsTooSmallAndStoresTheFigures) {
       EXPECT_NE(r.err.find("changes the free-free GFs by inf"), std::string::npos) << s.out;
     }
   }
+}
+
+// --epsilon / --rms-target: the compressed model written directly, the same data as the pipeline
+// gf-precompute | gf-wavelet | gf-threshold (only the provenance differs).
+TEST(GfPrecompute, WritesTheCompressedModelDirectlyAsThePipelineDoes) {
+  const std::string dense = scratch("stream_dense.greens.h5"), wavelet = scratch("stream.wavelet.h5");
+  ASSERT_EQ(run(pre + " " + mesh_file() + " -q -o " + dense).exit_code, 0);
+  ASSERT_EQ(run(tool("gf-wavelet") + " " + dense + " -q -o " + wavelet).exit_code, 0);
+  for (const std::string rule : {"--epsilon 0.05", "--rms-target 0.05 --quantize 16"}) {
+    const std::string piped = scratch("stream_piped.sparse.h5"), direct = scratch("stream_direct.sparse.h5");
+    ASSERT_EQ(run(tool("gf-threshold") + " " + wavelet + " " + rule + " -q -o " + piped).exit_code, 0);
+    const auto r = run(pre + " " + mesh_file() + " " + rule + " --batch 10 -o " + direct);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.err.find("in batches of 10"), std::string::npos) << r.err;
+    const auto d = run(tool("gf-diff") + " --exclude / " + piped + " " + direct);
+    EXPECT_EQ(d.exit_code, 0) << rule << "\n" << d.out << d.err;
+    EXPECT_EQ(formats::read_sparse_greens_file(direct).sparse.free.nnz(),
+              formats::read_sparse_greens_file(piped).sparse.free.nnz());
+  }
+}
+
+TEST(GfPrecompute, StreamedBadInputGetsAClearErrorAndNoOutput) {
+  const std::string out = scratch("bad.sparse.h5");
+  expect_failure(mesh_file() + " --epsilon 0.05 --batch 0 -o " + out, 1, "at least one GF block column", out);
+  expect_failure(mesh_file() + " --rms-target 1.5 -o " + out, 2, "--rms-target must be in [0, 1)", out);
+  expect_failure(mesh_file() + " --epsilon 0.05 --rms-target 0.05 -o " + out, 2, "do not go together", out);
+  expect_failure(mesh_file() + " --quantize 8 -o " + out, 2, "--quantize needs --epsilon or --rms-target", out);
+  expect_failure(mesh_file() + " --epsilon 0.05 --float32 -o " + out, 2, "--float32 is for dense GF files", out);
+  expect_failure(mesh_file() + " --rms-target 0.05 --scratch " + scratch("missing_dir") + " -o " + out, 1,
+                 "missing_dir", out);
+  // A disk that fills during the write (a file size limit; SIGXFSZ ignored so that writes fail with
+  // EFBIG as they would with ENOSPC): exit 1 and no file, nor any temporary beside it.
+  const std::string dir = scratch("full_disk");
+  ASSERT_EQ(run("mkdir -p " + dir).exit_code, 0);
+  const auto r = run("bash -c \"trap '' XFSZ; ulimit -f 64; exec " + pre + " " + mesh_file() + " --epsilon 0.05 -o " +
+                     dir + "/model.sparse.h5\"");
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_NE(r.err.find(dir + "/model.sparse.h5"), std::string::npos) << r.err;
+  EXPECT_EQ(run("test -z \"$(ls -A " + dir + ")\"").exit_code, 0) << run("ls -la " + dir).out;
 }

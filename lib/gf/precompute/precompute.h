@@ -18,11 +18,13 @@
 
 #include "formats/greens_file.h"
 #include "formats/mesh_file.h"
+#include "formats/sparse_greens_file.h"
 #include "gf/core/greens_functions.h"
 #include "gf/core/material.h"
 #include "gf/fem/fem_greens_functions.h"
 #include "gf/fem/fem_materials.h"
 #include "gf/fem/tet_mesh.h"
+#include "gf/models/compressed_models.h"
 #include "gf/wavelets/hierarchical_greens.h"
 
 namespace gf {
@@ -78,6 +80,33 @@ GreensColumns greens_columns_from_string(const std::string& text);  // throws gf
 // hierarchical columns other than the free ones, bad materials or tetrahedral mesh options), and
 // as error_estimate_wanted() for the error estimate (greens.error_estimate when made).
 PrecomputeResult precompute(formats::MeshFile mesh, PrecomputeOptions options);
+
+// The streamed compression (gf-precompute --epsilon / --rms-target): the compressed model written
+// directly, never the dense GFs. The BEM system is assembled and factored once; then the GF columns
+// are solved `batch_columns` block columns at a time (their right-hand sides integrated per batch,
+// StreamedGreensFunctions), each batch put in domain order and given to the compression
+// (StreamedSparseModel: the paper's rule per batch; the budget over a scratch file). The result is
+// the gf-sparse-greens content that gf-precompute | gf-wavelet | gf-threshold (float64 files) makes
+// with the same options, bit for bit. Peak memory: the system, one batch and the kept blocks.
+struct StreamedCompressionOptions {
+  StreamedModelOptions model;        // scheme, selection, quantization, near field, scratch directory
+  std::int64_t batch_columns = 256;  // GF block columns (3 scalar columns each) solved at a time, >= 1
+};
+struct CompressedPrecomputeResult {
+  formats::SparseGreensFile sparse;
+  std::int64_t planned_bytes = 0;  // the memory plan, the kept blocks aside
+  GreensTimings timings;           // assembly (A and every batch's right-hand sides), LU, solves
+  double compression_seconds = 0;  // reordering, transform, selection, near field, quantization, error model
+  double error_estimate_seconds = 0;
+};
+// Throws as precompute(); gf::Error for a batch below 1, a method other than the BEM, a level below
+// the finest, no GF columns, caller right-hand sides (a compressed model keeps no responses), and
+// for a scratch file its directory cannot hold or a write to it that fails.
+CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh, PrecomputeOptions options,
+                                                 const StreamedCompressionOptions& compression);
+// The streamed run's figures as one JSON object (--timings-json): vertices, free, gf_columns,
+// assembly/factor/solve/compression seconds, predicted_bytes, kept_blocks, error_estimate_seconds.
+std::string compressed_timings_json(const CompressedPrecomputeResult& result);
 
 // The run's figures as one JSON object (gf-precompute --timings-json): vertices, free, gf_columns,
 // assembly/factor/solve seconds, predicted_bytes; FEM runs first "method": "fem", tetrahedra,

@@ -1,0 +1,144 @@
+// The streamed compression (gf/precompute/precompute.h precompute_compressed): the compressed model
+// written without the dense GFs equals, bit for bit, what precompute() | wavelet_transform_model() |
+// threshold_wavelet_model() make of the same mesh (the pipeline's files are float64), for either
+// selection rule, quantized or not, in any batch size; and its refusals.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+#include "error_message.h"
+#include "formats/mesh_file.h"
+#include "formats/sparse_greens_file.h"
+#include "gf/core/error.h"
+#include "gf/models/compressed_models.h"
+#include "gf/precompute/precompute.h"
+#include "sphere_models.h"
+
+using namespace gf;
+
+namespace {
+
+formats::MeshFile sphere_mesh() { return formats::read_mesh_file(test::sphere_mesh_file(2)); }
+
+PrecomputeOptions quiet_options() {
+  PrecomputeOptions o;
+  o.name = "sphere";
+  return o;
+}
+
+formats::SparseGreensFile pipeline(WaveletScheme scheme, const SparseModelOptions& sparse) {
+  PrecomputeResult dense = precompute(sphere_mesh(), quiet_options());
+  const formats::WaveletGreensFile w = wavelet_transform_model(std::move(dense.greens), {.scheme = scheme});
+  return threshold_wavelet_model(w, sparse);
+}
+
+formats::SparseGreensFile streamed(WaveletScheme scheme, const SparseModelOptions& sparse, std::int64_t batch) {
+  StreamedCompressionOptions c;
+  c.model.scheme = scheme;
+  c.model.sparse = sparse;
+  c.model.scratch_directory = test::scratch_dir();
+  c.model.read_batch = 11;
+  c.batch_columns = batch;
+  return precompute_compressed(sphere_mesh(), quiet_options(), c).sparse;
+}
+
+void expect_same_blocks(const SparseBlockColumns& a, const SparseBlockColumns& b) {
+  EXPECT_EQ(a.block_rows, b.block_rows);
+  EXPECT_EQ(a.col_ptr, b.col_ptr);
+  EXPECT_EQ(a.row, b.row);
+  EXPECT_EQ(a.blocks, b.blocks);
+}
+
+void expect_same_model(const formats::SparseGreensFile& a, const formats::SparseGreensFile& b) {
+  EXPECT_EQ(a.scheme, b.scheme);
+  EXPECT_EQ(a.sparse.selection, b.sparse.selection);
+  EXPECT_EQ(a.sparse.epsilon, b.sparse.epsilon);
+  EXPECT_EQ(a.sparse.rms_target, b.sparse.rms_target);
+  expect_same_blocks(a.sparse.free, b.sparse.free);
+  expect_same_blocks(a.sparse.fixed, b.sparse.fixed);
+  EXPECT_EQ(a.sparse.free_stats.kept, b.sparse.free_stats.kept);
+  EXPECT_EQ(a.sparse.free_stats.total, b.sparse.free_stats.total);
+  EXPECT_EQ(a.sparse.fixed_stats.kept, b.sparse.fixed_stats.kept);
+  EXPECT_EQ(a.quantize_bits, b.quantize_bits);
+  if (a.quantize_bits) {
+    EXPECT_EQ(a.quantized.free.values, b.quantized.free.values);
+    EXPECT_EQ(a.quantized.free.scale, b.quantized.free.scale);
+    EXPECT_EQ(a.quantized.fixed.values, b.quantized.fixed.values);
+  }
+  EXPECT_TRUE((a.error_model.column_error.array() == b.error_model.column_error.array()).all());
+  EXPECT_EQ(a.error_model.rms_error, b.error_model.rms_error);
+  EXPECT_EQ(a.error_model.max_error, b.error_model.max_error);
+  EXPECT_EQ(a.error_model.near_field_blocks, b.error_model.near_field_blocks);
+  EXPECT_EQ(a.counts.free_free.kept_blocks, b.counts.free_free.kept_blocks);
+  EXPECT_TRUE((a.greens.body_force.array() == b.greens.body_force.array()).all());
+  EXPECT_EQ(a.greens.column_vertices, b.greens.column_vertices);
+  EXPECT_EQ(a.greens.row_vertices, b.greens.row_vertices);
+  // dgecon's estimate can differ in its last bits between the first LAPACK calls of a process and
+  // later ones (seen here, where the pipeline's run comes first); the tools make one per process.
+  EXPECT_NEAR(a.greens.rcond_1, b.greens.rcond_1, 1e-12 * a.greens.rcond_1);
+  EXPECT_EQ(a.greens.rim_change, b.greens.rim_change);  // rounded to 3 digits in both
+  EXPECT_EQ(a.greens.discretisation, b.greens.discretisation);
+  ASSERT_EQ(a.greens.error_estimate.has_value(), b.greens.error_estimate.has_value());
+  if (a.greens.error_estimate) {
+    EXPECT_EQ(a.greens.error_estimate->free_free, b.greens.error_estimate->free_free);
+  }
+  EXPECT_EQ(b.greens.xi.size(), 0);
+  EXPECT_EQ(b.greens.responses.size(), 0);
+}
+
+}  // namespace
+
+TEST(StreamedCompression, PaperRuleEqualsThePipelineBitForBitInAnyBatches) {
+  const SparseModelOptions paper{.selection = Selection::paper, .epsilon = 0.05};
+  const formats::SparseGreensFile expect = pipeline(WaveletScheme::lifted_linear, paper);
+  for (std::int64_t batch : {1, 6, 1000}) {
+    SCOPED_TRACE(batch);
+    expect_same_model(expect, streamed(WaveletScheme::lifted_linear, paper, batch));
+  }
+}
+
+TEST(StreamedCompression, BudgetEqualsThePipelineBitForBitThroughItsScratchFile) {
+  const SparseModelOptions budget{.selection = Selection::budget, .rms_target = 0.05};
+  const formats::SparseGreensFile expect = pipeline(WaveletScheme::lifted_linear, budget);
+  EXPECT_GT(expect.sparse.epsilon, 0);
+  for (std::int64_t batch : {7, 1000}) {
+    SCOPED_TRACE(batch);
+    expect_same_model(expect, streamed(WaveletScheme::lifted_linear, budget, batch));
+  }
+}
+
+TEST(StreamedCompression, QuantizedButterflyModelsEqualThePipelineToo) {
+  const SparseModelOptions q{.selection = Selection::budget, .rms_target = 0.02, .quantize_bits = 8};
+  expect_same_model(pipeline(WaveletScheme::lifted_butterfly, q), streamed(WaveletScheme::lifted_butterfly, q, 9));
+  const SparseModelOptions p{.selection = Selection::paper, .epsilon = 0.2, .quantize_bits = 16, .near_field_rings = 0};
+  expect_same_model(pipeline(WaveletScheme::linear, p), streamed(WaveletScheme::linear, p, 13));
+}
+
+TEST(StreamedCompression, RefusesWhatItCannotStreamNamingWhy) {
+  StreamedCompressionOptions c;
+  c.model.sparse = {.selection = Selection::paper, .epsilon = 0.05};
+  c.batch_columns = 0;
+  EXPECT_NE(test::error_message([&] {
+              precompute_compressed(sphere_mesh(), quiet_options(), c);
+            }).find("at least one GF block column"),
+            std::string::npos);
+  c.batch_columns = 16;
+  PrecomputeOptions fem = quiet_options();
+  fem.method = PrecomputeMethod::fem;
+  EXPECT_NE(test::error_message([&] { precompute_compressed(sphere_mesh(), fem, c); }).find("BEM only"),
+            std::string::npos);
+  PrecomputeOptions level = quiet_options();
+  level.level = 1;
+  EXPECT_NE(test::error_message([&] { precompute_compressed(sphere_mesh(), level, c); }).find("--level 1"),
+            std::string::npos);
+  c.model.sparse = {.selection = Selection::budget, .rms_target = 0.05};
+  c.model.scratch_directory = test::scratch("no_such_directory");
+  EXPECT_NE(test::error_message([&] {
+              precompute_compressed(sphere_mesh(), quiet_options(), c);
+            }).find(c.model.scratch_directory),
+            std::string::npos);
+  c.model.scratch_directory = test::scratch_dir();
+  c.model.sparse.rms_target = 1.5;
+  EXPECT_THROW(precompute_compressed(sphere_mesh(), quiet_options(), c), UsageError);
+}
