@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
       "  gf-stats sphere3.mesh.h5\n"
       "  gf-stats rabbit4.sparse.h5 --against rabbit4.greens.h5\n"
       "  gf-stats rabbit4.sparse.h5 --against rabbit4.greens.h5 --json | jq .compression\n"
+      "  gf-stats dragon3.sparse.h5 --against dragon3.greens.h5 --sample 500     # memory: one column\n"
       "  gf-stats rabbit4.hier.h5 --against rabbit4.greens.h5          # per-level compression and errors\n"
       "  gf-stats rabbit4.greens.h5 --sweep --epsilons 0.01,0.05,0.2 --schemes lifted-linear,linear > fig14.csv\n"
       "  gf-stats rabbit4.greens.h5 --sweep --schemes lifted-linear --selections paper,budget \\\n"
@@ -39,6 +40,13 @@ int main(int argc, char** argv) {
                  "With a gf-sparse-greens or gf-hier-greens input: the dense gf-greens file (or a "
                  "gf-wavelet-greens file, read as dense) to measure the errors against (a hierarchy: "
                  "every level's Xi[l] by the refinement relation)");
+  std::int64_t sample = 0;
+  std::uint64_t sample_seed = 1;
+  app.add_option("--sample", sample,
+                 "With a gf-sparse-greens input and --against: the errors on this many free columns drawn at random "
+                 "and read alone (memory: one column), with a 95% interval for the RMS")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--sample-seed", sample_seed, "With --sample: the seed of the draw (default 1)");
   app.add_flag("--json", json, "Machine-readable JSON instead of the text summary (with --sweep: a JSON array)");
   app.add_flag("--sweep", sweep,
                "With a gf-greens input: threshold at every --epsilons value with every --schemes scheme "
@@ -113,7 +121,10 @@ int main(int argc, char** argv) {
       fmt::print("{}", json ? gf::sweep_json(rows) : gf::sweep_csv(rows));
       return;
     }
-    const gf::ModelStats s = gf::collect_stats(reader, against);
+    if (app.count("--sample-seed") && !app.count("--sample")) throw gf::UsageError("--sample-seed needs --sample");
+    if (app.count("--sample") && against.empty()) throw gf::UsageError("--sample needs --against DENSE");
+    const gf::ModelStats s = app.count("--sample") ? gf::collect_sampled_stats(reader, against, sample, sample_seed)
+                                                   : gf::collect_stats(reader, against);
     fmt::print("{}", json ? gf::stats_json(s) : gf::stats_text(s));
   });
 }

@@ -1,8 +1,11 @@
 #include "gf/studies/model_stats.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <optional>
+#include <random>
 
 #include <fmt/core.h>
 
@@ -139,6 +142,97 @@ void set_hierarchy_stats(ModelStats& s, const h5::Reader& r, const std::string& 
                              figures[static_cast<std::size_t>(lev.level)]});
 }
 }  // namespace
+
+ModelStats::Sampled sample_errors(const formats::SparseGreensFile& sp, const h5::Reader& dense, std::int64_t columns,
+                                  std::uint64_t seed) {
+  if (columns < 1) throw UsageError(fmt::format("--sample must be at least 1 column, not {}", columns));
+  const std::string kind = dense.format();
+  formats::GreensFile g;
+  std::optional<DomainWavelets> back;  // a wavelet file's columns are transformed: W^-1 per column
+  if (kind == formats::greens_format) {
+    dense.require_format(kind, formats::greens_format_version);
+    g = formats::read_greens_groups(dense, false, true);
+  } else if (kind == formats::wavelet_greens_format) {
+    formats::WaveletGreensFile w = formats::read_wavelet_greens(dense, false);
+    back.emplace(formats::domain_wavelets(w));
+    g = std::move(w.greens);
+  } else {
+    throw Error(fmt::format("{}: is a '{}' file; gf-stats --sample needs dense Green's functions ('{}' or '{}')",
+                            dense.name(), kind, formats::greens_format, formats::wavelet_greens_format));
+  }
+  if (g.row_vertices != sp.greens.row_vertices || g.column_vertices != sp.greens.column_vertices ||
+      g.mesh.mesh.V != sp.greens.mesh.mesh.V)
+    throw Error(
+        fmt::format("{}: not the Green's functions of the model (different mesh, support or columns)", dense.name()));
+  const std::vector<bool> fc = free_columns(g.column_vertices, *g.mesh.support);
+  std::vector<std::int64_t> pool;
+  for (std::size_t j = 0; j < fc.size(); ++j)
+    if (fc[j]) pool.push_back(static_cast<std::int64_t>(j));
+  ModelStats::Sampled out;
+  out.population = static_cast<std::int64_t>(pool.size());
+  out.seed = seed;
+  const std::int64_t k = std::min(columns, out.population);
+  out.columns = k;
+  if (k == 0) return out;
+  // A partial Fisher-Yates shuffle with the standard's mt19937_64 (its output is specified, and the
+  // modulo's bias is below 2^-40 here): the same columns on every machine.
+  std::mt19937_64 rng(seed);
+  for (std::int64_t i = 0; i < k; ++i) {
+    const auto range = static_cast<std::uint64_t>(out.population - i);
+    std::swap(pool[static_cast<std::size_t>(i)],
+              pool[static_cast<std::size_t>(i + static_cast<std::int64_t>(rng() % range))]);
+  }
+  std::vector<std::int64_t> chosen(pool.begin(), pool.begin() + k);
+  std::sort(chosen.begin(), chosen.end());  // the file is read in order
+  const DomainWavelets W = formats::domain_wavelets(sp);
+  const auto rows = static_cast<Eigen::Index>(3 * g.row_vertices.size());
+  const Eigen::Index nf = 3 * g.num_free;
+  ColumnErrorSums sums;
+  std::vector<double> e2, x2;
+  Eigen::MatrixXd x, x_hat;
+  for (std::int64_t j : chosen) {
+    const std::vector<double> v = dense.read_slab<double>("/greens/xi", {static_cast<std::uint64_t>(3 * j), 0},
+                                                          {3, static_cast<std::uint64_t>(rows)});
+    x = Eigen::Map<const Eigen::MatrixXd>(v.data(), rows, 3);  // dataset rows are the GF columns
+    if (back) back->inverse(x);
+    x_hat = sp.sparse.free.column_dense(j);
+    W.free().inverse(x_hat);
+    e2.push_back(sums.add(x.topRows(nf), x_hat));
+    x2.push_back(x.topRows(nf).squaredNorm());
+  }
+  double se = 0, sx = 0;
+  for (std::size_t q = 0; q < e2.size(); ++q) {
+    se += e2[q];
+    sx += x2[q];
+  }
+  const double r2 = sx > 0 ? se / sx : 0.0;
+  // The delta method for the ratio estimator: Var(R^2) ~ (1 - K/C) s_d^2 / (K xbar^2), d_j = e_j^2 - R^2 x_j^2.
+  double sd2 = 0;
+  for (std::size_t q = 0; q < e2.size(); ++q) sd2 += std::pow(e2[q] - r2 * x2[q], 2);
+  sd2 = k > 1 ? sd2 / static_cast<double>(k - 1) : 0.0;
+  const double kd = static_cast<double>(k), xbar = sx / kd;
+  const double fpc = 1.0 - kd / static_cast<double>(out.population);
+  const double half = xbar > 0 ? 1.96 * std::sqrt(fpc * sd2 / kd) / xbar : 0.0;
+  out.rms_error = std::sqrt(r2);
+  out.rms_low = std::sqrt(std::max(0.0, r2 - half));
+  out.rms_high = std::sqrt(r2 + half);
+  out.max_error = sums.max();
+  out.max_quantile = std::pow(0.05, 1.0 / kd);
+  return out;
+}
+
+ModelStats collect_sampled_stats(const h5::Reader& r, const std::string& against, std::int64_t columns,
+                                 std::uint64_t seed) {
+  if (r.format() != formats::sparse_greens_format)
+    throw Error(fmt::format("{}: is a '{}' file; --sample measures a '{}' model", r.name(), r.format(),
+                            formats::sparse_greens_format));
+  ModelStats s = collect_stats(r);
+  const h5::Reader dense(against);
+  s.sampled = sample_errors(formats::read_sparse_greens(r), dense, columns, seed);
+  s.against = against;
+  s.against_bytes = file_size_or_unknown(against);
+  return s;
+}
 
 ModelStats collect_stats(const h5::Reader& r, const std::string& against) {
   const std::string kind = r.format();
@@ -285,6 +379,17 @@ std::string stats_text(const ModelStats& s) {
                            ? static_cast<double>(ff.kept_per_level[l]) / static_cast<double>(ff.total_per_level[l])
                            : 0.0,
                        fx.kept_per_level[l], fx.total_per_level[l]);
+    if (s.sampled) {
+      const ModelStats::Sampled& m = *s.sampled;
+      t += fmt::format("against {} ({}), sampled: {} of {} free columns (seed {})\n", s.against,
+                       bytes_text(s.against_bytes), m.columns, m.population, m.seed);
+      t += fmt::format("free-free block (eq. 70, sampled): RMS error {:.6g}, 95% interval [{:.6g}, {:.6g}]\n",
+                       m.rms_error, m.rms_low, m.rms_high);
+      t += fmt::format(
+          "free-free block (eq. 71, sampled): MAX error >= {:.6g} (with 95% confidence above the {:.4g}-quantile of "
+          "the columns)\n",
+          m.max_error, m.max_quantile);
+    }
     if (s.figures.has_errors) {
       t += fmt::format("against {} ({})\n", s.against, bytes_text(s.against_bytes));
       t += fmt::format("free-free block (eq. 70-71): RMS error {:.6g}, MAX error {:.6g}\n", ff.rms_error, ff.max_error);
@@ -338,6 +443,21 @@ std::string stats_json(const ModelStats& s) {
     j.add("selection", s.selection).add_raw("rms_target", s.selection == "budget" ? json_num(s.rms_target) : "null");
     add_block_fields(j, s.figures.free_free, e).add_raw("fixed_rows", block_json(s.figures.fixed_rows, e));
     j.add_raw("against", s.against.empty() ? "null" : h5::json_quote(s.against)).add("against_bytes", s.against_bytes);
+    if (s.sampled) {
+      const ModelStats::Sampled& m = *s.sampled;
+      j.add_raw("sampled", h5::JsonObject()
+                               .add("columns", m.columns)
+                               .add("population", m.population)
+                               .add("seed", static_cast<std::int64_t>(m.seed))
+                               .add("rms_error", m.rms_error)
+                               .add("rms_ci95_low", m.rms_low)
+                               .add("rms_ci95_high", m.rms_high)
+                               .add("max_error_lower_bound", m.max_error)
+                               .add("max_quantile", m.max_quantile)
+                               .str());
+    } else {
+      j.add_raw("sampled", "null");
+    }
   } else {
     for (const char* k : {"epsilon", "rms_error", "max_error", "compression", "kept_blocks", "dense_blocks"})
       j.add_raw(k, "null");

@@ -108,3 +108,41 @@ TEST(ModelStats, SweepsEverySchemeAtEveryEpsilon) {
   ASSERT_EQ(rows.size(), 4u);
   EXPECT_EQ(sweep_csv(rows).find("scheme,epsilon,"), 0u);
 }
+
+// gf-stats --sample (sample_errors): every column gives the exact figures; fewer give an RMS whose
+// 95% interval covers the exact one about 95% of the time (at least 16 of 20 seeds: a binomial
+// tail of 1.6% for a true 95% interval, and the delta method's interval is close to nominal at 40
+// of 139 columns), the same draw for the same seed, and the wavelet file as the reference.
+TEST(ModelStats, SampledErrorsCoverTheExactFiguresAndAreExactOnEveryColumn) {
+  const ModelStats exact = collect_stats(h5::Reader(files().sparse), files().greens);
+  const double rms = exact.figures.free_free.rms_error, max = exact.figures.free_free.max_error;
+  const formats::SparseGreensFile sp = formats::read_sparse_greens_file(files().sparse);
+  const h5::Reader dense(files().greens);
+  const ModelStats::Sampled all = sample_errors(sp, dense, 100000, 7);
+  EXPECT_EQ(all.columns, all.population);
+  EXPECT_NEAR(all.rms_error, rms, 1e-14);
+  EXPECT_NEAR(all.rms_low, rms, 1e-14);
+  EXPECT_NEAR(all.rms_high, rms, 1e-14);
+  EXPECT_EQ(all.max_error, max);
+  int covered = 0;
+  for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+    const ModelStats::Sampled s = sample_errors(sp, dense, 40, seed);
+    EXPECT_EQ(s.columns, 40);
+    EXPECT_LE(s.rms_low, s.rms_error);
+    EXPECT_LE(s.rms_error, s.rms_high);
+    EXPECT_LE(s.max_error, max);
+    covered += s.rms_low <= rms && rms <= s.rms_high;
+  }
+  EXPECT_GE(covered, 16);
+  const ModelStats::Sampled a = sample_errors(sp, dense, 25, 3), b = sample_errors(sp, dense, 25, 3);
+  EXPECT_EQ(a.rms_error, b.rms_error);
+  const ModelStats::Sampled w = sample_errors(sp, h5::Reader(files().wavelet), 25, 3);
+  EXPECT_NEAR(w.rms_error, a.rms_error, 1e-12);
+  EXPECT_THROW(sample_errors(sp, dense, 0, 1), UsageError);
+  EXPECT_NE(test::error_message([&] { sample_errors(sp, h5::Reader(files().mesh), 5, 1); }).find("--sample needs"),
+            std::string::npos);
+  const ModelStats t = collect_sampled_stats(h5::Reader(files().sparse), files().greens, 30, 1);
+  ASSERT_TRUE(t.sampled.has_value());
+  EXPECT_NE(stats_text(t).find("sampled: 30 of"), std::string::npos);
+  EXPECT_NE(stats_json(t).find("\"rms_ci95_low\""), std::string::npos);
+}
