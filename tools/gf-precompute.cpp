@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "formats/greens_file.h"
+#include "formats/hier_greens_file.h"
 #include "formats/mesh_file.h"
 #include "formats/sparse_greens_file.h"
 #include "gf/core/atomic_file.h"
@@ -36,6 +37,7 @@ struct Flags {
   double epsilon = 0, rms_target = 0;
   int quantize = 0, near_field = gf::SparseModelOptions{}.near_field_rings;
   std::int64_t batch = 256;
+  bool hierarchy = false;  // --hierarchy: every constraint level (gf-hier-greens)
   CLI::Option *epsilon_opt = nullptr, *rms_target_opt = nullptr;
   std::vector<const CLI::Option*> compression_only;  // the flags that need --epsilon or --rms-target
   bool compressed() const { return epsilon_opt->count() > 0 || rms_target_opt->count() > 0; }
@@ -56,7 +58,7 @@ void add_flags(CLI::App& app, Flags& f) {
       "Only the 3 |K(l) & free| hierarchical columns of level l, 0 <= l < L (responses to the traction fields "
       "phi[l,k] e_axis; L is the normal run), for models too large for all columns; then gf-hier");
   app.add_option("--filter", f.hier_filter,
-                 "With --level: the hierarchical basis, linear (default) or butterfly subdivision")
+                 "With --level or --hierarchy: the hierarchical basis, linear (default) or butterfly subdivision")
       ->check(CLI::IsMember({"linear", "butterfly"}));
   app.add_flag("--no-body-force", f.no_body_force, "Skip the body-force (gravity) sensitivity B");
   app.add_flag("--float32", f.float32, "Store the GFs in float32 (half the size)");
@@ -113,6 +115,9 @@ void add_flags(CLI::App& app, Flags& f) {
       app.add_option("--near-field", f.near_field,
                      "With --epsilon/--rms-target: the near field's rings (as gf-threshold; default 4)")
           ->check(CLI::Range(0, 16)),
+      app.add_flag("--hierarchy", f.hierarchy,
+                   "With --epsilon/--rms-target: the hierarchy of every constraint level (gf-hier-greens, as gf-hier "
+                   "makes of the dense GFs), each level's columns solved directly from its traction fields"),
       app.add_option("--batch", f.batch,
                      "With --epsilon/--rms-target: GF block columns solved and compressed at a time (default 256; "
                      "memory: 72 n bytes each)"),
@@ -158,6 +163,8 @@ gf::PrecomputeOptions options_from_flags(const CLI::App& app, Flags& f) {
     if (f.float32)
       throw gf::UsageError("--float32 is for dense GF files; the compressed model stores its blocks in float32 anyway");
     if (!f.rhs_file.empty()) throw gf::UsageError("--rhs responses are not kept in a compressed model");
+    if (f.hierarchy && !f.timings_json.empty())
+      throw gf::UsageError("--timings-json is for one level's run; --hierarchy prints its times");
   }
   o.progress = isatty(STDERR_FILENO) && gf::verbosity() >= gf::Verbosity::normal;
   o.name = f.input;
@@ -180,6 +187,7 @@ gf::h5::JsonObject parameters_json(const Flags& f, const gf::PrecomputeOptions& 
   p.add("youngs", f.youngs).add("poisson", f.poisson).add("columns", f.columns).add("body_force", !f.no_body_force);
   p.add("float32", f.float32).add("rhs", f.rhs_file);
   if (o.level >= 0 && o.level < finest) p.add("level", o.level).add("filter", f.hier_filter);
+  if (f.hierarchy) p.add("hierarchy", true).add("filter", f.hier_filter);
   if (o.method == gf::PrecomputeMethod::fem) {
     p.add("method", f.method).add("tet_quality", f.tets.radius_edge_ratio);
     if (f.tets.max_volume)
@@ -316,6 +324,20 @@ int main(int argc, char** argv) {
     std::string checks;
     if (!f.check_error_estimate.empty())
       checks = gf::error_estimate_checks_json(gf::check_error_estimates(mesh, options));
+    if (f.hierarchy) {
+      const gf::CompressedHierarchyResult result =
+          gf::precompute_compressed_hierarchy(std::move(mesh), std::move(options), compression_from_flags(f));
+      gf::formats::write_hier_greens_file(f.output, result.hierarchy,
+                                          gf::tool::provenance(app, argc, argv, parameters, inputs));
+      if (!checks.empty()) gf::write_file_atomic(f.check_error_estimate, checks);
+      for (const gf::formats::HierLevel& lev : result.hierarchy.levels)
+        gf::notice("{}: level {}: {} columns, free-free block {} of {} blocks kept", f.output, lev.level,
+                   lev.column_vertices.size() * 3, lev.counts.free_free.kept_blocks, lev.counts.free_free.dense_blocks);
+      gf::notice("{}: assembly {:.2f} s, LU {:.2f} s, solve {:.2f} s, compression {:.2f} s", f.output,
+                 result.timings.assembly_seconds, result.timings.factor_seconds, result.timings.solve_seconds,
+                 result.compression_seconds);
+      return;
+    }
     if (f.compressed()) {
       const gf::CompressedPrecomputeResult result =
           gf::precompute_compressed(std::move(mesh), std::move(options), compression_from_flags(f));

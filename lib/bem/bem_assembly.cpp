@@ -209,8 +209,12 @@ RbvpSystem assemble_rbvp(const TriMesh& mesh, const std::vector<std::uint8_t>& f
   return sys;
 }
 
-Eigen::MatrixXd assemble_r_columns(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed, double poisson_ratio,
-                                   const std::vector<std::int32_t>& nodes, const BemAssemblyOptions& options) {
+namespace {
+// R's block columns of `nodes`, one collocation row at a time: row(i, block) is called with the
+// 3 x 3|nodes| block of row i (from `threads` workers, distinct i concurrently).
+template <class Row>
+void r_column_rows(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed, double poisson_ratio,
+                   const std::vector<std::int32_t>& nodes, const BemAssemblyOptions& options, Row&& row) {
   const Material scaled{1.0, poisson_ratio};
   validate_material(scaled, "Poisson's ratio");
   const int n = mesh.num_vertices();
@@ -234,17 +238,19 @@ Eigen::MatrixXd assemble_r_columns(const TriMesh& mesh, const std::vector<std::u
         break;
       }
   const Eigen::Index m = 3 * static_cast<Eigen::Index>(n);
-  Eigen::MatrixXd out = Eigen::MatrixXd::Zero(m, 3 * static_cast<Eigen::Index>(nodes.size()));
+  const auto width = 3 * static_cast<Eigen::Index>(nodes.size());
   const std::vector<BemTriangle> tris = bem_triangles(mesh);
   const TriangleQuadrature quad(options.quadrature);
   const KelvinKernel kernel(scaled);
   struct State {
     TriangleIntegrals ti;
     RowBlock g, h;  // whole rows, only for a fixed requested vertex's own row (H_ii needs all of it)
+    RowBlock block;
   };
   parallel_rows(
       n, options, [] { return State{}; },
       [&](State& s, int i) {
+        s.block.setZero(3, width);
         const int own = column_of[static_cast<std::size_t>(i)];
         if (own >= 0 && fixed[static_cast<std::size_t>(i)]) {
           s.g.resize(3, m);
@@ -252,16 +258,16 @@ Eigen::MatrixXd assemble_r_columns(const TriMesh& mesh, const std::vector<std::u
           integrate_row(i, mesh, tris, kernel, quad, s.g, s.h);
           for (std::size_t c = 0; c < nodes.size(); ++c) {
             const Eigen::Index j = nodes[c];
-            auto block = out.block<3, 3>(3 * static_cast<Eigen::Index>(i), 3 * static_cast<Eigen::Index>(c));
+            auto block = s.block.template middleCols<3>(3 * static_cast<Eigen::Index>(c));
             if (fixed[static_cast<std::size_t>(j)])
-              block = -s.h.middleCols<3>(3 * j);
+              block = -s.h.template middleCols<3>(3 * j);
             else
-              block = s.g.middleCols<3>(3 * j);
+              block = s.g.template middleCols<3>(3 * j);
           }
+          row(i, s.block);
           return;
         }
         const Eigen::Vector3d x = mesh.V.row(i).transpose();
-        auto rows = out.middleRows<3>(3 * static_cast<Eigen::Index>(i));
         for (int f : carrying) {
           int corner = -1;
           for (int k = 0; k < 3; ++k)
@@ -273,14 +279,37 @@ Eigen::MatrixXd assemble_r_columns(const TriMesh& mesh, const std::vector<std::u
             if (c < 0) continue;
             // R = G for a free vertex, -H for a fixed one (summed as H, negated below: the same bits).
             if (!fixed[static_cast<std::size_t>(j)])
-              rows.middleCols<3>(3 * c) += s.ti.u[k];
+              s.block.template middleCols<3>(3 * c) += s.ti.u[k];
             else if (j != i)
-              rows.middleCols<3>(3 * c) += s.ti.t[k];
+              s.block.template middleCols<3>(3 * c) += s.ti.t[k];
           }
         }
         for (std::size_t c = 0; c < nodes.size(); ++c)
-          if (fixed[static_cast<std::size_t>(nodes[c])]) rows.middleCols<3>(3 * static_cast<Eigen::Index>(c)) *= -1.0;
+          if (fixed[static_cast<std::size_t>(nodes[c])])
+            s.block.template middleCols<3>(3 * static_cast<Eigen::Index>(c)) *= -1.0;
+        row(i, s.block);
       });
+}
+}  // namespace
+
+Eigen::MatrixXd assemble_r_columns(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed, double poisson_ratio,
+                                   const std::vector<std::int32_t>& nodes, const BemAssemblyOptions& options) {
+  Eigen::MatrixXd out(3 * static_cast<Eigen::Index>(mesh.num_vertices()), 3 * static_cast<Eigen::Index>(nodes.size()));
+  r_column_rows(mesh, fixed, poisson_ratio, nodes, options,
+                [&](int i, const RowBlock& row) { out.middleRows<3>(3 * static_cast<Eigen::Index>(i)) = row; });
+  return out;
+}
+
+Eigen::MatrixXd assemble_r_products(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed, double poisson_ratio,
+                                    const std::vector<std::int32_t>& nodes,
+                                    const Eigen::Ref<const Eigen::MatrixXd>& fields_at_nodes,
+                                    const BemAssemblyOptions& options) {
+  if (fields_at_nodes.rows() != 3 * static_cast<Eigen::Index>(nodes.size()))
+    throw Error(fmt::format("BEM: {} rows of field values for {} nodes", fields_at_nodes.rows(), nodes.size()));
+  Eigen::MatrixXd out(3 * static_cast<Eigen::Index>(mesh.num_vertices()), fields_at_nodes.cols());
+  r_column_rows(mesh, fixed, poisson_ratio, nodes, options, [&](int i, const RowBlock& row) {
+    out.middleRows<3>(3 * static_cast<Eigen::Index>(i)).noalias() = row * fields_at_nodes;
+  });
   return out;
 }
 

@@ -222,6 +222,18 @@ Eigen::MatrixXd StreamedGreensFunctions::solve(Eigen::Index first, Eigen::Index 
   return x;
 }
 
+Eigen::MatrixXd StreamedGreensFunctions::solve_fields(const std::vector<std::int32_t>& nodes,
+                                                      const Eigen::Ref<const Eigen::MatrixXd>& fields_at_nodes) {
+  auto t0 = std::chrono::steady_clock::now();
+  Eigen::MatrixXd x =
+      assemble_r_products(mesh_, fixed_, out_.material.poisson_ratio, nodes, fields_at_nodes, options_.assembly);
+  out_.timings.assembly_seconds += seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  lu_.solve_in_place(x);
+  out_.timings.solve_seconds += seconds_since(t0);
+  return x;
+}
+
 GreensFunctions StreamedGreensFunctions::finish() {
   if (rim_change_ && solved_ == block_columns()) out_.rim_change = rim_change_->value();
   detail(

@@ -168,7 +168,8 @@ void StreamedSparseModel::finish_batch(Eigen::Index first, const Eigen::Ref<cons
     append_columns(Q_.free, q.free);
     append_columns(Q_.fixed, q.fixed);
   }
-  add_threshold_errors(W_, wxi, batch, free_column, error_sums_, column_error_.segment(first, k));
+  if (options_.error_model)
+    add_threshold_errors(W_, wxi, batch, free_column, error_sums_, column_error_.segment(first, k));
   append_columns(S_.free, batch.free);
   append_columns(S_.fixed, batch.fixed);
 }
@@ -199,9 +200,11 @@ formats::SparseGreensFile StreamedSparseModel::finish(formats::GreensFile greens
   s.quantize_bits = options_.sparse.quantize_bits;
   s.sparse = std::move(S_);
   s.quantized = std::move(Q_);
-  s.error_model.column_error = column_error_;
-  s.error_model.rms_error = error_sums_.rms();
-  s.error_model.max_error = error_sums_.max();
+  if (options_.error_model) {
+    s.error_model.column_error = column_error_;
+    s.error_model.rms_error = error_sums_.rms();
+    s.error_model.max_error = error_sums_.max();
+  }
   s.error_model.near_field_rings = options_.sparse.near_field_rings;
   s.error_model.near_field_blocks = near_field_blocks_;
   if (greens.body_force.size() > 0) W_.forward(greens.body_force);

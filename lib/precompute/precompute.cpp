@@ -16,6 +16,8 @@
 #include "gf/core/support_sensitivity.h"
 #include "gf/precompute/discretisation.h"
 #include "gf/precompute/error_estimate.h"
+#include "gf/wavelets/hierarchical_greens.h"
+#include "gf/wavelets/wavelet_greens.h"
 
 namespace gf {
 
@@ -204,8 +206,11 @@ PrecomputeResult precompute(formats::MeshFile mesh_file, PrecomputeOptions optio
   return result;
 }
 
-CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh_file, PrecomputeOptions options,
-                                                 const StreamedCompressionOptions& compression) {
+namespace {
+// What the streamed runs refuse, and their memory plan (the system, one batch, the budget's read
+// buffer; the kept blocks are not known before).
+void check_streamable(const formats::MeshFile& mesh_file, const PrecomputeOptions& options,
+                      const StreamedCompressionOptions& compression) {
   if (!mesh_file.support)
     throw Error(fmt::format("{}: the mesh has no support (run gf-subdivide with --fix)", options.name));
   if (compression.batch_columns < 1)
@@ -227,19 +232,12 @@ CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh_file, Pr
   if (options.specified.size() > 0)
     throw Error(
         fmt::format("{}: a compressed model keeps no responses to given right-hand sides (--rhs)", options.name));
-  const Support& support = *mesh_file.support;
-  const TriMesh mesh = mesh_file.mesh.finest_mesh();
+}
+
+std::int64_t plan_streamed_memory(const TriMesh& mesh, const Support& support, const GreensRequest& request,
+                                  const GreensOptions& bem, const PrecomputeOptions& options,
+                                  const StreamedCompressionOptions& compression) {
   const std::int64_t n = mesh.num_vertices();
-
-  GreensRequest request;
-  request.columns = options.columns;
-  request.body_force = options.body_force;
-  const bool estimate = error_estimate_wanted(mesh_file, options, false);
-  if (estimate) append_error_estimate_loads(request, mesh_file);
-
-  // The memory plan: the system and one batch, the batch again as the scratch file's read buffer (the
-  // budget) and the selection's per-column work (small); the kept blocks are not known before.
-  const GreensOptions bem = bem_options(options);
   const std::int64_t num_rim = static_cast<std::int64_t>(support_rim(mesh, support.fixed).size());
   const std::int64_t batch = compression.batch_columns;
   std::int64_t total =
@@ -253,13 +251,33 @@ CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh_file, Pr
       options.name, n, support.num_free(), support.num_fixed(), format_bytes(static_cast<double>(total)),
       format_bytes(static_cast<double>(DenseLU::bytes(3 * n))), batch,
       format_bytes(static_cast<double>(3 * n * 3 * batch * 8)));
+  return check_memory(total, options).total;
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
+
+CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh_file, PrecomputeOptions options,
+                                                 const StreamedCompressionOptions& compression) {
+  check_streamable(mesh_file, options, compression);
+  const Support& support = *mesh_file.support;
+  const TriMesh mesh = mesh_file.mesh.finest_mesh();
+  GreensRequest request;
+  request.columns = options.columns;
+  request.body_force = options.body_force;
+  const bool estimate = error_estimate_wanted(mesh_file, options, false);
+  if (estimate) append_error_estimate_loads(request, mesh_file);
+  const GreensOptions bem = bem_options(options);
   CompressedPrecomputeResult result;
-  result.planned_bytes = check_memory(total, options).total;
+  result.planned_bytes = plan_streamed_memory(mesh, support, request, bem, options, compression);
 
   auto solver = std::make_unique<StreamedGreensFunctions>(mesh, support.fixed, options.material, request, bem);
   StreamedSparseModel model(mesh_file.mesh, support, solver->column_nodes(), compression.model);
   const std::vector<std::int32_t> row_vertices = formats::domain_row_order(support);
   const Eigen::Index c = solver->block_columns();
+  const Eigen::Index batch = compression.batch_columns;
   std::unique_ptr<Progress> progress;
   if (options.progress) progress = std::make_unique<Progress>("GF columns", static_cast<std::size_t>(c));
   double compression_seconds = 0;
@@ -269,7 +287,7 @@ CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh_file, Pr
     const auto t0 = std::chrono::steady_clock::now();
     formats::permute_rows_to(row_vertices, columns);
     model.add(first, columns);
-    compression_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    compression_seconds += seconds_since(t0);
     if (progress) progress->update(static_cast<std::size_t>(first + k));
   }
   if (progress) progress->finish();
@@ -285,8 +303,114 @@ CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh_file, Pr
   greens.error_estimate = error_estimate;
   const auto t0 = std::chrono::steady_clock::now();
   result.sparse = model.finish(std::move(greens));
-  result.compression_seconds =
-      compression_seconds + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  result.compression_seconds = compression_seconds + seconds_since(t0);
+  return result;
+}
+
+CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh_file, PrecomputeOptions options,
+                                                          const StreamedCompressionOptions& compression) {
+  check_streamable(mesh_file, options, compression);
+  if (options.columns != GreensColumns::free_nodes)
+    throw Error(fmt::format("{}: the hierarchy is made of the free vertices' columns (--columns free)", options.name));
+  const Support& support = *mesh_file.support;
+  const TriMesh mesh = mesh_file.mesh.finest_mesh();
+  const int L = mesh_file.mesh.levels;
+  GreensRequest request;
+  request.body_force = options.body_force;
+  const bool estimate = error_estimate_wanted(mesh_file, options, false);
+  if (estimate) append_error_estimate_loads(request, mesh_file);
+  const GreensOptions bem = bem_options(options);
+  CompressedHierarchyResult result;
+  result.planned_bytes = plan_streamed_memory(mesh, support, request, bem, options, compression);
+
+  auto solver = std::make_unique<StreamedGreensFunctions>(mesh, support.fixed, options.material, request, bem);
+  const HierarchicalBasis H(mesh_file.mesh, support, options.filter);
+  const Eigen::VectorXd nodal_area = mesh_file.mesh.nodal_areas(L);
+  const std::vector<std::int32_t> row_vertices = formats::domain_row_order(support);
+  // Every level as gf-hier thresholds it (fill_levels): the same rule, no near field, no error model.
+  StreamedModelOptions level_options = compression.model;
+  level_options.sparse.near_field_rings = 0;
+  level_options.error_model = false;
+  formats::HierGreensFile& h = result.hierarchy;
+  h.scheme = compression.model.scheme;
+  h.integrals = LiftingIntegrals::refinable;
+  h.filter = options.filter;
+  h.dense = false;
+  const bool budget = compression.model.sparse.selection == Selection::budget;
+  h.selection = compression.model.sparse.selection;
+  h.epsilon = budget ? 0.0 : compression.model.sparse.epsilon;
+  h.rms_target = budget ? compression.model.sparse.rms_target : 0.0;
+  h.quantize_bits = compression.model.sparse.quantize_bits;
+  h.top_level = L;
+  h.levels.resize(static_cast<std::size_t>(L) + 1);
+  const Eigen::Index batch = compression.batch_columns;
+  double compression_seconds = 0;
+  for (int l = L; l >= 0; --l) {
+    formats::HierLevel& lev = h.levels[static_cast<std::size_t>(l)];
+    lev.level = l;
+    lev.column_vertices = H.level_vertices(l);
+    lev.phi_integral = H.integrals(l, nodal_area);
+    StreamedSparseModel model(mesh_file.mesh, support, lev.column_vertices, level_options);
+    const auto c = static_cast<Eigen::Index>(lev.column_vertices.size());
+    const Eigen::SparseMatrix<double> phi = l < L ? H.basis(l) : Eigen::SparseMatrix<double>();
+    std::unique_ptr<Progress> progress;
+    if (options.progress)
+      progress = std::make_unique<Progress>(fmt::format("level {} columns", l), static_cast<std::size_t>(c));
+    for (Eigen::Index first = 0; first < c; first += batch) {
+      const Eigen::Index k = std::min<Eigen::Index>(batch, c - first);
+      Eigen::MatrixXd columns;
+      if (l == L) {
+        columns = solver->solve(first, k);
+      } else {
+        // The batch's traction fields φ[l,q] e_b at the free vertices where they do not vanish.
+        std::vector<std::int32_t> nodes;
+        for (Eigen::Index q = first; q < first + k; ++q)
+          for (Eigen::SparseMatrix<double>::InnerIterator it(phi, q); it; ++it)
+            nodes.push_back(H.domain()[static_cast<std::size_t>(it.row())]);
+        std::sort(nodes.begin(), nodes.end());
+        nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
+        Eigen::MatrixXd fields = Eigen::MatrixXd::Zero(3 * static_cast<Eigen::Index>(nodes.size()), 3 * k);
+        for (Eigen::Index q = first; q < first + k; ++q)
+          for (Eigen::SparseMatrix<double>::InnerIterator it(phi, q); it; ++it) {
+            const std::int32_t v = H.domain()[static_cast<std::size_t>(it.row())];
+            const auto at = std::lower_bound(nodes.begin(), nodes.end(), v) - nodes.begin();
+            for (Eigen::Index b = 0; b < 3; ++b) fields(3 * at + b, 3 * (q - first) + b) = it.value();
+          }
+        columns = solver->solve_fields(nodes, fields);
+      }
+      const auto t0 = std::chrono::steady_clock::now();
+      formats::permute_rows_to(row_vertices, columns);
+      model.add(first, columns);
+      compression_seconds += seconds_since(t0);
+      if (progress) progress->update(static_cast<std::size_t>(first + k));
+    }
+    if (progress) progress->finish();
+    const auto t0 = std::chrono::steady_clock::now();
+    formats::SparseGreensFile s = model.finish(formats::GreensFile{});
+    compression_seconds += seconds_since(t0);
+    lev.sparse = std::move(s.sparse);
+    lev.quantized = std::move(s.quantized);
+    lev.counts = s.counts;
+  }
+  GreensFunctions gfs = solver->finish();
+  solver.reset();
+  std::optional<formats::GreensErrorEstimate> error_estimate;
+  if (estimate) error_estimate = take_error_estimate(gfs, 0, mesh_file, options, result.error_estimate_seconds);
+  warn_about_support(gfs, options.name);
+  result.timings = gfs.timings;
+  result.compression_seconds = compression_seconds;
+  formats::GreensFile greens = formats::make_greens_file(std::move(mesh_file), std::move(gfs), "free", false,
+                                                         to_json(BemDiscretisation{bem.assembly.quadrature}));
+  greens.error_estimate = error_estimate;
+  // The file's model as build_hierarchical_model() leaves it: B~ = W B, the top level's columns.
+  if (greens.body_force.size() > 0)
+    DomainWavelets(greens.mesh.mesh, *greens.mesh.support, h.scheme, h.integrals).forward(greens.body_force);
+  greens.responses.resize(0, 0);
+  greens.column_vertices = h.levels.back().column_vertices;
+  greens.level = L;
+  greens.columns = "free";
+  greens.filter = h.filter;
+  h.greens = std::move(greens);
   return result;
 }
 

@@ -12,6 +12,7 @@
 #include "formats/sparse_greens_file.h"
 #include "gf/core/error.h"
 #include "gf/models/compressed_models.h"
+#include "gf/models/hierarchical_model.h"
 #include "gf/precompute/precompute.h"
 #include "sphere_models.h"
 
@@ -141,4 +142,83 @@ TEST(StreamedCompression, RefusesWhatItCannotStreamNamingWhy) {
   c.model.scratch_directory = test::scratch_dir();
   c.model.sparse.rms_target = 1.5;
   EXPECT_THROW(precompute_compressed(sphere_mesh(), quiet_options(), c), UsageError);
+}
+
+namespace {
+formats::HierGreensFile hierarchy_pipeline(const HierarchicalModelOptions& options) {
+  return build_hierarchical_model(precompute(sphere_mesh(), quiet_options()).greens, "sphere", options);
+}
+formats::HierGreensFile hierarchy_streamed(const SparseModelOptions& sparse, HierarchicalFilter filter,
+                                           std::int64_t batch) {
+  StreamedCompressionOptions c;
+  c.model.sparse = sparse;
+  c.model.scratch_directory = test::scratch_dir();
+  c.batch_columns = batch;
+  PrecomputeOptions o = quiet_options();
+  o.filter = filter;
+  return precompute_compressed_hierarchy(sphere_mesh(), o, c).hierarchy;
+}
+}  // namespace
+
+// The hierarchy streamed level by level equals gf-hier's of the dense GFs: the finest level bit for
+// bit; the coarser ones (solved directly from their traction fields, not coarsened: equal to about
+// 1e-9, tests/tools/test_gf_hier.cpp) keep the same blocks under the paper's rule, with values equal
+// to float32 round-off.
+TEST(StreamedCompression, HierarchyEqualsGfHierOfTheDenseGfs) {
+  for (HierarchicalFilter filter : {HierarchicalFilter::linear, HierarchicalFilter::butterfly}) {
+    SCOPED_TRACE(to_string(filter));
+    const formats::HierGreensFile a =
+        hierarchy_pipeline({.filter = filter, .selection = Selection::paper, .epsilon = 0.05});
+    const formats::HierGreensFile b = hierarchy_streamed(
+        {.selection = Selection::paper, .epsilon = 0.05, .near_field_rings = 4}, filter, 5);  // rings: not used
+    ASSERT_EQ(a.levels.size(), b.levels.size());
+    EXPECT_EQ(a.top_level, b.top_level);
+    EXPECT_EQ(a.filter, b.filter);
+    EXPECT_EQ(a.epsilon, b.epsilon);
+    for (std::size_t l = 0; l < a.levels.size(); ++l) {
+      SCOPED_TRACE(l);
+      const formats::HierLevel &x = a.levels[l], &y = b.levels[l];
+      EXPECT_EQ(x.column_vertices, y.column_vertices);
+      EXPECT_TRUE(((x.phi_integral - y.phi_integral).array().abs() <= 1e-15).all());
+      EXPECT_EQ(x.sparse.free.col_ptr, y.sparse.free.col_ptr);
+      EXPECT_EQ(x.sparse.free.row, y.sparse.free.row);
+      EXPECT_EQ(x.sparse.fixed.row, y.sparse.fixed.row);
+      EXPECT_EQ(x.counts.free_free.kept_blocks, y.counts.free_free.kept_blocks);
+      ASSERT_EQ(x.sparse.free.blocks.size(), y.sparse.free.blocks.size());
+      float worst = 0, largest = 0;
+      for (std::size_t q = 0; q < x.sparse.free.blocks.size(); ++q) {
+        worst = std::max(worst, std::abs(x.sparse.free.blocks[q] - y.sparse.free.blocks[q]));
+        largest = std::max(largest, std::abs(x.sparse.free.blocks[q]));
+      }
+      EXPECT_LE(worst, 1e-6f * largest);
+      if (l + 1 == a.levels.size()) expect_same_blocks(x.sparse.free, y.sparse.free);  // level L: the same solves
+    }
+    EXPECT_TRUE(
+        ((a.greens.body_force - b.greens.body_force).array().abs() <= 1e-12 * a.greens.body_force.cwiseAbs().maxCoeff())
+            .all());
+    EXPECT_EQ(a.greens.column_vertices, b.greens.column_vertices);
+    EXPECT_EQ(a.greens.level, b.greens.level);
+  }
+}
+
+// Under the budget each level meets its RMS target against the dense GFs (the same check as
+// gf-hier's, eq. 70 within [0.98 R, R] up to float32 storage: 1e-5), with as many blocks as gf-hier's
+// within 2% (their cuts come from the same search on columns equal to 1e-9).
+TEST(StreamedCompression, HierarchyUnderTheBudgetMeetsEveryLevelsTarget) {
+  const double R = 0.05;
+  const formats::HierGreensFile a =
+      hierarchy_pipeline({.filter = HierarchicalFilter::linear, .selection = Selection::budget, .rms_target = R});
+  const formats::HierGreensFile b =
+      hierarchy_streamed({.selection = Selection::budget, .rms_target = R}, HierarchicalFilter::linear, 8);
+  const formats::GreensFile dense = precompute(sphere_mesh(), quiet_options()).greens;
+  const std::vector<GreensFigures> fa = hierarchy_figures(a, &dense, "dense"),
+                                   fb = hierarchy_figures(b, &dense, "dense");
+  ASSERT_EQ(fa.size(), fb.size());
+  for (std::size_t l = 0; l < fa.size(); ++l) {
+    SCOPED_TRACE(l);
+    EXPECT_LE(fb[l].free_free.rms_error, R * (1 + 1e-5));
+    EXPECT_GE(fb[l].free_free.rms_error, 0.98 * R * (1 - 1e-5));
+    EXPECT_NEAR(static_cast<double>(fb[l].free_free.kept_blocks), static_cast<double>(fa[l].free_free.kept_blocks),
+                0.02 * static_cast<double>(fa[l].free_free.kept_blocks));
+  }
 }

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "formats/greens_file.h"
+#include "formats/hier_greens_file.h"
 #include "formats/mesh_file.h"
 #include "formats/sparse_greens_file.h"
 #include "gf/bem/bem_greens_functions.h"
@@ -204,4 +205,25 @@ TEST(GfPrecompute, StreamedBadInputGetsAClearErrorAndNoOutput) {
   EXPECT_EQ(r.exit_code, 1) << r.err;
   EXPECT_NE(r.err.find(dir + "/model.sparse.h5"), std::string::npos) << r.err;
   EXPECT_EQ(run("test -z \"$(ls -A " + dir + ")\"").exit_code, 0) << run("ls -la " + dir).out;
+}
+
+// --hierarchy: the gf-hier-greens file gf-hier makes of the dense GFs, its coarser levels solved
+// directly (equal to float32 round-off: gf-diff --rtol 1e-6), and the runtime pokes it.
+TEST(GfPrecompute, WritesTheHierarchyDirectlyAsGfHierDoes) {
+  const std::string dense = scratch("hier_stream_dense.greens.h5"), piped = scratch("hier_piped.h5"),
+                    direct = scratch("hier_direct.h5");
+  ASSERT_EQ(run(pre + " " + mesh_file() + " -q -o " + dense).exit_code, 0);
+  ASSERT_EQ(run(tool("gf-hier") + " " + dense + " --epsilon 0.05 -q -o " + piped).exit_code, 0);
+  const auto r = run(pre + " " + mesh_file() + " --epsilon 0.05 --hierarchy --batch 16 -o " + direct);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("level 0:"), std::string::npos) << r.err;
+  const auto d = run(tool("gf-diff") + " --rtol 1e-6 --exclude / " + piped + " " + direct);
+  EXPECT_EQ(d.exit_code, 0) << d.out << d.err;
+  const std::int32_t v = formats::read_hier_greens_file(direct).levels.back().column_vertices.back();
+  const auto s = run("printf 'displace " + std::to_string(v) + " 0 0 -0.02\\nsolve\\n' | " + tool("gf-simulate") + " " +
+                     direct + " --stream -q");
+  EXPECT_EQ(s.exit_code, 0) << s.err;
+  EXPECT_NE(s.out.find("ok force"), std::string::npos) << s.out;
+  expect_failure(mesh_file() + " --hierarchy -o " + scratch("h.h5"), 2, "--hierarchy needs --epsilon or --rms-target",
+                 scratch("h.h5"));
 }

@@ -72,6 +72,16 @@ RbvpSystem assemble_rbvp(const TriMesh& mesh, const std::vector<std::uint8_t>& f
 Eigen::MatrixXd assemble_r_columns(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed, double poisson_ratio,
                                    const std::vector<std::int32_t>& nodes, const BemAssemblyOptions& options = {});
 
+// R S for specified fields S that vanish outside `nodes`: R(:, nodes) times `fields_at_nodes`
+// (3 |nodes| x k, the fields' values at `nodes`, node-major), row by row, so that R(:, nodes) is never
+// whole (the hierarchical traction fields of a level, a batch at a time). 3n x k, E-scaled. Equal to
+// assemble_rbvp's R * specified to round-off (the sums run over `nodes` only). Throws as
+// assemble_r_columns(), and gf::Error for a field matrix of the wrong height.
+Eigen::MatrixXd assemble_r_products(const TriMesh& mesh, const std::vector<std::uint8_t>& fixed, double poisson_ratio,
+                                    const std::vector<std::int32_t>& nodes,
+                                    const Eigen::Ref<const Eigen::MatrixXd>& fields_at_nodes,
+                                    const BemAssemblyOptions& options = {});
+
 // Bytes of the dense matrices assemble_rbvp allocates (A, r_columns, r_specified, per-thread rows).
 std::int64_t rbvp_assembly_bytes(std::int64_t num_vertices, std::int64_t num_r_column_nodes, std::int64_t num_specified,
                                  int threads);

@@ -62,6 +62,12 @@ class StreamedGreensFunctions {
   // Block columns [first, first + count) of Ξ: 3n x 3 count, vertex-ordered rows, E-scaled. Throws
   // gf::Error for a range outside [0, block_columns()).
   Eigen::MatrixXd solve(Eigen::Index first, Eigen::Index count);
+  // A^-1 R S for specified fields that vanish outside `nodes` (assemble_r_products;
+  // `fields_at_nodes` 3|nodes| x k): 3n x k, vertex-ordered rows. The responses to a batch of
+  // hierarchical traction fields (docs/algorithms.md §10), equal to compute_greens_functions()'s
+  // responses to them to round-off.
+  Eigen::MatrixXd solve_fields(const std::vector<std::int32_t>& nodes,
+                               const Eigen::Ref<const Eigen::MatrixXd>& fields_at_nodes);
   // The result without xi: B, the responses, rcond_1 and, once every block column has been solved
   // exactly once, the rim change (NaN otherwise); timings: assembly (A's and the batches' column
   // integrals), factor, solve (the batches' and the others' solves).

@@ -71,6 +71,9 @@ struct StreamedModelOptions {
   SparseModelOptions sparse;
   std::string scratch_directory = ".";  // budget only; the scratch file is unlinked as soon as it is made
   Eigen::Index read_batch = 256;        // block columns per read of the scratch file
+  // The measured thresholding error of every column (/threshold_error); off for the levels of a
+  // hierarchy, whose file holds none (gf-hier).
+  bool error_model = true;
 };
 
 class StreamedSparseModel {

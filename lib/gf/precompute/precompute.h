@@ -17,6 +17,7 @@
 #include <Eigen/Core>
 
 #include "formats/greens_file.h"
+#include "formats/hier_greens_file.h"
 #include "formats/mesh_file.h"
 #include "formats/sparse_greens_file.h"
 #include "gf/core/greens_functions.h"
@@ -104,6 +105,25 @@ struct CompressedPrecomputeResult {
 // for a scratch file its directory cannot hold or a write to it that fails.
 CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh, PrecomputeOptions options,
                                                  const StreamedCompressionOptions& compression);
+// The hierarchy of every constraint level written the same way (gf-precompute --hierarchy): the
+// gf-hier-greens content that gf-hier makes of the dense finest GFs with the same options, without
+// ever holding them. Level L's columns are solved as above; each coarser level's Ξ[l] is solved
+// directly as the responses to its hierarchical traction fields (docs/algorithms.md §10, paper
+// §7.3), a batch of fields at a time (StreamedGreensFunctions::solve_fields), instead of
+// Ξ[l+1] H_l: equal to it to round-off (the thresholds see the same columns to about 1e-9, so the
+// kept sets agree up to blocks at the cut). Every level is thresholded as gf-hier does (no near
+// field). One factorisation serves every level; the solves add about a third to level L's.
+struct CompressedHierarchyResult {
+  formats::HierGreensFile hierarchy;
+  std::int64_t planned_bytes = 0;
+  GreensTimings timings;
+  double compression_seconds = 0;
+  double error_estimate_seconds = 0;
+};
+// Throws as precompute_compressed(), and gf::Error for columns other than the free ones.
+CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh, PrecomputeOptions options,
+                                                          const StreamedCompressionOptions& compression);
+
 // The streamed run's figures as one JSON object (--timings-json): vertices, free, gf_columns,
 // assembly/factor/solve/compression seconds, predicted_bytes, kept_blocks, error_estimate_seconds.
 std::string compressed_timings_json(const CompressedPrecomputeResult& result);
