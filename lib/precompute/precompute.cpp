@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <functional>
 #include <memory>
 #include <utility>
 
@@ -257,50 +258,83 @@ std::int64_t plan_streamed_memory(const TriMesh& mesh, const Support& support, c
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
+
+// What both streamed runs hold: the request (with the error estimate's loads), the memory plan,
+// the factored system and the rows' domain order.
+struct StreamedRun {
+  GreensRequest request;
+  bool estimate = false;
+  GreensOptions bem;
+  std::int64_t planned_bytes = 0;
+  std::unique_ptr<StreamedGreensFunctions> solver;
+  std::vector<std::int32_t> row_vertices;
+};
+
+StreamedRun start_streamed(const formats::MeshFile& mesh_file, const TriMesh& mesh, const PrecomputeOptions& options,
+                           const StreamedCompressionOptions& compression, GreensColumns columns) {
+  StreamedRun run;
+  const Support& support = *mesh_file.support;
+  run.request.columns = columns;
+  run.request.body_force = options.body_force;
+  run.estimate = error_estimate_wanted(mesh_file, options, false);
+  if (run.estimate) append_error_estimate_loads(run.request, mesh_file);
+  run.bem = bem_options(options);
+  run.planned_bytes = plan_streamed_memory(mesh, support, run.request, run.bem, options, compression);
+  run.solver = std::make_unique<StreamedGreensFunctions>(mesh, support.fixed, options.material, run.request, run.bem);
+  run.row_vertices = formats::domain_row_order(support);
+  return run;
+}
+
+// The batch loop: block columns [first, first + k) from solve(first, k) (3n x 3k, vertex order) into
+// `model` in domain order; the time spent outside the solver is added to `seconds`.
+void stream_columns(StreamedSparseModel& model, const StreamedRun& run, Eigen::Index columns, Eigen::Index batch,
+                    const std::string& label, bool progress_bar, double& seconds,
+                    const std::function<Eigen::MatrixXd(Eigen::Index, Eigen::Index)>& solve) {
+  std::unique_ptr<Progress> progress;
+  if (progress_bar) progress = std::make_unique<Progress>(label, static_cast<std::size_t>(columns));
+  for (Eigen::Index first = 0; first < columns; first += batch) {
+    const Eigen::Index k = std::min<Eigen::Index>(batch, columns - first);
+    Eigen::MatrixXd x = solve(first, k);
+    const auto t0 = std::chrono::steady_clock::now();
+    formats::permute_rows_to(run.row_vertices, x);
+    model.add(first, x);
+    seconds += seconds_since(t0);
+    if (progress) progress->update(static_cast<std::size_t>(first + k));
+  }
+  if (progress) progress->finish();
+}
+
+// After the last solve: the system freed (before the error estimate's coarse solves), the estimate,
+// the support's warnings, and the model's file content without its columns.
+formats::GreensFile finish_streamed(StreamedRun& run, formats::MeshFile mesh_file, const PrecomputeOptions& options,
+                                    const std::string& columns, GreensTimings& timings, double& estimate_seconds) {
+  GreensFunctions gfs = run.solver->finish();
+  run.solver.reset();
+  std::optional<formats::GreensErrorEstimate> error_estimate;
+  if (run.estimate) error_estimate = take_error_estimate(gfs, 0, mesh_file, options, estimate_seconds);
+  warn_about_support(gfs, options.name);
+  timings = gfs.timings;
+  formats::GreensFile greens = formats::make_greens_file(std::move(mesh_file), std::move(gfs), columns, false,
+                                                         to_json(BemDiscretisation{run.bem.assembly.quadrature}));
+  greens.error_estimate = error_estimate;
+  return greens;
+}
 }  // namespace
 
 CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh_file, PrecomputeOptions options,
                                                  const StreamedCompressionOptions& compression) {
   check_streamable(mesh_file, options, compression);
-  const Support& support = *mesh_file.support;
   const TriMesh mesh = mesh_file.mesh.finest_mesh();
-  GreensRequest request;
-  request.columns = options.columns;
-  request.body_force = options.body_force;
-  const bool estimate = error_estimate_wanted(mesh_file, options, false);
-  if (estimate) append_error_estimate_loads(request, mesh_file);
-  const GreensOptions bem = bem_options(options);
+  StreamedRun run = start_streamed(mesh_file, mesh, options, compression, options.columns);
+  StreamedGreensFunctions& solver = *run.solver;
   CompressedPrecomputeResult result;
-  result.planned_bytes = plan_streamed_memory(mesh, support, request, bem, options, compression);
-
-  auto solver = std::make_unique<StreamedGreensFunctions>(mesh, support.fixed, options.material, request, bem);
-  StreamedSparseModel model(mesh_file.mesh, support, solver->column_nodes(), compression.model);
-  const std::vector<std::int32_t> row_vertices = formats::domain_row_order(support);
-  const Eigen::Index c = solver->block_columns();
-  const Eigen::Index batch = compression.batch_columns;
-  std::unique_ptr<Progress> progress;
-  if (options.progress) progress = std::make_unique<Progress>("GF columns", static_cast<std::size_t>(c));
+  result.planned_bytes = run.planned_bytes;
+  StreamedSparseModel model(mesh_file.mesh, *mesh_file.support, solver.column_nodes(), compression.model);
   double compression_seconds = 0;
-  for (Eigen::Index first = 0; first < c; first += batch) {
-    const Eigen::Index k = std::min<Eigen::Index>(batch, c - first);
-    Eigen::MatrixXd columns = solver->solve(first, k);
-    const auto t0 = std::chrono::steady_clock::now();
-    formats::permute_rows_to(row_vertices, columns);
-    model.add(first, columns);
-    compression_seconds += seconds_since(t0);
-    if (progress) progress->update(static_cast<std::size_t>(first + k));
-  }
-  if (progress) progress->finish();
-  GreensFunctions gfs = solver->finish();
-  solver.reset();  // the system's memory goes back before the error estimate's coarse solves
-  std::optional<formats::GreensErrorEstimate> error_estimate;
-  if (estimate) error_estimate = take_error_estimate(gfs, 0, mesh_file, options, result.error_estimate_seconds);
-  warn_about_support(gfs, options.name);
-  result.timings = gfs.timings;
-  formats::GreensFile greens =
-      formats::make_greens_file(std::move(mesh_file), std::move(gfs), to_string(options.columns), false,
-                                to_json(BemDiscretisation{bem.assembly.quadrature}));
-  greens.error_estimate = error_estimate;
+  stream_columns(model, run, solver.block_columns(), compression.batch_columns, "GF columns", options.progress,
+                 compression_seconds, [&](Eigen::Index first, Eigen::Index k) { return solver.solve(first, k); });
+  formats::GreensFile greens = finish_streamed(run, std::move(mesh_file), options, to_string(options.columns),
+                                               result.timings, result.error_estimate_seconds);
   const auto t0 = std::chrono::steady_clock::now();
   result.sparse = model.finish(std::move(greens));
   result.compression_seconds = compression_seconds + seconds_since(t0);
@@ -315,18 +349,12 @@ CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh
   const Support& support = *mesh_file.support;
   const TriMesh mesh = mesh_file.mesh.finest_mesh();
   const int L = mesh_file.mesh.levels;
-  GreensRequest request;
-  request.body_force = options.body_force;
-  const bool estimate = error_estimate_wanted(mesh_file, options, false);
-  if (estimate) append_error_estimate_loads(request, mesh_file);
-  const GreensOptions bem = bem_options(options);
+  StreamedRun run = start_streamed(mesh_file, mesh, options, compression, GreensColumns::free_nodes);
+  StreamedGreensFunctions& solver = *run.solver;
   CompressedHierarchyResult result;
-  result.planned_bytes = plan_streamed_memory(mesh, support, request, bem, options, compression);
-
-  auto solver = std::make_unique<StreamedGreensFunctions>(mesh, support.fixed, options.material, request, bem);
+  result.planned_bytes = run.planned_bytes;
   const HierarchicalBasis H(mesh_file.mesh, support, options.filter);
   const Eigen::VectorXd nodal_area = mesh_file.mesh.nodal_areas(L);
-  const std::vector<std::int32_t> row_vertices = formats::domain_row_order(support);
   // Every level as gf-hier thresholds it (fill_levels): the same rule, no near field, no error model.
   StreamedModelOptions level_options = compression.model;
   level_options.sparse.near_field_rings = 0;
@@ -353,38 +381,25 @@ CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh
     StreamedSparseModel model(mesh_file.mesh, support, lev.column_vertices, level_options);
     const auto c = static_cast<Eigen::Index>(lev.column_vertices.size());
     const Eigen::SparseMatrix<double> phi = l < L ? H.basis(l) : Eigen::SparseMatrix<double>();
-    std::unique_ptr<Progress> progress;
-    if (options.progress)
-      progress = std::make_unique<Progress>(fmt::format("level {} columns", l), static_cast<std::size_t>(c));
-    for (Eigen::Index first = 0; first < c; first += batch) {
-      const Eigen::Index k = std::min<Eigen::Index>(batch, c - first);
-      Eigen::MatrixXd columns;
-      if (l == L) {
-        columns = solver->solve(first, k);
-      } else {
-        // The batch's traction fields φ[l,q] e_b at the free vertices where they do not vanish.
-        std::vector<std::int32_t> nodes;
-        for (Eigen::Index q = first; q < first + k; ++q)
-          for (Eigen::SparseMatrix<double>::InnerIterator it(phi, q); it; ++it)
-            nodes.push_back(H.domain()[static_cast<std::size_t>(it.row())]);
-        std::sort(nodes.begin(), nodes.end());
-        nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
-        Eigen::MatrixXd fields = Eigen::MatrixXd::Zero(3 * static_cast<Eigen::Index>(nodes.size()), 3 * k);
-        for (Eigen::Index q = first; q < first + k; ++q)
-          for (Eigen::SparseMatrix<double>::InnerIterator it(phi, q); it; ++it) {
-            const std::int32_t v = H.domain()[static_cast<std::size_t>(it.row())];
-            const auto at = std::lower_bound(nodes.begin(), nodes.end(), v) - nodes.begin();
-            for (Eigen::Index b = 0; b < 3; ++b) fields(3 * at + b, 3 * (q - first) + b) = it.value();
-          }
-        columns = solver->solve_fields(nodes, fields);
-      }
-      const auto t0 = std::chrono::steady_clock::now();
-      formats::permute_rows_to(row_vertices, columns);
-      model.add(first, columns);
-      compression_seconds += seconds_since(t0);
-      if (progress) progress->update(static_cast<std::size_t>(first + k));
-    }
-    if (progress) progress->finish();
+    stream_columns(model, run, c, batch, fmt::format("level {} columns", l), options.progress, compression_seconds,
+                   [&](Eigen::Index first, Eigen::Index k) -> Eigen::MatrixXd {
+                     if (l == L) return solver.solve(first, k);
+                     // The batch's traction fields φ[l,q] e_b at the free vertices where they do not vanish.
+                     std::vector<std::int32_t> nodes;
+                     for (Eigen::Index q = first; q < first + k; ++q)
+                       for (Eigen::SparseMatrix<double>::InnerIterator it(phi, q); it; ++it)
+                         nodes.push_back(H.domain()[static_cast<std::size_t>(it.row())]);
+                     std::sort(nodes.begin(), nodes.end());
+                     nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
+                     Eigen::MatrixXd fields = Eigen::MatrixXd::Zero(3 * static_cast<Eigen::Index>(nodes.size()), 3 * k);
+                     for (Eigen::Index q = first; q < first + k; ++q)
+                       for (Eigen::SparseMatrix<double>::InnerIterator it(phi, q); it; ++it) {
+                         const std::int32_t v = H.domain()[static_cast<std::size_t>(it.row())];
+                         const auto at = std::lower_bound(nodes.begin(), nodes.end(), v) - nodes.begin();
+                         for (Eigen::Index b = 0; b < 3; ++b) fields(3 * at + b, 3 * (q - first) + b) = it.value();
+                       }
+                     return solver.solve_fields(nodes, fields);
+                   });
     const auto t0 = std::chrono::steady_clock::now();
     formats::SparseGreensFile s = model.finish(formats::GreensFile{});
     compression_seconds += seconds_since(t0);
@@ -392,16 +407,9 @@ CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh
     lev.quantized = std::move(s.quantized);
     lev.counts = s.counts;
   }
-  GreensFunctions gfs = solver->finish();
-  solver.reset();
-  std::optional<formats::GreensErrorEstimate> error_estimate;
-  if (estimate) error_estimate = take_error_estimate(gfs, 0, mesh_file, options, result.error_estimate_seconds);
-  warn_about_support(gfs, options.name);
-  result.timings = gfs.timings;
   result.compression_seconds = compression_seconds;
-  formats::GreensFile greens = formats::make_greens_file(std::move(mesh_file), std::move(gfs), "free", false,
-                                                         to_json(BemDiscretisation{bem.assembly.quadrature}));
-  greens.error_estimate = error_estimate;
+  formats::GreensFile greens =
+      finish_streamed(run, std::move(mesh_file), options, "free", result.timings, result.error_estimate_seconds);
   // The file's model as build_hierarchical_model() leaves it: B~ = W B, the top level's columns.
   if (greens.body_force.size() > 0)
     DomainWavelets(greens.mesh.mesh, *greens.mesh.support, h.scheme, h.integrals).forward(greens.body_force);
