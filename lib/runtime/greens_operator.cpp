@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cstring>
 #include <type_traits>
+#if defined(__AVX__)
+#include <immintrin.h>
+#endif
 
 #include <fmt/core.h>
 
@@ -324,10 +327,12 @@ DomainColumns from_sparse(const SparseBlockColumns& s) {
   d.col_ptr = s.col_ptr;
   d.row = s.row;
   const std::int64_t nnz = s.nnz();
-  d.pd.assign(static_cast<std::size_t>(12 * nnz), 0.0);
+  // The file's float32 values as they are (widened to double exactly when summed): half the bytes
+  // of float64 blocks, and the fast summation of a held patch streams them every frame.
+  d.pf.assign(static_cast<std::size_t>(12 * nnz), 0.0f);
   for (std::int64_t k = 0; k < nnz; ++k)
     for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) d.pd[12 * k + 4 * c + r] = s.blocks[9 * k + 3 * r + c];
+      for (int c = 0; c < 3; ++c) d.pf[12 * k + 4 * c + r] = s.blocks[9 * k + 3 * r + c];
   return d;
 }
 
@@ -355,6 +360,19 @@ DomainColumns from_dense(const Eigen::MatrixXd& X, std::int64_t r0, std::int64_t
 typedef double v4d __attribute__((vector_size(32)));
 typedef float v4f __attribute__((vector_size(16)));
 
+// 4 floats at b (any alignment) widened to 4 doubles. With AVX this is one vcvtps2pd from memory:
+// written generically, GCC 12's tuning for -march=native splits it into two 2-wide conversions and
+// an insert per 4 values, which made float32 blocks no faster to sum than float64 ones.
+inline v4d widen4(const float* b) {
+#if defined(__AVX__)
+  return reinterpret_cast<v4d>(_mm256_cvtps_pd(_mm_loadu_ps(b)));
+#else
+  v4f f;
+  std::memcpy(&f, b, sizeof f);
+  return __builtin_convertvector(f, v4d);
+#endif
+}
+
 // g4[4 row .. +3] += block * w over the column's kept blocks (fast summation, §8 steps 3 and 6):
 // three 4-wide multiply-adds per block (the padding row adds zero to the unused 4th slot).
 template <class T>
@@ -367,13 +385,9 @@ void axpy_blocks(const DomainColumns& d, const T* __restrict blocks, std::int64_
     const T* __restrict b = blocks + 12 * k;
     v4d c0, c1, c2;
     if constexpr (std::is_same_v<T, float>) {
-      v4f f0, f1, f2;
-      std::memcpy(&f0, b, 16);
-      std::memcpy(&f1, b + 4, 16);
-      std::memcpy(&f2, b + 8, 16);
-      c0 = __builtin_convertvector(f0, v4d);
-      c1 = __builtin_convertvector(f1, v4d);
-      c2 = __builtin_convertvector(f2, v4d);
+      c0 = widen4(b);
+      c1 = widen4(b + 4);
+      c2 = widen4(b + 8);
     } else {
       std::memcpy(&c0, b, 32);
       std::memcpy(&c1, b + 4, 32);
@@ -462,14 +476,21 @@ class WaveletAccumulator final : public GreensAccumulator {
       out.row(v) = work_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
   }
   void all(Eigen::Ref<Eigen::MatrixXd> out) override {
-    // One inverse transform per domain (§8 step 7) on a 3-per-vertex copy: g stays the coefficients.
+    // One inverse transform per domain (§8 step 7) on a copy in the same 4-per-vertex layout (g
+    // stays the coefficients), then from domain order to vertex order, a column at a time.
     const std::int64_t n = op_.num_vertices(), nf = op_.num_free_;
-    work_.resize(3 * n);
-    for (std::int64_t r = 0; r < n; ++r) work_.segment<3>(3 * r) = g4_.segment<3>(4 * r);
-    op_.free_w_->inverse(work_.data(), 1, 3 * nf);
-    op_.fixed_w_->inverse(work_.data() + 3 * nf, 1, 3 * (n - nf));
-    for (std::int64_t v = 0; v < n; ++v)
-      out.row(v) = work_.segment<3>(3 * static_cast<std::int64_t>(op_.row_of_vertex_[v])).transpose();
+    work4_ = g4_;
+    op_.free_w_->inverse_padded(work4_.data());
+    op_.fixed_w_->inverse_padded(work4_.data() + 4 * nf);
+    const std::int32_t* row_of_vertex = op_.row_of_vertex_.data();
+    const double* w = work4_.data();
+    double *x = &out(0, 0), *y = &out(0, 1), *z = &out(0, 2);
+    for (std::int64_t v = 0; v < n; ++v) {
+      const double* u = w + 4 * static_cast<std::int64_t>(row_of_vertex[v]);
+      x[v] = u[0];
+      y[v] = u[1];
+      z[v] = u[2];
+    }
   }
 
  private:
@@ -482,7 +503,8 @@ class WaveletAccumulator final : public GreensAccumulator {
   }
 
   const WaveletGreensOperator& op_;
-  Eigen::VectorXd g4_, work_;  // wavelet coefficients (4 per vertex, domain order); inverse transform scratch
+  // Wavelet coefficients (4 per vertex, domain order); inverse transform scratch (3 and 4 per vertex).
+  Eigen::VectorXd g4_, work_, work4_;
   SelectiveReconstruction rec_free_, rec_fixed_;
   bool dirty_ = true;
 };

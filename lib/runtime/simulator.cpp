@@ -112,6 +112,8 @@ Simulator::Simulator(std::shared_ptr<const GreensOperator> model, std::shared_pt
   slot_.assign(static_cast<std::size_t>(n), -1);
   field_ = Eigen::MatrixXd::Zero(n, 3);
   displacement_ = Eigen::MatrixXd::Zero(n, 3);
+  for (std::int32_t v = 0; v < n; ++v)
+    if (model_->is_fixed(v)) fixed_vertices_.push_back(v);
   if (options_.max_constraints > 0) {
     const std::size_t cap = static_cast<std::size_t>(std::min<std::int64_t>(options_.max_constraints, n));
     user_.reserve(cap);
@@ -604,13 +606,8 @@ void Simulator::evaluate_field() {
   if (field_valid_) return;
   field_sum_.sync(field_terms_, body_force_);
   field_sum_.all(field_);
-  const std::int64_t n = num_vertices();
-  for (std::int64_t v = 0; v < n; ++v) {
-    if (model_->is_fixed(static_cast<std::int32_t>(v)))
-      displacement_.row(v).setZero();
-    else
-      displacement_.row(v) = field_.row(v);
-  }
+  displacement_ = field_;  // one contiguous copy; then the fixed rows, which hold tractions, are cleared
+  for (std::int32_t v : fixed_vertices_) displacement_.row(v).setZero();
   // Fully constrained vertices take their prescribed displacement exactly (the CMA reproduces it
   // to round-off; the exactness tests compare the field itself).
   std::size_t o = 0;

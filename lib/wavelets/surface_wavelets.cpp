@@ -1,5 +1,7 @@
 #include "gf/wavelets/surface_wavelets.h"
 
+#include <cstring>
+
 #include <fmt/core.h>
 
 #include "gf/core/error.h"
@@ -139,6 +141,35 @@ SurfaceWaveletTransform::SurfaceWaveletTransform(const MultiresMesh& mesh, std::
     }
     upd_ptr_.push_back(static_cast<std::int64_t>(upd_idx_.size()));
   }
+  // The same updates by parent, level by level (inverse_padded's gather form): parents in the
+  // order of their first child, each with its children in ascending order, the order in which the
+  // per-child loop applies them.
+  gather_level_ptr_.assign(1, 0);
+  gather_ptr_.assign(1, 0);
+  std::vector<std::int64_t> slot(static_cast<std::size_t>(nd), -1);
+  for (int l = 0; l < L; ++l) {
+    const std::int64_t first = static_cast<std::int64_t>(gather_parent_.size());
+    std::vector<std::vector<std::pair<std::int32_t, double>>> children;
+    for (std::int64_t j = count_[l]; j < count_[l + 1]; ++j)
+      for (std::int64_t k = upd_ptr_[j - n0]; k < upd_ptr_[j - n0 + 1]; ++k) {
+        const std::int32_t a = upd_idx_[static_cast<std::size_t>(k)];
+        if (slot[static_cast<std::size_t>(a)] < first) {
+          slot[static_cast<std::size_t>(a)] = static_cast<std::int64_t>(gather_parent_.size());
+          gather_parent_.push_back(a);
+          children.emplace_back();
+        }
+        children[static_cast<std::size_t>(slot[static_cast<std::size_t>(a)] - first)].emplace_back(
+            static_cast<std::int32_t>(j), upd_w_[static_cast<std::size_t>(k)]);
+      }
+    for (const auto& c : children) {
+      for (const auto& [m, w] : c) {
+        gather_child_.push_back(m);
+        gather_w_.push_back(w);
+      }
+      gather_ptr_.push_back(static_cast<std::int64_t>(gather_child_.size()));
+    }
+    gather_level_ptr_.push_back(static_cast<std::int64_t>(gather_parent_.size()));
+  }
   // d = x - Σ w x_p: one multiply-add per source; x_a += σ d: one per parent.
   flops_ = 2.0 * static_cast<double>(pred_idx_.size() + upd_idx_.size());
 }
@@ -252,6 +283,37 @@ void SurfaceWaveletTransform::inverse_one(double* x, int max_level) const {
       xj[0] += p.s0;
       xj[1] += p.s1;
       xj[2] += p.s2;
+    }
+  }
+}
+
+void SurfaceWaveletTransform::inverse_padded(double* x4) const {
+  typedef double v4d __attribute__((vector_size(32)));
+  auto load = [x4](std::int64_t j) {
+    v4d v;
+    std::memcpy(&v, x4 + 4 * j, sizeof v);
+    return v;
+  };
+  auto store = [x4](std::int64_t j, const v4d& v) { std::memcpy(x4 + 4 * j, &v, sizeof v); };
+  const std::int64_t n0 = count_[0];
+  const bool lifted = is_lifted(scheme_);
+  for (int l = 0; l < levels_; ++l) {
+    const std::int64_t b = count_[l], e = count_[l + 1];
+    // The update by parent: one load and one store per parent, where by child every update was a
+    // read-modify-write of a parent that the previous child had just written.
+    if (lifted)
+      for (std::int64_t p = gather_level_ptr_[l]; p < gather_level_ptr_[l + 1]; ++p) {
+        const std::int64_t a = gather_parent_[static_cast<std::size_t>(p)];
+        v4d xa = load(a);
+        for (std::int64_t k = gather_ptr_[p]; k < gather_ptr_[p + 1]; ++k)
+          xa -= gather_w_[static_cast<std::size_t>(k)] * load(gather_child_[static_cast<std::size_t>(k)]);
+        store(a, xa);
+      }
+    for (std::int64_t j = b; j < e; ++j) {
+      v4d p = {0, 0, 0, 0};
+      for (std::int64_t k = pred_ptr_[j - n0]; k < pred_ptr_[j - n0 + 1]; ++k)
+        p += pred_w_[static_cast<std::size_t>(k)] * load(pred_idx_[static_cast<std::size_t>(k)]);
+      store(j, load(j) + p);
     }
   }
 }

@@ -193,6 +193,30 @@ TEST(Wavelets, MatrixVectorAndRawFormsAgree) {
   }
 }
 
+// The runtime's layout, 4 doubles per vertex: the same field as inverse() gives, to round-off
+// (the lifting update is applied by parent there, with FMA contraction left to the compiler),
+// and the 4th slot never leaks into the other three.
+TEST(Wavelets, PaddedInverseEqualsTheInverseToRoundOff) {
+  for (const NamedMesh& m : meshes())
+    for (const Domain& d : domains(m.mm))
+      for (WaveletScheme s : all_schemes) {
+        const SurfaceWaveletTransform W(m.mm, d.v, s);
+        const Eigen::MatrixXd X = random_matrix(W.rows(), 1, 17);
+        Eigen::VectorXd y = X.col(0);
+        W.inverse(y);
+        for (double fourth : {0.0, 1e300}) {
+          std::vector<double> x4(static_cast<std::size_t>(4 * W.size()), fourth);
+          for (Eigen::Index j = 0; j < W.size(); ++j)
+            for (int c = 0; c < 3; ++c) x4[static_cast<std::size_t>(4 * j + c)] = X(3 * j + c, 0);
+          W.inverse_padded(x4.data());
+          Eigen::VectorXd z(W.rows());
+          for (Eigen::Index j = 0; j < W.size(); ++j)
+            for (int c = 0; c < 3; ++c) z[3 * j + c] = x4[static_cast<std::size_t>(4 * j + c)];
+          EXPECT_LT(rel(z, y), 1e-14) << m.name << ", " << d.name << ", " << to_string(s) << ", 4th slot " << fourth;
+        }
+      }
+}
+
 // Σ_{i in D} a_i ψ(i), a_i the finest nodal areas: the integral of the finest-level hat-function
 // interpolant of ψ (which vanishes off D's vertices), relative to Σ a_i |ψ(i)|.
 double relative_moment(const SurfaceWaveletTransform& W, const Eigen::VectorXd& a, std::int64_t j) {

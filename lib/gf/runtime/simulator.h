@@ -262,10 +262,11 @@ class Simulator {
   Eigen::MatrixXd traction_field_;
   std::vector<Eigen::Vector3d> constraint_traction_;  // solve_current_set's scratch, by constraint
   std::vector<std::int64_t> prescribed_offset_;
-  std::vector<char> mark_;          // scratch, all 0 between calls
-  std::vector<std::int32_t> slot_;  // scratch, all -1 between calls
-  Eigen::MatrixXd field_;           // n x 3: u at free vertices, p / E at fixed ones
-  Eigen::MatrixXd displacement_;    // n x 3 physical
+  std::vector<char> mark_;                    // scratch, all 0 between calls
+  std::vector<std::int32_t> slot_;            // scratch, all -1 between calls
+  Eigen::MatrixXd field_;                     // n x 3: u at free vertices, p / E at fixed ones
+  Eigen::MatrixXd displacement_;              // n x 3 physical
+  std::vector<std::int32_t> fixed_vertices_;  // the support's vertices, ascending
   bool field_valid_ = false;
   std::optional<BoundarySolution> reference_solution_;
   SolveReport last_;

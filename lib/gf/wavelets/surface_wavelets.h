@@ -104,6 +104,13 @@ class SurfaceWaveletTransform {
   // level-`level` domain vertices (locals [0, level_counts()[level])) hold that level's scaling
   // coefficients and the finer slots are untouched details.
   void inverse_to_level(double* x, int level) const;
+  // The whole inverse on one block vector stored 4 doubles per domain vertex (x4[4 j + c], c < 3;
+  // the 4th slot of every vertex is carried through the same arithmetic and means nothing), the
+  // layout the runtime keeps its coefficients in. Each stencil term is one 4-wide multiply-add
+  // instead of three scalar ones, and the lifting update is applied parent by parent (each parent's
+  // children in the order inverse() applies them), so the result equals inverse()'s up to the
+  // compiler's choice of fused multiply-adds: round-off, not bits.
+  void inverse_padded(double* x4) const;
 
  private:
   void forward_one(double* x) const;
@@ -120,6 +127,12 @@ class SurfaceWaveletTransform {
   std::vector<std::int64_t> pred_ptr_, upd_ptr_;
   std::vector<std::int32_t> pred_idx_, upd_idx_;
   std::vector<double> pred_w_, upd_w_;
+  // The update stencils by parent (inverse_padded): level l's parents are entries
+  // [gather_level_ptr_[l], gather_level_ptr_[l + 1]) of gather_parent_, parent entry p's children
+  // and weights [gather_ptr_[p], gather_ptr_[p + 1]) of gather_child_ and gather_w_.
+  std::vector<std::int64_t> gather_level_ptr_, gather_ptr_;
+  std::vector<std::int32_t> gather_parent_, gather_child_;
+  std::vector<double> gather_w_;
   std::vector<std::uint8_t> butterfly_;
   std::int64_t butterfly_count_ = 0;
   std::int64_t integral_fallbacks_ = 0;
