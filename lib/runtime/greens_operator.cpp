@@ -363,13 +363,14 @@ typedef float v4f __attribute__((vector_size(16)));
 // 4 floats at b (any alignment) widened to 4 doubles. With AVX this is one vcvtps2pd from memory:
 // written generically, GCC 12's tuning for -march=native splits it into two 2-wide conversions and
 // an insert per 4 values, which made float32 blocks no faster to sum than float64 ones.
-inline v4d widen4(const float* b) {
+// (Through a reference: a vector returned by value changes the ABI when AVX is off.)
+inline void widen4(const float* b, v4d& out) {
 #if defined(__AVX__)
-  return reinterpret_cast<v4d>(_mm256_cvtps_pd(_mm_loadu_ps(b)));
+  out = reinterpret_cast<v4d>(_mm256_cvtps_pd(_mm_loadu_ps(b)));
 #else
   v4f f;
   std::memcpy(&f, b, sizeof f);
-  return __builtin_convertvector(f, v4d);
+  out = __builtin_convertvector(f, v4d);
 #endif
 }
 
@@ -385,9 +386,9 @@ void axpy_blocks(const DomainColumns& d, const T* __restrict blocks, std::int64_
     const T* __restrict b = blocks + 12 * k;
     v4d c0, c1, c2;
     if constexpr (std::is_same_v<T, float>) {
-      c0 = widen4(b);
-      c1 = widen4(b + 4);
-      c2 = widen4(b + 8);
+      widen4(b, c0);
+      widen4(b + 4, c1);
+      widen4(b + 8, c2);
     } else {
       std::memcpy(&c0, b, 32);
       std::memcpy(&c1, b + 4, 32);

@@ -287,14 +287,15 @@ void SurfaceWaveletTransform::inverse_one(double* x, int max_level) const {
   }
 }
 
+namespace {
+// 4 doubles of the padded layout, through references only: a vector type passed or returned by
+// value changes the ABI when AVX is off (the sanitizer trees build without -march=native).
+typedef double v4d __attribute__((vector_size(32)));
+inline void load4(const double* p, v4d& v) { std::memcpy(&v, p, sizeof v); }
+inline void store4(double* p, const v4d& v) { std::memcpy(p, &v, sizeof v); }
+}  // namespace
+
 void SurfaceWaveletTransform::inverse_padded(double* x4) const {
-  typedef double v4d __attribute__((vector_size(32)));
-  auto load = [x4](std::int64_t j) {
-    v4d v;
-    std::memcpy(&v, x4 + 4 * j, sizeof v);
-    return v;
-  };
-  auto store = [x4](std::int64_t j, const v4d& v) { std::memcpy(x4 + 4 * j, &v, sizeof v); };
   const std::int64_t n0 = count_[0];
   const bool lifted = is_lifted(scheme_);
   for (int l = 0; l < levels_; ++l) {
@@ -303,17 +304,23 @@ void SurfaceWaveletTransform::inverse_padded(double* x4) const {
     // read-modify-write of a parent that the previous child had just written.
     if (lifted)
       for (std::int64_t p = gather_level_ptr_[l]; p < gather_level_ptr_[l + 1]; ++p) {
-        const std::int64_t a = gather_parent_[static_cast<std::size_t>(p)];
-        v4d xa = load(a);
-        for (std::int64_t k = gather_ptr_[p]; k < gather_ptr_[p + 1]; ++k)
-          xa -= gather_w_[static_cast<std::size_t>(k)] * load(gather_child_[static_cast<std::size_t>(k)]);
-        store(a, xa);
+        double* xa = x4 + 4 * static_cast<std::int64_t>(gather_parent_[static_cast<std::size_t>(p)]);
+        v4d a, m;
+        load4(xa, a);
+        for (std::int64_t k = gather_ptr_[p]; k < gather_ptr_[p + 1]; ++k) {
+          load4(x4 + 4 * static_cast<std::int64_t>(gather_child_[static_cast<std::size_t>(k)]), m);
+          a -= gather_w_[static_cast<std::size_t>(k)] * m;
+        }
+        store4(xa, a);
       }
     for (std::int64_t j = b; j < e; ++j) {
-      v4d p = {0, 0, 0, 0};
-      for (std::int64_t k = pred_ptr_[j - n0]; k < pred_ptr_[j - n0 + 1]; ++k)
-        p += pred_w_[static_cast<std::size_t>(k)] * load(pred_idx_[static_cast<std::size_t>(k)]);
-      store(j, load(j) + p);
+      v4d acc = {0, 0, 0, 0}, s;
+      for (std::int64_t k = pred_ptr_[j - n0]; k < pred_ptr_[j - n0 + 1]; ++k) {
+        load4(x4 + 4 * static_cast<std::int64_t>(pred_idx_[static_cast<std::size_t>(k)]), s);
+        acc += pred_w_[static_cast<std::size_t>(k)] * s;
+      }
+      load4(x4 + 4 * j, s);
+      store4(x4 + 4 * j, s + acc);
     }
   }
 }
