@@ -293,19 +293,22 @@ std::int64_t DenseGreensOperator::storage_bytes() const {
 // ---------------------------------------------------------------------------------------------
 // Wavelet
 
-// Per domain: CSC of 3x3 blocks with local rows. Blocks are stored column-major and padded to
-// 3 x 4 (12 values, the 4th row zero), float32 or float64, so that the fast-summation kernel
-// does each block as three 4-wide multiply-adds into an aligned 4-double accumulator slot.
+// Per domain: CSC of 3x3 blocks with local rows, column-major within a block, so that the
+// fast-summation kernel does each block as three 4-wide multiply-adds (one per block column)
+// into a 4-double accumulator slot. float64 blocks (unthresholded models) are padded to 3 x 4
+// (12 values, the 4th row zero); float32 blocks (thresholded models, streamed every frame) are
+// not: 9 values, each block column read 4 wide with its neighbour's first value in the 4th lane,
+// which the kernel multiplies by zero. pf has 3 zeros after the last block for that read.
 struct DomainColumns {
   std::int64_t block_rows = 0;
   std::vector<std::int64_t> col_ptr{0};
   std::vector<std::int32_t> row;
-  std::vector<float> pf;   // 12 per block, or empty
+  std::vector<float> pf;   // 9 per block and 3 zeros, or empty
   std::vector<double> pd;  // 12 per block, or empty
   bool is_double() const { return !pd.empty(); }
   std::int64_t nnz() const { return col_ptr.back(); }
   double at(std::int64_t k, int r, int c) const {
-    return is_double() ? pd[12 * k + 4 * c + r] : static_cast<double>(pf[12 * k + 4 * c + r]);
+    return is_double() ? pd[12 * k + 4 * c + r] : static_cast<double>(pf[9 * k + 3 * c + r]);
   }
 };
 
@@ -329,10 +332,10 @@ DomainColumns from_sparse(const SparseBlockColumns& s) {
   const std::int64_t nnz = s.nnz();
   // The file's float32 values as they are (widened to double exactly when summed): half the bytes
   // of float64 blocks, and the fast summation of a held patch streams them every frame.
-  d.pf.assign(static_cast<std::size_t>(12 * nnz), 0.0f);
+  d.pf.assign(static_cast<std::size_t>(9 * nnz + 3), 0.0f);
   for (std::int64_t k = 0; k < nnz; ++k)
     for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) d.pf[12 * k + 4 * c + r] = s.blocks[9 * k + 3 * r + c];
+      for (int c = 0; c < 3; ++c) d.pf[9 * k + 3 * c + r] = s.blocks[9 * k + 3 * r + c];
   return d;
 }
 
@@ -375,21 +378,24 @@ inline void widen4(const float* b, v4d& out) {
 }
 
 // g4[4 row .. +3] += block * w over the column's kept blocks (fast summation, §8 steps 3 and 6):
-// three 4-wide multiply-adds per block (the padding row adds zero to the unused 4th slot).
+// three 4-wide multiply-adds per block. The weights' 4th lane is zero, so the 4th slot of g4 stays
+// zero whatever the 4th lane of a block column holds (padding, or the next value of a float32
+// block: finite, the readers check).
 template <class T>
 void axpy_blocks(const DomainColumns& d, const T* __restrict blocks, std::int64_t j, const Eigen::Vector3d& w,
                  double* __restrict g4) {
-  const v4d w0 = {w[0], w[0], w[0], w[0]}, w1 = {w[1], w[1], w[1], w[1]}, w2 = {w[2], w[2], w[2], w[2]};
+  const v4d w0 = {w[0], w[0], w[0], 0}, w1 = {w[1], w[1], w[1], 0}, w2 = {w[2], w[2], w[2], 0};
   const std::int32_t* __restrict row = d.row.data();
   const std::int64_t end = d.col_ptr[j + 1];
   for (std::int64_t k = d.col_ptr[j]; k < end; ++k) {
-    const T* __restrict b = blocks + 12 * k;
     v4d c0, c1, c2;
     if constexpr (std::is_same_v<T, float>) {
+      const float* __restrict b = blocks + 9 * k;
       widen4(b, c0);
-      widen4(b + 4, c1);
-      widen4(b + 8, c2);
+      widen4(b + 3, c1);
+      widen4(b + 6, c2);
     } else {
+      const double* __restrict b = blocks + 12 * k;
       std::memcpy(&c0, b, 32);
       std::memcpy(&c1, b + 4, 32);
       std::memcpy(&c2, b + 8, 32);
