@@ -110,10 +110,14 @@ Simulator::Simulator(std::shared_ptr<const GreensOperator> model, std::shared_pt
   pbar_ = Eigen::MatrixXd::Zero(n, 3);
   mark_.assign(static_cast<std::size_t>(n), 0);
   slot_.assign(static_cast<std::size_t>(n), -1);
-  field_ = Eigen::MatrixXd::Zero(n, 3);
   displacement_ = Eigen::MatrixXd::Zero(n, 3);
+  support_index_.assign(static_cast<std::size_t>(n), -1);
   for (std::int32_t v = 0; v < n; ++v)
-    if (model_->is_fixed(v)) fixed_vertices_.push_back(v);
+    if (model_->is_fixed(v)) {
+      support_index_[static_cast<std::size_t>(v)] = static_cast<std::int32_t>(fixed_vertices_.size());
+      fixed_vertices_.push_back(v);
+    }
+  support_field_ = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(fixed_vertices_.size()), 3);
   if (options_.max_constraints > 0) {
     const std::size_t cap = static_cast<std::size_t>(std::min<std::int64_t>(options_.max_constraints, n));
     user_.reserve(cap);
@@ -605,9 +609,14 @@ void Simulator::solve_reference() {
 void Simulator::evaluate_field() {
   if (field_valid_) return;
   field_sum_.sync(field_terms_, body_force_);
-  field_sum_.all(field_);
-  displacement_ = field_;  // one contiguous copy; then the fixed rows, which hold tractions, are cleared
-  for (std::int32_t v : fixed_vertices_) displacement_.row(v).setZero();
+  // The whole field straight into the displacements; the support rows (tractions / E there) are
+  // moved aside and cleared.
+  field_sum_.all(displacement_);
+  for (std::size_t i = 0; i < fixed_vertices_.size(); ++i) {
+    const std::int32_t v = fixed_vertices_[i];
+    support_field_.row(static_cast<Eigen::Index>(i)) = displacement_.row(v);
+    displacement_.row(v).setZero();
+  }
   // Fully constrained vertices take their prescribed displacement exactly (the CMA reproduces it
   // to round-off; the exactness tests compare the field itself).
   std::size_t o = 0;
@@ -762,7 +771,8 @@ Eigen::Vector3d Simulator::traction(std::int32_t vertex) {
   if (!model_->is_fixed(vertex)) return traction_field_.row(vertex).transpose();
   if (reference_solution_ && reference_) return reference_solution_->traction.row(vertex).transpose();
   // Support traction: the fixed row of the field, E-scaled.
-  if (field_valid_) return model_->youngs_modulus() * field_.row(vertex).transpose();
+  if (field_valid_)
+    return model_->youngs_modulus() * support_field_.row(support_index_[static_cast<std::size_t>(vertex)]).transpose();
   field_sum_.sync(field_terms_, body_force_);
   return model_->youngs_modulus() * field_sum_.row(vertex);
 }
@@ -772,7 +782,8 @@ Eigen::MatrixXd Simulator::tractions() {
   evaluate_field();
   Eigen::MatrixXd out = traction_field_;
   for (std::int64_t v = 0; v < num_vertices(); ++v)
-    if (model_->is_fixed(static_cast<std::int32_t>(v))) out.row(v) = model_->youngs_modulus() * field_.row(v);
+    if (model_->is_fixed(static_cast<std::int32_t>(v)))
+      out.row(v) = model_->youngs_modulus() * support_field_.row(support_index_[static_cast<std::size_t>(v)]);
   return out;
 }
 

@@ -262,11 +262,13 @@ class Simulator {
   Eigen::MatrixXd traction_field_;
   std::vector<Eigen::Vector3d> constraint_traction_;  // solve_current_set's scratch, by constraint
   std::vector<std::int64_t> prescribed_offset_;
-  std::vector<char> mark_;                    // scratch, all 0 between calls
-  std::vector<std::int32_t> slot_;            // scratch, all -1 between calls
-  Eigen::MatrixXd field_;                     // n x 3: u at free vertices, p / E at fixed ones
-  Eigen::MatrixXd displacement_;              // n x 3 physical
-  std::vector<std::int32_t> fixed_vertices_;  // the support's vertices, ascending
+  std::vector<char> mark_;          // scratch, all 0 between calls
+  std::vector<std::int32_t> slot_;  // scratch, all -1 between calls
+  Eigen::MatrixXd displacement_;    // n x 3 physical
+  // The support: its vertices (ascending), each vertex's index among them (-1: free), and the
+  // field's rows there (|support| x 3, tractions / E), kept by evaluate_field.
+  std::vector<std::int32_t> fixed_vertices_, support_index_;
+  Eigen::MatrixXd support_field_;
   bool field_valid_ = false;
   std::optional<BoundarySolution> reference_solution_;
   SolveReport last_;
