@@ -22,9 +22,11 @@
 // GF_BENCH_REFERENCE=1, or the model has at most 1000 vertices), and the capacitance figures
 // beside the bounds measured in the same run (bench/hardware_bounds.h): one change (a join or a
 // leave) by its streaming of C^-1 or its flops at the matrix product's rate, whichever is larger;
-// a factorisation by dgetrf's rate.
+// a factorisation by dgetrf's rate; and the held patch beside the time to read its 100 columns
+// once at the read bandwidth measured then for a working set of their size.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -270,6 +272,23 @@ int main(int argc, char** argv) {
         models()[i].name.c_str(), f.capacitance_update_us, change300, 100 * change300 / f.capacitance_update_us,
         f.capacitance_update_normal_us, change100, 100 * change100 / f.capacitance_update_normal_us,
         f.capacitance_factor_us, factor300, 100 * factor300 / f.capacitance_factor_us);
+  }
+  // The held patch beside the time to read its columns once at the read bandwidth measured now
+  // for a working set of their size (they stay in the cache that holds them from frame to frame):
+  // the summation's bound (docs/algorithms.md §8), with the model's mean bytes per column (storage
+  // over columns) standing for the patch's; the inverse transform and the solve come on top.
+  for (std::size_t i = 0; i < figs.size(); ++i) {
+    const gf::GreensOperator& op = *models()[i].op;
+    std::int64_t columns = 0;
+    for (std::int32_t v = 0; v < op.num_vertices(); ++v) columns += op.has_column(v) ? 1 : 0;
+    const double column_bytes =
+        static_cast<double>(op.storage_bytes()) / static_cast<double>(std::max<std::int64_t>(columns, 1));
+    const double gbs = gf::bench::read_gbs(100 * column_bytes), read_us = 100 * column_bytes / (gbs * 1e3);
+    std::printf(
+        "%-28s patch of 100: %.3g us; reading its columns once (%.3g kB each, mean; %.3g MB in all) at the %.3g GB/s "
+        "measured for that working set: %.3g us (%.0f%% of the frame)\n",
+        models()[i].name.c_str(), figs[i].patch_full_us, column_bytes / 1e3, 100 * column_bytes / 1e6, gbs, read_us,
+        100 * read_us / figs[i].patch_full_us);
   }
   if (dense)
     for (const auto& f : figs)

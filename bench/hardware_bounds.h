@@ -6,6 +6,8 @@
 //                      a matrix-vector product or the two products of a bordering must stream
 //   pass_update_us(m)  one read-modify-write of it (a scaling): what a rank-k update must stream
 //   dram_gbs           memory bandwidth, a STREAM-like triad over 3 x 64 MB
+//   read_gbs(bytes)    read bandwidth for a working set of that size read again and again (a
+//                      vectorised sum): the cache level it fits in, or memory
 //   getrf_gflops(m)    LAPACK dgetrf (this build's, OpenBLAS) on an m x m matrix, one thread
 //   gemm_gflops(m)     Eigen's m x m x m matrix product, one thread: the arithmetic peak in reach
 // Each is the median of repeated runs after a warm-up.
@@ -62,6 +64,15 @@ inline double dram_gbs() {
   volatile double sink = a(n / 2);
   (void)sink;
   return 3.0 * static_cast<double>(n) * 8.0 / us * 1e-3;
+}
+
+inline double read_gbs(double bytes) {
+  const Eigen::Index n = std::max<Eigen::Index>(1024, static_cast<Eigen::Index>(bytes / 8));
+  const Eigen::VectorXd a = Eigen::VectorXd::Random(n);
+  volatile double sink = 0;
+  const int inner = static_cast<int>(std::clamp<Eigen::Index>((64 << 20) / (8 * n), 1, 1000));
+  const double us = median_us([&] { sink = sink + a.sum(); }, 11, inner);
+  return static_cast<double>(n) * 8.0 / us * 1e-3;
 }
 
 inline double getrf_gflops(Eigen::Index m) {
