@@ -330,8 +330,9 @@ DomainColumns from_sparse(const SparseBlockColumns& s) {
   d.col_ptr = s.col_ptr;
   d.row = s.row;
   const std::int64_t nnz = s.nnz();
-  // The file's float32 values as they are (widened to double exactly when summed): half the bytes
-  // of float64 blocks, and the fast summation of a held patch streams them every frame.
+  // The file's float32 values as they are (widened to double exactly when summed): 36 bytes a
+  // block against 96 for padded float64, and the fast summation of a held patch reads them every
+  // frame.
   d.pf.assign(static_cast<std::size_t>(9 * nnz + 3), 0.0f);
   for (std::int64_t k = 0; k < nnz; ++k)
     for (int r = 0; r < 3; ++r)

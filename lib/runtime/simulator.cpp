@@ -781,9 +781,8 @@ Eigen::MatrixXd Simulator::tractions() {
   if (reference_ && reference_solution_) return reference_solution_->traction;
   evaluate_field();
   Eigen::MatrixXd out = traction_field_;
-  for (std::int64_t v = 0; v < num_vertices(); ++v)
-    if (model_->is_fixed(static_cast<std::int32_t>(v)))
-      out.row(v) = model_->youngs_modulus() * support_field_.row(support_index_[static_cast<std::size_t>(v)]);
+  for (std::size_t i = 0; i < fixed_vertices_.size(); ++i)
+    out.row(fixed_vertices_[i]) = model_->youngs_modulus() * support_field_.row(static_cast<Eigen::Index>(i));
   return out;
 }
 
