@@ -38,7 +38,11 @@ struct Flags {
   double epsilon = 0, rms_target = 0;
   int quantize = 0, near_field = gf::SparseModelOptions{}.near_field_rings;
   std::int64_t batch = 256;
-  bool hierarchy = false;  // --hierarchy: every constraint level (gf-hier-greens)
+  bool hierarchy = false;          // --hierarchy: every constraint level (gf-hier-greens)
+  std::string finest_output;       // --finest-output: with --hierarchy, the finest model too
+  std::int64_t sample_errors = 0;  // --sample-errors K
+  std::uint64_t sample_seed = 1;   // --sample-seed
+  CLI::Option* sample_seed_opt = nullptr;
   CLI::Option *epsilon_opt = nullptr, *rms_target_opt = nullptr;
   std::vector<const CLI::Option*> compression_only;  // the flags that need --epsilon or --rms-target
   bool compressed() const { return epsilon_opt->count() > 0 || rms_target_opt->count() > 0; }
@@ -127,6 +131,17 @@ void add_flags(CLI::App& app, Flags& f) {
       app.add_flag("--hierarchy", f.hierarchy,
                    "With --epsilon/--rms-target: the hierarchy of every constraint level (gf-hier-greens, as gf-hier "
                    "makes of the dense GFs), each level's columns solved directly from its traction fields"),
+      app.add_option("--finest-output", f.finest_output,
+                     "With --hierarchy: also write the finest level's compressed model (gf-sparse-greens, as "
+                     "without --hierarchy: near field and error model) to this file, from the same solves"),
+      app.add_option("--sample-errors", f.sample_errors,
+                     "With --epsilon/--rms-target: measure the compressed model's errors (eq. 70-71) exactly on K "
+                     "of its free block columns drawn at random, as gf-stats --sample measures them against the "
+                     "dense GFs (the same draw: the same figures), for models whose dense GFs are never written "
+                     "(memory: 72 n bytes each); on stderr and in --timings-json")
+          ->check(CLI::PositiveNumber),
+      f.sample_seed_opt = app.add_option("--sample-seed", f.sample_seed,
+                                         "With --sample-errors: the seed of the draw (default 1, as gf-stats)"),
       app.add_option("--batch", f.batch,
                      "With --epsilon/--rms-target: GF block columns solved and compressed at a time (default 256; "
                      "memory: 72 n bytes each)"),
@@ -176,8 +191,17 @@ gf::PrecomputeOptions options_from_flags(const CLI::App& app, Flags& f) {
     if (f.float32)
       throw gf::UsageError("--float32 is for dense GF files; the compressed model stores its blocks in float32 anyway");
     if (!f.rhs_file.empty()) throw gf::UsageError("--rhs responses are not kept in a compressed model");
-    if (f.hierarchy && !f.timings_json.empty())
-      throw gf::UsageError("--timings-json is for one level's run; --hierarchy prints its times");
+    if (!f.finest_output.empty() && !f.hierarchy)
+      throw gf::UsageError("--finest-output needs --hierarchy (without it -o is the finest model)");
+    if (f.hierarchy && f.finest_output.empty() && !f.timings_json.empty())
+      throw gf::UsageError(
+          "--timings-json with --hierarchy needs --finest-output: the JSON gives the finest model's figures");
+    if (f.hierarchy && f.finest_output.empty() && f.sample_errors > 0)
+      throw gf::UsageError("--sample-errors with --hierarchy needs --finest-output: the sample measures that model");
+    if (!f.finest_output.empty() && f.finest_output == f.output)
+      throw gf::UsageError(fmt::format("--finest-output and -o are the same file ({})", f.output));
+    if (f.sample_seed_opt->count() > 0 && f.sample_errors == 0)
+      throw gf::UsageError("--sample-seed needs --sample-errors");
   }
   o.progress = isatty(STDERR_FILENO) && gf::verbosity() >= gf::Verbosity::normal;
   o.name = f.input;
@@ -234,6 +258,9 @@ gf::StreamedCompressionOptions compression_from_flags(const Flags& f) {
   c.model.sparse.rms_target = f.rms_target;
   c.model.sparse.quantize_bits = f.quantize;
   c.model.sparse.near_field_rings = f.near_field;
+  c.sample_columns = f.sample_errors;
+  c.sample_seed = f.sample_seed;
+  c.finest_model = !f.finest_output.empty();
   if (!f.scratch.empty()) {
     c.model.scratch_directory = f.scratch;
   } else {
@@ -243,21 +270,26 @@ gf::StreamedCompressionOptions compression_from_flags(const Flags& f) {
   return c;
 }
 
-void report_compressed(const gf::CompressedPrecomputeResult& r, const Flags& f) {
+void report_compressed(const gf::CompressedPrecomputeResult& r, const Flags& f, const std::string& output) {
   const gf::formats::SparseGreensFile& s = r.sparse;
   const gf::BlockFigures& ff = s.counts.free_free;
   gf::notice("{}: {} GF columns in batches of {}; assembly {:.2f} s, LU {:.2f} s, solve {:.2f} s, compression {:.2f} s",
-             f.output, s.greens.column_vertices.size() * 3, f.batch, r.timings.assembly_seconds,
-             r.timings.factor_seconds, r.timings.solve_seconds, r.compression_seconds);
+             output, s.greens.column_vertices.size() * 3, f.batch, r.timings.assembly_seconds, r.timings.factor_seconds,
+             r.timings.solve_seconds, r.compression_seconds);
   const std::string rule = s.sparse.selection == gf::Selection::paper
                                ? fmt::format("eps {}", f.epsilon)
                                : fmt::format("budget R {} (cut {:.4g})", f.rms_target, s.sparse.epsilon);
-  gf::notice("{}: {} ({}): free-free block {} of {} blocks kept, compression {:.4g}; {} blocks in all", f.output, rule,
+  gf::notice("{}: {} ({}): free-free block {} of {} blocks kept, compression {:.4g}; {} blocks in all", output, rule,
              gf::to_string(s.scheme), ff.kept_blocks, ff.dense_blocks, ff.compression(),
              s.sparse.free.nnz() + s.sparse.fixed.nnz());
-  gf::notice("{}: near field of {} rings: {} blocks; free-free RMS error {:.4g}, MAX error {:.4g} (eq. 70-71)",
-             f.output, s.error_model.near_field_rings, s.error_model.near_field_blocks, s.error_model.rms_error,
+  gf::notice("{}: near field of {} rings: {} blocks; free-free RMS error {:.4g}, MAX error {:.4g} (eq. 70-71)", output,
+             s.error_model.near_field_rings, s.error_model.near_field_blocks, s.error_model.rms_error,
              s.error_model.max_error);
+  if (const std::optional<gf::SampledErrors>& e = r.sampled)
+    gf::notice(
+        "{}: sampled errors on {} of {} free block columns (seed {}): RMS {:.4g} (95% interval {:.4g} to {:.4g}), "
+        "MAX at least {:.4g}",
+        output, e->columns, e->population, e->seed, e->rms_error, e->rms_low, e->rms_high, e->max_error);
 }
 
 // The hierarchical-matrix solver's compression, factor memory, time per right-hand side and residual.
@@ -334,7 +366,10 @@ int main(int argc, char** argv) {
       "  gf-precompute sphere3.mesh.h5 --method fem -o sphere3.fem.greens.h5\n"
       "  gf-precompute sphere3.mesh.h5 --method fem --material-rule 'sphere:0,0,0,0.5=100,0.3' -o core.greens.h5\n"
       "  gf-precompute dragon3.mesh.h5 --rms-target 0.05 -o dragon3.sparse.h5        # streamed, the budget\n"
-      "  gf-precompute rabbit4.mesh.h5 --epsilon 0.05 --batch 512 -o rabbit4.paper.sparse.h5",
+      "  gf-precompute rabbit4.mesh.h5 --epsilon 0.05 --batch 512 -o rabbit4.paper.sparse.h5\n"
+      "  gf-precompute dragon4.mesh.h5 --solver hmatrix --epsilon 0.05 --hierarchy --finest-output dragon4.sparse.h5 "
+      "\\\n"
+      "      --sample-errors 200 --timings-json dragon4.precompute.json -o dragon4.hier.h5   # one solve, both models",
       "gf-precompute"};
   Flags f;
   add_flags(app, f);
@@ -360,8 +395,12 @@ int main(int argc, char** argv) {
     if (f.hierarchy) {
       const gf::CompressedHierarchyResult result =
           gf::precompute_compressed_hierarchy(std::move(mesh), std::move(options), compression_from_flags(f));
-      gf::formats::write_hier_greens_file(f.output, result.hierarchy,
-                                          gf::tool::provenance(app, argc, argv, parameters, inputs));
+      const gf::h5::Provenance provenance = gf::tool::provenance(app, argc, argv, parameters, inputs);
+      gf::formats::write_hier_greens_file(f.output, result.hierarchy, provenance);
+      if (result.finest) {
+        gf::formats::write_sparse_greens_file(f.finest_output, result.finest->sparse, provenance);
+        if (!f.timings_json.empty()) gf::write_file_atomic(f.timings_json, gf::compressed_timings_json(*result.finest));
+      }
       if (!checks.empty()) gf::write_file_atomic(f.check_error_estimate, checks);
       for (const gf::formats::HierLevel& lev : result.hierarchy.levels)
         gf::notice("{}: level {}: {} columns, free-free block {} of {} blocks kept", f.output, lev.level,
@@ -369,6 +408,7 @@ int main(int argc, char** argv) {
       gf::notice("{}: assembly {:.2f} s, LU {:.2f} s, solve {:.2f} s, compression {:.2f} s", f.output,
                  result.timings.assembly_seconds, result.timings.factor_seconds, result.timings.solve_seconds,
                  result.compression_seconds);
+      if (result.finest) report_compressed(*result.finest, f, f.finest_output);
       report_hmatrix(result.hmatrix, result.timings, f);
       return;
     }
@@ -379,7 +419,7 @@ int main(int argc, char** argv) {
                                             gf::tool::provenance(app, argc, argv, parameters, inputs));
       if (!f.timings_json.empty()) gf::write_file_atomic(f.timings_json, gf::compressed_timings_json(result));
       if (!checks.empty()) gf::write_file_atomic(f.check_error_estimate, checks);
-      report_compressed(result, f);
+      report_compressed(result, f, f.output);
       report_hmatrix(result.hmatrix, result.timings, f);
       return;
     }

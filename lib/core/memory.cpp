@@ -5,11 +5,19 @@
 #include <fstream>
 #include <sstream>
 
+#include <sys/resource.h>
+
 #include <fmt/core.h>
 
 #include "gf/core/error.h"
 
 namespace gf {
+
+std::int64_t peak_resident_bytes() {
+  rusage usage{};
+  if (getrusage(RUSAGE_SELF, &usage) != 0) return -1;
+  return static_cast<std::int64_t>(usage.ru_maxrss) * 1024;  // Linux reports kilobytes
+}
 
 std::int64_t available_memory_bytes() {
   std::ifstream in("/proc/meminfo");

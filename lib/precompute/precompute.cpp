@@ -235,6 +235,9 @@ void check_streamable(const formats::MeshFile& mesh_file, const PrecomputeOption
   if (compression.batch_columns < 1)
     throw Error(fmt::format("{}: the batch must hold at least one GF block column, not {}", options.name,
                             compression.batch_columns));
+  if (compression.sample_columns < 0)
+    throw Error(fmt::format("{}: a sample of {} columns; it must be 0 (none) or more", options.name,
+                            compression.sample_columns));
   if (options.method != PrecomputeMethod::bem)
     throw Error(
         fmt::format("{}: the streamed compression solves by the BEM only; with --method fem write the dense "
@@ -263,6 +266,8 @@ std::int64_t plan_streamed_memory(const TriMesh& mesh, const Support& support, c
       predict_streamed_greens_memory(n, num_rim, request.specified.cols(), request.body_force, batch, bem);
   if (compression.model.sparse.selection == Selection::budget)
     total += 3 * n * 3 * std::min<std::int64_t>(compression.model.read_batch, batch) * 8;
+  if (compression.finest_model) total += 3 * n * 3 * batch * 8;  // the finest model's copy of a batch
+  total += 3 * n * 3 * std::min<std::int64_t>(compression.sample_columns, support.num_free()) * 8;  // the sample
   total += 3 * n * 8 * 16 + (16 << 20);
   notice(
       "{}: {} vertices ({} free, {} fixed): the streamed compression needs {} besides the kept blocks (system "
@@ -304,19 +309,49 @@ StreamedRun start_streamed(const formats::MeshFile& mesh_file, const TriMesh& me
   return run;
 }
 
+// The sampled columns as solved (domain order, untransformed), kept for sampled_errors().
+struct ColumnSample {
+  std::vector<std::int64_t> chosen;  // ascending
+  std::vector<Eigen::MatrixXd> columns;
+  std::uint64_t seed = 1;
+  ColumnSample(const std::vector<bool>& free_column, const StreamedCompressionOptions& compression)
+      : chosen(draw_free_columns(free_column, compression.sample_columns, compression.sample_seed)),
+        seed(compression.sample_seed) {
+    columns.reserve(chosen.size());
+  }
+  // Keeps the chosen columns of block columns [first, first + x.cols() / 3) of x.
+  void keep(Eigen::Index first, const Eigen::MatrixXd& x) {
+    const Eigen::Index end = first + x.cols() / 3;
+    for (auto it = std::lower_bound(chosen.begin(), chosen.end(), first); it != chosen.end() && *it < end; ++it)
+      columns.push_back(x.middleCols(3 * (*it - first), 3));
+  }
+  SampledErrors measure(const formats::SparseGreensFile& model) const {
+    return sampled_errors(model, chosen, seed, [&](std::int64_t j) {
+      return columns[static_cast<std::size_t>(std::lower_bound(chosen.begin(), chosen.end(), j) - chosen.begin())];
+    });
+  }
+};
+
 // The batch loop: block columns [first, first + k) from solve(first, k) (3n x 3k, vertex order) into
-// `model` in domain order; the time spent outside the solver is added to `seconds`.
-void stream_columns(StreamedSparseModel& model, const StreamedRun& run, Eigen::Index columns, Eigen::Index batch,
-                    const std::string& label, bool progress_bar, double& seconds,
-                    const std::function<Eigen::MatrixXd(Eigen::Index, Eigen::Index)>& solve) {
+// every one of `models` in domain order (each transforms its own copy in place), the drawn columns
+// into `sample` when given; the time spent outside the solver is added to `seconds`.
+void stream_columns(const std::vector<StreamedSparseModel*>& models, ColumnSample* sample, const StreamedRun& run,
+                    Eigen::Index columns, Eigen::Index batch, const std::string& label, bool progress_bar,
+                    double& seconds, const std::function<Eigen::MatrixXd(Eigen::Index, Eigen::Index)>& solve) {
   std::unique_ptr<Progress> progress;
   if (progress_bar) progress = std::make_unique<Progress>(label, static_cast<std::size_t>(columns));
+  Eigen::MatrixXd copy;
   for (Eigen::Index first = 0; first < columns; first += batch) {
     const Eigen::Index k = std::min<Eigen::Index>(batch, columns - first);
     Eigen::MatrixXd x = solve(first, k);
     const auto t0 = std::chrono::steady_clock::now();
     formats::permute_rows_to(run.row_vertices, x);
-    model.add(first, x);
+    if (sample) sample->keep(first, x);
+    for (std::size_t m = 1; m < models.size(); ++m) {
+      copy = x;
+      models[m]->add(first, copy);
+    }
+    models.front()->add(first, x);
     seconds += seconds_since(t0);
     if (progress) progress->update(static_cast<std::size_t>(first + k));
   }
@@ -352,13 +387,18 @@ CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh_file, Pr
   CompressedPrecomputeResult result;
   result.planned_bytes = run.planned_bytes;
   StreamedSparseModel model(mesh_file.mesh, *mesh_file.support, solver.column_nodes(), compression.model);
+  std::optional<ColumnSample> sample;
+  if (compression.sample_columns > 0)
+    sample.emplace(free_columns(solver.column_nodes(), *mesh_file.support), compression);
   double compression_seconds = 0;
-  stream_columns(model, run, solver.block_columns(), compression.batch_columns, "GF columns", options.progress,
-                 compression_seconds, [&](Eigen::Index first, Eigen::Index k) { return solver.solve(first, k); });
+  stream_columns({&model}, sample ? &*sample : nullptr, run, solver.block_columns(), compression.batch_columns,
+                 "GF columns", options.progress, compression_seconds,
+                 [&](Eigen::Index first, Eigen::Index k) { return solver.solve(first, k); });
   formats::GreensFile greens = finish_streamed(run, std::move(mesh_file), options, to_string(options.columns),
                                                result.timings, result.error_estimate_seconds, result.hmatrix);
   const auto t0 = std::chrono::steady_clock::now();
   result.sparse = model.finish(std::move(greens));
+  if (sample) result.sampled = sample->measure(result.sparse);
   result.compression_seconds = compression_seconds + seconds_since(t0);
   return result;
 }
@@ -368,6 +408,9 @@ CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh
   check_streamable(mesh_file, options, compression);
   if (options.columns != GreensColumns::free_nodes)
     throw Error(fmt::format("{}: the hierarchy is made of the free vertices' columns (--columns free)", options.name));
+  if (compression.sample_columns > 0 && !compression.finest_model)
+    throw Error(fmt::format("{}: the sampled errors measure the finest level's compressed model; ask for it too",
+                            options.name));
   const Support& support = *mesh_file.support;
   const TriMesh mesh = mesh_file.mesh.finest_mesh();
   const int L = mesh_file.mesh.levels;
@@ -395,6 +438,13 @@ CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh
   h.levels.resize(static_cast<std::size_t>(L) + 1);
   const Eigen::Index batch = compression.batch_columns;
   double compression_seconds = 0;
+  // The finest level's model as precompute_compressed() makes it, fed the same solves.
+  std::unique_ptr<StreamedSparseModel> finest;
+  std::optional<ColumnSample> sample;
+  if (compression.finest_model) {
+    finest = std::make_unique<StreamedSparseModel>(mesh_file.mesh, support, solver.column_nodes(), compression.model);
+    if (compression.sample_columns > 0) sample.emplace(free_columns(solver.column_nodes(), support), compression);
+  }
   for (int l = L; l >= 0; --l) {
     formats::HierLevel& lev = h.levels[static_cast<std::size_t>(l)];
     lev.level = l;
@@ -403,8 +453,10 @@ CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh
     StreamedSparseModel model(mesh_file.mesh, support, lev.column_vertices, level_options);
     const auto c = static_cast<Eigen::Index>(lev.column_vertices.size());
     const Eigen::SparseMatrix<double> phi = l < L ? H.basis(l) : Eigen::SparseMatrix<double>();
-    stream_columns(model, run, c, batch, fmt::format("level {} columns", l), options.progress, compression_seconds,
-                   [&](Eigen::Index first, Eigen::Index k) -> Eigen::MatrixXd {
+    std::vector<StreamedSparseModel*> models{&model};
+    if (l == L && finest) models.push_back(finest.get());
+    stream_columns(models, l == L && sample ? &*sample : nullptr, run, c, batch, fmt::format("level {} columns", l),
+                   options.progress, compression_seconds, [&](Eigen::Index first, Eigen::Index k) -> Eigen::MatrixXd {
                      if (l == L) return solver.solve(first, k);
                      // The batch's traction fields φ[l,q] e_b at the free vertices where they do not vanish.
                      std::vector<std::int32_t> nodes;
@@ -429,12 +481,25 @@ CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh
     lev.quantized = std::move(s.quantized);
     lev.counts = s.counts;
   }
-  result.compression_seconds = compression_seconds;
   formats::GreensFile greens = finish_streamed(run, std::move(mesh_file), options, "free", result.timings,
                                                result.error_estimate_seconds, result.hmatrix);
+  if (finest) {
+    CompressedPrecomputeResult& f = result.finest.emplace();
+    f.planned_bytes = result.planned_bytes;
+    f.timings = result.timings;
+    f.error_estimate_seconds = result.error_estimate_seconds;
+    f.hmatrix = result.hmatrix;
+    const auto t0 = std::chrono::steady_clock::now();
+    f.sparse = finest->finish(greens);  // a copy: the hierarchy's record is made of `greens` below
+    finest.reset();
+    if (sample) f.sampled = sample->measure(f.sparse);
+    compression_seconds += seconds_since(t0);
+    f.compression_seconds = compression_seconds;
+  }
   // The file's model as build_hierarchical_model() leaves it: B~ = W B, the top level's columns.
   if (greens.body_force.size() > 0)
     DomainWavelets(greens.mesh.mesh, *greens.mesh.support, h.scheme, h.integrals).forward(greens.body_force);
+  result.compression_seconds = compression_seconds;
   greens.responses.resize(0, 0);
   greens.column_vertices = h.levels.back().column_vertices;
   greens.level = L;
@@ -459,19 +524,28 @@ h5::JsonObject& add_hmatrix(h5::JsonObject& o, const std::optional<HMatrixReport
 std::string compressed_timings_json(const CompressedPrecomputeResult& result) {
   const formats::SparseGreensFile& s = result.sparse;
   h5::JsonObject o;
-  return add_hmatrix(o.add("vertices", s.greens.mesh.mesh.num_vertices())
-                         .add("free", s.greens.mesh.support->num_free())
-                         .add("gf_columns", static_cast<std::int64_t>(3 * s.greens.column_vertices.size()))
-                         .add("assembly_seconds", result.timings.assembly_seconds)
-                         .add("factor_seconds", result.timings.factor_seconds)
-                         .add("solve_seconds", result.timings.solve_seconds)
-                         .add("compression_seconds", result.compression_seconds)
-                         .add("predicted_bytes", result.planned_bytes)
-                         .add("kept_blocks", s.sparse.free.nnz() + s.sparse.fixed.nnz())
-                         .add("error_estimate_seconds", result.error_estimate_seconds),
-                     result.hmatrix)
-             .str() +
-         "\n";
+  o.add("vertices", s.greens.mesh.mesh.num_vertices())
+      .add("free", s.greens.mesh.support->num_free())
+      .add("gf_columns", static_cast<std::int64_t>(3 * s.greens.column_vertices.size()))
+      .add("assembly_seconds", result.timings.assembly_seconds)
+      .add("factor_seconds", result.timings.factor_seconds)
+      .add("solve_seconds", result.timings.solve_seconds)
+      .add("compression_seconds", result.compression_seconds)
+      .add("predicted_bytes", result.planned_bytes)
+      .add("kept_blocks", s.sparse.free.nnz() + s.sparse.fixed.nnz())
+      .add("error_estimate_seconds", result.error_estimate_seconds)
+      .add("peak_resident_bytes", peak_resident_bytes());
+  if (const std::optional<SampledErrors>& e = result.sampled) {
+    o.add("sampled_columns", e->columns)
+        .add("sampled_population", e->population)
+        .add("sampled_seed", static_cast<std::int64_t>(e->seed))
+        .add("sampled_rms_error", e->rms_error)
+        .add("sampled_rms_ci95_low", e->rms_low)
+        .add("sampled_rms_ci95_high", e->rms_high)
+        .add("sampled_max_error_lower_bound", e->max_error)
+        .add("sampled_max_quantile", e->max_quantile);
+  }
+  return add_hmatrix(o, result.hmatrix).str() + "\n";
 }
 
 std::string precompute_timings_json(const PrecomputeResult& result) {
@@ -495,7 +569,8 @@ std::string precompute_timings_json(const PrecomputeResult& result) {
       .add("factor_seconds", g.timings.factor_seconds)
       .add("solve_seconds", g.timings.solve_seconds)
       .add("predicted_bytes", predicted)
-      .add("error_estimate_seconds", result.error_estimate_seconds);
+      .add("error_estimate_seconds", result.error_estimate_seconds)
+      .add("peak_resident_bytes", peak_resident_bytes());
   return add_hmatrix(t, result.hmatrix).str() + "\n";
 }
 

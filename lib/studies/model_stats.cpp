@@ -19,6 +19,7 @@
 #include "gf/core/support_sensitivity.h"
 #include "gf/models/compressed_models.h"
 #include "gf/models/hierarchical_model.h"
+#include "gf/models/sampled_errors.h"
 #include "gf/wavelets/coefficient_selection.h"
 
 namespace gf {
@@ -202,61 +203,17 @@ ModelStats::Sampled sample_errors(const formats::SparseGreensFile& sp, const h5:
       g.mesh.mesh.V != sp.greens.mesh.mesh.V)
     throw Error(
         fmt::format("{}: not the Green's functions of the model (different mesh, support or columns)", dense.name()));
-  const std::vector<bool> fc = free_columns(g.column_vertices, *g.mesh.support);
-  std::vector<std::int64_t> pool;
-  for (std::size_t j = 0; j < fc.size(); ++j)
-    if (fc[j]) pool.push_back(static_cast<std::int64_t>(j));
-  ModelStats::Sampled out;
-  out.population = static_cast<std::int64_t>(pool.size());
-  out.seed = seed;
-  const std::int64_t k = std::min(columns, out.population);
-  out.columns = k;
-  if (k == 0) return out;
-  // A partial Fisher-Yates shuffle with the standard's mt19937_64 (its output is specified, and the
-  // modulo's bias is below 2^-40 here): the same columns on every machine.
-  std::mt19937_64 rng(seed);
-  for (std::int64_t i = 0; i < k; ++i) {
-    const auto range = static_cast<std::uint64_t>(out.population - i);
-    std::swap(pool[static_cast<std::size_t>(i)],
-              pool[static_cast<std::size_t>(i + static_cast<std::int64_t>(rng() % range))]);
-  }
-  std::vector<std::int64_t> chosen(pool.begin(), pool.begin() + k);
-  std::sort(chosen.begin(), chosen.end());  // the file is read in order
-  const DomainWavelets W = formats::domain_wavelets(sp);
-  const auto rows = static_cast<Eigen::Index>(3 * g.row_vertices.size());
-  const Eigen::Index nf = 3 * g.num_free;
-  ColumnErrorSums sums;
-  std::vector<double> e2, x2;
-  Eigen::MatrixXd x, x_hat;
-  for (std::int64_t j : chosen) {
-    const std::vector<double> v = dense.read_slab<double>("/greens/xi", {static_cast<std::uint64_t>(3 * j), 0},
-                                                          {3, static_cast<std::uint64_t>(rows)});
-    x = Eigen::Map<const Eigen::MatrixXd>(v.data(), rows, 3);  // dataset rows are the GF columns
+  const std::vector<std::int64_t> chosen =
+      draw_free_columns(free_columns(g.column_vertices, *g.mesh.support), columns, seed);
+  const auto rows = static_cast<std::uint64_t>(3 * g.row_vertices.size());
+  return sampled_errors(sp, chosen, seed, [&](std::int64_t j) {
+    const std::vector<double> v =
+        dense.read_slab<double>("/greens/xi", {static_cast<std::uint64_t>(3 * j), 0}, {3, rows});
+    Eigen::MatrixXd x = Eigen::Map<const Eigen::MatrixXd>(v.data(), static_cast<Eigen::Index>(rows),
+                                                          3);  // dataset rows are the GF columns
     if (back) back->inverse(x);
-    x_hat = sp.sparse.free.column_dense(j);
-    W.free().inverse(x_hat);
-    e2.push_back(sums.add(x.topRows(nf), x_hat));
-    x2.push_back(x.topRows(nf).squaredNorm());
-  }
-  double se = 0, sx = 0;
-  for (std::size_t q = 0; q < e2.size(); ++q) {
-    se += e2[q];
-    sx += x2[q];
-  }
-  const double r2 = sx > 0 ? se / sx : 0.0;
-  // The delta method for the ratio estimator: Var(R^2) ~ (1 - K/C) s_d^2 / (K xbar^2), d_j = e_j^2 - R^2 x_j^2.
-  double sd2 = 0;
-  for (std::size_t q = 0; q < e2.size(); ++q) sd2 += std::pow(e2[q] - r2 * x2[q], 2);
-  sd2 = k > 1 ? sd2 / static_cast<double>(k - 1) : 0.0;
-  const double kd = static_cast<double>(k), xbar = sx / kd;
-  const double fpc = 1.0 - kd / static_cast<double>(out.population);
-  const double half = xbar > 0 ? 1.96 * std::sqrt(fpc * sd2 / kd) / xbar : 0.0;
-  out.rms_error = std::sqrt(r2);
-  out.rms_low = std::sqrt(std::max(0.0, r2 - half));
-  out.rms_high = std::sqrt(r2 + half);
-  out.max_error = sums.max();
-  out.max_quantile = std::pow(0.05, 1.0 / kd);
-  return out;
+    return x;
+  });
 }
 
 ModelStats collect_sampled_stats(const h5::Reader& r, const std::string& against, std::int64_t columns,

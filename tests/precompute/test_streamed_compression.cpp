@@ -8,12 +8,15 @@
 #include <string>
 
 #include "error_message.h"
+#include "formats/greens_file.h"
+#include "formats/hdf5_file.h"
 #include "formats/mesh_file.h"
 #include "formats/sparse_greens_file.h"
 #include "gf/core/error.h"
 #include "gf/models/compressed_models.h"
 #include "gf/models/hierarchical_model.h"
 #include "gf/precompute/precompute.h"
+#include "gf/studies/model_stats.h"
 #include "sphere_models.h"
 
 using namespace gf;
@@ -221,4 +224,72 @@ TEST(StreamedCompression, HierarchyUnderTheBudgetMeetsEveryLevelsTarget) {
     EXPECT_NEAR(static_cast<double>(fb[l].free_free.kept_blocks), static_cast<double>(fa[l].free_free.kept_blocks),
                 0.02 * static_cast<double>(fa[l].free_free.kept_blocks));
   }
+}
+
+// --sample-errors: the errors measured on the columns the run solves are gf-stats --sample's against
+// the dense GFs of the same model (the same draw, the same columns to the bit: the figures are equal),
+// and every column sampled is the exact figure.
+TEST(StreamedCompression, SampledErrorsEqualGfStatsSampleAgainstTheDenseGfs) {
+  const std::string dense_path = test::scratch("streamed_sample.greens.h5");
+  formats::write_greens_file(dense_path, precompute(sphere_mesh(), quiet_options()).greens, {});
+  const h5::Reader dense(dense_path);
+  StreamedCompressionOptions c;
+  c.model.sparse = {.selection = Selection::paper, .epsilon = 0.05};
+  c.batch_columns = 7;  // drawn columns fall in several batches
+  for (std::int64_t k : {25, 100000}) {
+    SCOPED_TRACE(k);
+    c.sample_columns = k;
+    c.sample_seed = 4;
+    const CompressedPrecomputeResult r = precompute_compressed(sphere_mesh(), quiet_options(), c);
+    ASSERT_TRUE(r.sampled.has_value());
+    const SampledErrors expect = sample_errors(r.sparse, dense, k, 4);
+    EXPECT_EQ(r.sampled->columns, expect.columns);
+    EXPECT_EQ(r.sampled->population, expect.population);
+    EXPECT_EQ(r.sampled->rms_error, expect.rms_error);
+    EXPECT_EQ(r.sampled->rms_low, expect.rms_low);
+    EXPECT_EQ(r.sampled->rms_high, expect.rms_high);
+    EXPECT_EQ(r.sampled->max_error, expect.max_error);
+    if (k > expect.population) {  // the whole population: the model's own measured errors
+      EXPECT_EQ(r.sampled->columns, r.sampled->population);
+      EXPECT_NEAR(r.sampled->rms_error, r.sparse.error_model.rms_error, 1e-12);
+      EXPECT_NEAR(r.sampled->max_error, r.sparse.error_model.max_error, 1e-12);
+      EXPECT_EQ(r.sampled->rms_low, r.sampled->rms_high);
+    }
+  }
+  c.sample_columns = 0;
+  EXPECT_FALSE(precompute_compressed(sphere_mesh(), quiet_options(), c).sampled.has_value());
+  c.sample_columns = -1;
+  EXPECT_NE(test::error_message([&] { precompute_compressed(sphere_mesh(), quiet_options(), c); }).find("sample"),
+            std::string::npos);
+}
+
+// --hierarchy --finest-output: one factorisation, one set of solves, both models. The finest model
+// equals precompute_compressed()'s bit for bit, and the hierarchy is the one made without it.
+TEST(StreamedCompression, HierarchyAlsoGivesTheFinestModelOfTheSameSolves) {
+  StreamedCompressionOptions c;
+  c.model.sparse = {.selection = Selection::paper, .epsilon = 0.05};
+  c.batch_columns = 6;
+  const formats::SparseGreensFile alone = precompute_compressed(sphere_mesh(), quiet_options(), c).sparse;
+  const formats::HierGreensFile hierarchy =
+      precompute_compressed_hierarchy(sphere_mesh(), quiet_options(), c).hierarchy;
+  c.finest_model = true;
+  c.sample_columns = 10;
+  const CompressedHierarchyResult both = precompute_compressed_hierarchy(sphere_mesh(), quiet_options(), c);
+  ASSERT_TRUE(both.finest.has_value());
+  expect_same_model(alone, both.finest->sparse);
+  ASSERT_TRUE(both.finest->sampled.has_value());
+  EXPECT_EQ(both.finest->sampled->columns, 10);
+  EXPECT_GT(both.finest->sampled->rms_error, 0);
+  ASSERT_EQ(hierarchy.levels.size(), both.hierarchy.levels.size());
+  for (std::size_t l = 0; l < hierarchy.levels.size(); ++l) {
+    SCOPED_TRACE(l);
+    expect_same_blocks(hierarchy.levels[l].sparse.free, both.hierarchy.levels[l].sparse.free);
+    expect_same_blocks(hierarchy.levels[l].sparse.fixed, both.hierarchy.levels[l].sparse.fixed);
+  }
+  EXPECT_TRUE((hierarchy.greens.body_force.array() == both.hierarchy.greens.body_force.array()).all());
+  c.finest_model = false;  // a sample measures the finest model: refused without it
+  EXPECT_NE(test::error_message([&] {
+              precompute_compressed_hierarchy(sphere_mesh(), quiet_options(), c);
+            }).find("finest level"),
+            std::string::npos);
 }

@@ -1,6 +1,7 @@
 // gf-precompute as users run it: the GF file's content and layout, pipes, determinism, refusals.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "formats/greens_file.h"
@@ -226,6 +227,52 @@ TEST(GfPrecompute, WritesTheHierarchyDirectlyAsGfHierDoes) {
   EXPECT_NE(s.out.find("ok force"), std::string::npos) << s.out;
   expect_failure(mesh_file() + " --hierarchy -o " + scratch("h.h5"), 2, "--hierarchy needs --epsilon or --rms-target",
                  scratch("h.h5"));
+}
+
+// --hierarchy --finest-output: the hierarchy and the finest model from one run, the finest model the
+// same data as without --hierarchy; --sample-errors reports gf-stats --sample's figures against the
+// dense GFs (stderr and --timings-json); and the flags that do not go together.
+TEST(GfPrecompute, HierarchyAndFinestModelFromOneRunWithSampledErrors) {
+  const std::string dense = scratch("finest_dense.greens.h5"), alone = scratch("finest_alone.sparse.h5"),
+                    hier = scratch("finest.hier.h5"), finest = scratch("finest.sparse.h5"),
+                    json = scratch("finest.json");
+  ASSERT_EQ(run(pre + " " + mesh_file() + " -q -o " + dense).exit_code, 0);
+  ASSERT_EQ(run(pre + " " + mesh_file() + " --epsilon 0.05 -q -o " + alone).exit_code, 0);
+  const auto r = run(pre + " " + mesh_file() + " --epsilon 0.05 --hierarchy --finest-output " + finest +
+                     " --sample-errors 20 --sample-seed 3 --timings-json " + json + " --batch 16 -o " + hier);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("level 0:"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("sampled errors on 20 of"), std::string::npos) << r.err;
+  const auto d = run(tool("gf-diff") + " --exclude / " + alone + " " + finest);
+  EXPECT_EQ(d.exit_code, 0) << d.out << d.err;
+  EXPECT_EQ(formats::read_hier_greens_file(hier).levels.size(), 3u);
+  const auto st = run(tool("gf-stats") + " " + finest + " --against " + dense + " --sample 20 --sample-seed 3 --json");
+  ASSERT_EQ(st.exit_code, 0) << st.err;
+  const std::string j = test::read_text(json);
+  for (const char* key : {"\"sampled_columns\": 20", "\"sampled_seed\": 3", "\"sampled_rms_error\""})
+    EXPECT_NE(j.find(key), std::string::npos) << key << "\n" << j;
+  // The same figure, to the digits both print.
+  const auto field = [](const std::string& text, const std::string& key) {
+    const std::string::size_type at = text.find("\"" + key + "\": ");
+    return at == std::string::npos ? std::nan("") : std::stod(text.substr(at + key.size() + 4));
+  };
+  const std::string sampled = st.out.substr(std::min(st.out.find("\"sampled\": {"), st.out.size()));
+  EXPECT_DOUBLE_EQ(field(j, "sampled_rms_error"), field(sampled, "rms_error")) << st.out;
+  EXPECT_DOUBLE_EQ(field(j, "sampled_rms_ci95_high"), field(sampled, "rms_ci95_high")) << st.out;
+  const std::string out = scratch("finest_bad.h5");
+  expect_failure(mesh_file() + " --epsilon 0.05 --finest-output " + finest + " -o " + out, 2,
+                 "--finest-output needs --hierarchy", out);
+  expect_failure(mesh_file() + " --epsilon 0.05 --hierarchy --sample-errors 5 -o " + out, 2,
+                 "--sample-errors with --hierarchy needs --finest-output", out);
+  expect_failure(mesh_file() + " --epsilon 0.05 --hierarchy --timings-json " + json + " -o " + out, 2,
+                 "--timings-json with --hierarchy needs --finest-output", out);
+  expect_failure(mesh_file() + " --epsilon 0.05 --hierarchy --finest-output " + out + " -o " + out, 2,
+                 "are the same file", out);
+  expect_failure(mesh_file() + " --epsilon 0.05 --sample-errors 0 -o " + out, 2, "--sample-errors", out);
+  expect_failure(mesh_file() + " --epsilon 0.05 --sample-seed 4 -o " + out, 2, "--sample-seed needs --sample-errors",
+                 out);
+  expect_failure(mesh_file() + " --sample-errors 5 -o " + out, 2, "--sample-errors needs --epsilon or --rms-target",
+                 out);
 }
 
 // --solver hmatrix: a bad tolerance, the FEM or a stray --hmatrix-epsilon fail before any solve.

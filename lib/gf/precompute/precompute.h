@@ -27,6 +27,7 @@
 #include "gf/fem/fem_materials.h"
 #include "gf/fem/tet_mesh.h"
 #include "gf/models/compressed_models.h"
+#include "gf/models/sampled_errors.h"
 #include "gf/wavelets/hierarchical_greens.h"
 
 namespace gf {
@@ -98,6 +99,15 @@ PrecomputeResult precompute(formats::MeshFile mesh, PrecomputeOptions options);
 struct StreamedCompressionOptions {
   StreamedModelOptions model;        // scheme, selection, quantization, near field, scratch directory
   std::int64_t batch_columns = 256;  // GF block columns (3 scalar columns each) solved at a time, >= 1
+  // > 0: the finest model's errors measured on this many of its free block columns (SampledErrors,
+  // the draw of gf-stats --sample with `sample_seed`, so the same figures as gf-stats --sample against
+  // the dense GFs): the drawn columns are kept as solved (memory: 72 n bytes each) and compared with
+  // the model once it is selected. For models whose dense GFs are never written.
+  std::int64_t sample_columns = 0;
+  std::uint64_t sample_seed = 1;
+  // precompute_compressed_hierarchy(): also the finest level's compressed model as
+  // precompute_compressed() writes it (near field, error model), from the same solves.
+  bool finest_model = false;
 };
 struct CompressedPrecomputeResult {
   formats::SparseGreensFile sparse;
@@ -106,8 +116,9 @@ struct CompressedPrecomputeResult {
   double compression_seconds = 0;  // reordering, transform, selection, near field, quantization, error model
   double error_estimate_seconds = 0;
   std::optional<HMatrixReport> hmatrix;
+  std::optional<SampledErrors> sampled;  // with sample_columns > 0
 };
-// Throws as precompute(); gf::Error for a batch below 1, a method other than the BEM, a level below
+// Throws as precompute(); gf::Error for a batch below 1, a negative sample, a method other than the BEM, a level below
 // the finest, no GF columns, caller right-hand sides (a compressed model keeps no responses), and
 // for a scratch file its directory cannot hold or a write to it that fails.
 CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh, PrecomputeOptions options,
@@ -127,13 +138,21 @@ struct CompressedHierarchyResult {
   double compression_seconds = 0;
   double error_estimate_seconds = 0;
   std::optional<HMatrixReport> hmatrix;
+  // With finest_model: the finest level's model, equal to precompute_compressed()'s for the same
+  // options (its timings are the whole run's); its `sampled` with sample_columns > 0.
+  std::optional<CompressedPrecomputeResult> finest;
 };
-// Throws as precompute_compressed(), and gf::Error for columns other than the free ones.
+// Throws as precompute_compressed(), and gf::Error for columns other than the free ones and for a
+// sample without finest_model (the sample measures the finest model).
 CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh, PrecomputeOptions options,
                                                           const StreamedCompressionOptions& compression);
 
 // The streamed run's figures as one JSON object (--timings-json): vertices, free, gf_columns,
-// assembly/factor/solve/compression seconds, predicted_bytes, kept_blocks, error_estimate_seconds;
+// assembly/factor/solve/compression seconds, predicted_bytes, kept_blocks, error_estimate_seconds,
+// peak_resident_bytes (the process's peak so far: the run's, when called at its end);
+// with a sample then gf-stats --sample's figures with the prefix sampled_: sampled_columns,
+// sampled_population, sampled_seed, sampled_rms_error, sampled_rms_ci95_low, sampled_rms_ci95_high,
+// sampled_max_error_lower_bound, sampled_max_quantile;
 // with the hierarchical-matrix solver then hmatrix_epsilon, hmatrix_dense_entries,
 // hmatrix_assembled_entries, hmatrix_factor_entries, hmatrix_entries_seconds, solved_columns,
 // max_residual (as precompute_timings_json()).
@@ -142,7 +161,8 @@ std::string compressed_timings_json(const CompressedPrecomputeResult& result);
 // The run's figures as one JSON object (gf-precompute --timings-json): vertices, free, gf_columns,
 // assembly/factor/solve seconds, predicted_bytes; FEM runs first "method": "fem", tetrahedra,
 // nodes, factor_nonzeros, factor_peak_bytes and mesh_seconds; error_estimate_seconds (the coarse
-// solves, 0 without an estimate); the hierarchical-matrix solver's figures as above. Times in seconds.
+// solves, 0 without an estimate), peak_resident_bytes; the hierarchical-matrix solver's figures as above. Times in
+// seconds.
 std::string precompute_timings_json(const PrecomputeResult& result);
 
 // The specified-value fields of an HDF5 file's dataset /specified, shape (k, 3n) (gf-precompute

@@ -14,6 +14,7 @@
 #include "formats/sparse_greens_file.h"
 #include "gf/mesh/multires_mesh.h"
 #include "gf/mesh/support.h"
+#include "gf/models/sampled_errors.h"
 #include "gf/wavelets/wavelet_greens.h"
 
 namespace gf::h5 {
@@ -56,16 +57,7 @@ struct ModelStats {
   std::string against;    // the dense file compared against, if any
   std::int64_t against_bytes = -1;
   // Sampled errors against the dense file (--sample K): instead of the whole comparison.
-  struct Sampled {
-    std::int64_t columns = 0;     // K free block columns drawn at random, without replacement
-    std::int64_t population = 0;  // the model's free block columns
-    std::uint64_t seed = 0;
-    double rms_error = 0;              // the ratio estimate of eq. 70: sqrt(Σ_s e_j² / Σ_s ||ξ_j||²)
-    double rms_low = 0, rms_high = 0;  // its 95% confidence interval
-    double max_error = 0;              // the largest column term of eq. 71 in the sample: eq. 71 is >= it
-    double max_quantile = 0;           // q = 0.05^(1/K): the sample's max is, with 95% confidence, at
-                                       // least the q-quantile of the column terms
-  };
+  using Sampled = SampledErrors;  // gf/models/sampled_errors.h
   std::optional<Sampled> sampled;
   // A gf-greens file against another solve of the same model (a gf-greens file; gf-precompute
   // --solver hmatrix against the dense LU, say): relative Frobenius differences
@@ -98,12 +90,10 @@ ModelStats collect_stats(const h5::Reader& file, const std::string& against = ""
 // The errors of a gf-sparse-greens model (eq. 70-71, free-free block) on `columns` of its free block
 // columns drawn at random (seeded: the same draw every run) and read alone from `dense` (a
 // gf-greens file, or a gf-wavelet-greens file transformed back column by column), so that memory
-// stays at one column: the error statistics of a model whose dense GFs do not fit in memory.
-// RMS: the ratio estimator of Σ e_j² / Σ ||ξ_j||² with the delta method's variance and the
-// finite-population correction (1 - K/C), normal 95% interval (its square roots, clipped at 0);
-// with K = C it is the exact figure and the interval has width 0. MAX: the sample's largest column
-// term, a lower bound of eq. 71. Throws gf::Error for a `dense` file of another kind or model and
-// gf::UsageError for `columns` < 1 (more than C takes all C).
+// stays at one column: the error statistics of a model whose dense GFs do not fit in memory. The draw
+// and the estimators are gf/models/sampled_errors.h's (as gf-precompute --sample-errors measures
+// them). Throws gf::Error for a `dense` file of another kind or model and gf::UsageError for
+// `columns` < 1 (more than C takes all C).
 ModelStats::Sampled sample_errors(const formats::SparseGreensFile& model, const h5::Reader& dense, std::int64_t columns,
                                   std::uint64_t seed);
 // collect_stats() of a gf-sparse-greens file with sampled errors against `against`.
