@@ -94,6 +94,17 @@ def poke_info(path):
     return info
 
 
+def poke_picture(d, paper, m):
+    """Model m's poke picture (NAME/poke.png) with its probe and links, when drawn."""
+    png = os.path.join(paper, m, "poke.png")
+    info = poke_info(os.path.join(paper, m, "poke.txt"))
+    if os.path.exists(png):
+        d.add(f"![{m} poked]({d.link(png)})", "",
+              f"*{m}: {info.get('vertex', '')}; {info.get('sphere', '')}* "
+              f"([frames]({d.link(os.path.join(paper, m, 'poke.frames.h5'))}), "
+              f"[scenario]({d.link(os.path.join(paper, m, 'poke.txt'))}))", "")
+
+
 def sweep_row(rows, scheme, eps):
     for r in rows or []:
         if r["scheme"] == scheme and num(r["epsilon"]) is not None and abs(num(r["epsilon"]) - eps) < 1e-12:
@@ -223,6 +234,88 @@ def hier_budget_section(d, paper, models):
                     rows), "")
 
 
+def large_section(d, paper, out, models):
+    """Models beyond dense memory (issue 17, `make -f Makefile.models dragon4`): sizes, the H-matrix BEM's
+    figures and times, compression with errors sampled on solved columns, runtime, and the poke."""
+    d.add("## Models beyond dense memory: the dragon at L = 4", "")
+    built = [m for m in models if os.path.exists(os.path.join(out, f"{m}.precompute.json"))]
+    if not built:
+        d.add(f"Not built: {', '.join(models) or 'no scan'} (`make -f Makefile.models dragon4`, hours; it is not part of "
+              "`make paper`).", "")
+        return
+    d.add("Built by `make -f Makefile.models dragon4` (not part of `make paper`: hours): the hierarchical-matrix BEM "
+          "(`gf-precompute --solver hmatrix`) and the streamed compression of every level and of the finest model from one "
+          "factorisation (`--hierarchy --finest-output`), the paper's rule at ε. No dense GFs exist, so the errors are "
+          "measured exactly on columns drawn at random as they are solved (`--sample-errors`, the estimate of "
+          "`gf-stats --sample`, with its 95% interval).", "")
+    rows, comp, runtime = [], [], []
+    for m in built:
+        t = read_json(os.path.join(out, f"{m}.precompute.json")) or {}
+        mesh = read_json(os.path.join(paper, m, "mesh.json")) or {}
+        st = read_json(os.path.join(paper, m, "stats.json")) or {}
+        hier = read_json(os.path.join(paper, m, "hier.json")) or {}
+        tim = read_json(os.path.join(paper, m, "timing-sparse.json")) or {}
+        n = num(t.get("vertices"))
+        dense = num(t.get("hmatrix_dense_entries"))
+        phases = [num(t.get(k)) or 0 for k in ("assembly_seconds", "factor_seconds", "solve_seconds",
+                                               "compression_seconds", "error_estimate_seconds")]
+        stored = num(t.get("hmatrix_assembled_entries"))
+        factor = num(t.get("hmatrix_factor_entries"))
+        solved = num(t.get("solved_columns"))
+        rows.append([m, t.get("vertices"), t.get("free"), t.get("gf_columns"),
+                     f(72 * n * n / 1e9, unit=" GB") if n else "n/a",
+                     f(num(mesh.get("dense_free_free_float32_bytes")) / 1e9 if mesh.get("dense_free_free_float32_bytes")
+                       else None, unit=" GB"),
+                     f"{f(100 * stored / dense)}% ({f(8 * stored / 1e9, unit=' GB')})" if stored and dense else "n/a",
+                     f"{f(100 * factor / dense)}% ({f(8 * factor / 1e9, unit=' GB')})" if factor and dense else "n/a",
+                     " / ".join(seconds(x) for x in phases[:4]) + f"; estimate {seconds(phases[4])}",
+                     seconds(sum(phases)),
+                     f"{f(num(t.get('peak_resident_bytes')) / 1e9 if t.get('peak_resident_bytes') else None, unit=' GB')} / "
+                     f"{f(num(t.get('predicted_bytes')) / 1e9 if t.get('predicted_bytes') else None, unit=' GB')}",
+                     t_us(1e6 * phases[2] / solved) if solved else "n/a", f(t.get("max_residual"))])
+        levels = (hier.get("hierarchy") or {}).get("levels") or []
+        comp.append([m, st.get("epsilon"), f"{st.get('kept_blocks')} / {st.get('dense_blocks')}",
+                     f(st.get("compression"), unit="x"),
+                     f(num(st.get("file_bytes")) / 1e6 if st.get("file_bytes") else None, unit=" MB"),
+                     f"{f(t.get('sampled_rms_error'))} [{f(t.get('sampled_rms_ci95_low'))}, {f(t.get('sampled_rms_ci95_high'))}]",
+                     f(t.get("sampled_max_error_lower_bound")),
+                     f"{t.get('sampled_columns')} of {t.get('sampled_population')}",
+                     ", ".join(f"{lv.get('level')}: {f(lv.get('compression'), unit='x')}" for lv in levels) or "n/a",
+                     f(num(hier.get("file_bytes")) / 1e6 if hier.get("file_bytes") else None, unit=" MB")])
+        runtime.append([m, tim.get("unavailable") and f"n/a ({tim['unavailable']})" or t_us(tim.get("point_full_us")),
+                        t_us(tim.get("column_sum_us")), tim.get("patch_size"), t_us(tim.get("patch_full_us")),
+                        t_us(tim.get("capacitance_update_us")), t_us(tim.get("capacitance_factor_us"))])
+    d.add(table(["model", "vertices n", "free", "GF columns", "dense system (72 n²)", "dense free-free GFs (float32)",
+                 "H-matrix system stored", "H-LU factors", "assembly / H-LU / solve / compression", "precompute in all",
+                 "peak resident / planned", "solve per right-hand side", "largest sampled residual"], rows), "",
+          "Times are gf-precompute's (`NAME.precompute.json`): assembly is the row sweep, the H-matrix's entries (ACA+) "
+          "and every batch's right-hand sides; the solve covers every level's columns (the hierarchy's coarse levels add "
+          "about a third); estimate: the discretisation-error estimate's coarse solves. Peak resident: the process's "
+          "getrusage peak; planned: the memory plan made before the run, without the H-matrix (unknown until assembled) "
+          "and the kept blocks.", "")
+    d.add(table(["model", "ε", "kept / dense free-free blocks", "compression", "sparse file",
+                 "RMS error (sampled, 95% interval)", "MAX error (at least)", "columns sampled",
+                 "hierarchy: compression by level", "hierarchy file"], comp), "")
+    d.add(table(["model", "point contact, full update", "one GF column summed", "patch s", "patch, full update",
+                 "capacitance update", "capacitance factorisation"], runtime), "",
+          "From `gf-simulate --timing-json` on the finest model, as Table II's wavelet columns.", "")
+    for m in built:
+        poke_picture(d, paper, m)
+        view = os.path.join(paper, m, "view.txt")
+        if os.path.exists(view):
+            with open(view, encoding="utf-8") as fh:
+                lines = [x.strip() for x in fh if x.strip()]
+            last = lines[-1] if lines else "no output"
+            png = os.path.join(paper, m, "view.png")
+            if os.path.exists(png) and not last.startswith("SKIP"):
+                d.add(f"![{m} poked in gf-view]({d.link(png)})", "",
+                      f"*{m} in gf-view (headless chromium, `scripts/view_poke.sh`): a mouse drag and a press in force mode; "
+                      f"the force the page shows against gf-simulate --stream's for the same command: {last}* "
+                      f"([checks]({d.link(view)}))", "")
+            else:
+                d.add(f"*{m} in gf-view: {last}*", "")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--paper", required=True)
@@ -233,6 +326,7 @@ def main():
     ap.add_argument("--out", default="", help="the models' folder (default: the paper folder's parent)")
     ap.add_argument("--fig12", default="", help="MODEL:FRAMES ... drawn at levels of detail")
     ap.add_argument("--fig12-levels", default="")
+    ap.add_argument("--large", default="", help="models beyond dense memory (make dragon4), shown when built")
     ap.add_argument("-o", "--output", required=True)
     a = ap.parse_args()
     paper = a.paper
@@ -465,13 +559,7 @@ def main():
           "wavelet GFs at the run's ε), rendered by POV-Ray from the OBJ frames: left undeformed, right the deepest "
           "frame coloured by displacement magnitude (viridis, zero dark), the probe translucent.", "")
     for m in models:
-        png = os.path.join(paper, m, "poke.png")
-        info = poke_info(os.path.join(paper, m, "poke.txt"))
-        if os.path.exists(png):
-            d.add(f"![{m} poked]({d.link(png)})", "",
-                  f"*{m}: {info.get('vertex', '')}; {info.get('sphere', '')}* "
-                  f"([frames]({d.link(os.path.join(paper, m, 'poke.frames.h5'))}), "
-                  f"[scenario]({d.link(os.path.join(paper, m, 'poke.txt'))}))", "")
+        poke_picture(d, paper, m)
 
     # ---- Fig. 12: level of detail
     fig12 = [w.split(":") for w in a.fig12.split()]
@@ -505,6 +593,10 @@ def main():
                       f"displacement* ([frames]({d.link(os.path.join(paper, m, f'detail-l{l}.frames.h5'))}))", "")
         if rows:
             d.add(table(["model", "level", "max difference", "RMS difference"], rows), "")
+
+    # ---- issue 17: models beyond dense memory
+    if a.large.split():
+        large_section(d, paper, a.out or os.path.dirname(paper.rstrip("/")), a.large.split())
 
     # ---- missing measurements
     notes = machine.get("notes") or []

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "gf/bem/bem_hmatrix.h"
 #include "test_support.h"
 
 namespace {
@@ -76,8 +77,27 @@ TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNo
       "PATCH_MODELS=icosahedron2 PATCH_SIZES=10,50 PATCH_SPHERE_CONTACTS=20 "
       "SELECTION_MODELS=icosahedron2 SELECTION_RMS_TARGETS=0.02,0.05 HIER_RMS_TARGETS=0.05 "
       "'PICTURE=+W320 +H180 +A0.3' ";
+  // A model beyond dense memory, in miniature (make dragon4's rules: the H-matrix BEM, the hierarchy
+  // and the finest model from one run, sampled errors), built first so that the paper's RESULTS.md
+  // has its rows.
+  const bool large = gf::hmatrix_available();
+  const std::string large_vars =
+      large ? "LARGE_MODELS=tiny tiny_SRC=examples/icosahedron.obj tiny_LEVELS=2 tiny_FIX=lowest:0.15 LARGE_SAMPLE=20 "
+            : "LARGE_MODELS= ";
+  if (large) {
+    const auto l = run(make + large_vars + "tiny");
+    ASSERT_EQ(l.exit_code, 0) << l.out << l.err;
+    const std::string t = read_text(out + "/tiny.precompute.json");
+    for (const char* key : {"\"sampled_columns\": 20", "\"hmatrix_factor_entries\"", "\"peak_resident_bytes\""})
+      EXPECT_NE(t.find(key), std::string::npos) << key << "\n" << t;
+    for (const std::string f : {"tiny.hier.h5", "tiny.sparse.h5", "paper/tiny/mesh.json", "paper/tiny/stats.json",
+                                "paper/tiny/hier.json", "paper/tiny/timing-sparse.json"})
+      EXPECT_TRUE(file_exists(out + "/" + f)) << f;
+    EXPECT_TRUE(is_png(out + "/paper/tiny/poke.png"));
+    EXPECT_EQ(run(make + large_vars + "-q tiny").exit_code, 0);
+  }
   const auto t0 = std::chrono::steady_clock::now();
-  const auto r = run(make + "-j2 paper");
+  const auto r = run(make + large_vars + "-j2 paper");
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
   RecordProperty("seconds", std::to_string(seconds));
@@ -138,10 +158,14 @@ TEST_F(MakefileModels, PaperOnTheSmallSphereWritesEverythingAndASecondMakeDoesNo
         "Rabbit 2", "poke.png", "## Contact patches", "icosahedron2.sparse.h5 | normal | 50 |",
         "## Coefficient selection", "### icosahedron2", "at the default selection (`gf-hier --rms-target R`"})
     EXPECT_NE(results.find(s), std::string::npos) << s;
+  if (large) {
+    for (const char* s : {"## Models beyond dense memory", "| tiny | 162 |", "of 139"})
+      EXPECT_NE(results.find(s), std::string::npos) << s;
+  }
 
   // A second make does nothing: `make -q` answers 0 and `make -n` runs no command.
-  EXPECT_EQ(run(make + "-q paper").exit_code, 0);
-  const auto n = run(make + "-n paper");
+  EXPECT_EQ(run(make + large_vars + "-q paper").exit_code, 0);
+  const auto n = run(make + large_vars + "-n paper");
   EXPECT_EQ(n.exit_code, 0);
   EXPECT_NE(n.out.find("Nothing to be done"), std::string::npos) << n.out;
 }
