@@ -8,7 +8,9 @@
 
 #include <fmt/core.h>
 
+#include "gf/core/dense_lu.h"
 #include "gf/core/error.h"
+#include "gf/core/log.h"
 
 #ifdef GF_HAVE_HMAT
 #include <hmat/hmat.h>
@@ -206,9 +208,27 @@ struct HMatrixLU::Impl {
   }
 };
 
+namespace {
+// hmat-oss assembles and factors sequentially, calling BLAS on leaf-sized blocks: a second OpenBLAS
+// thread only spins beside it (Dragon 3: 261 s of system time). One thread while this scope lasts,
+// then the caller's count again: the solves' products span a whole batch of right-hand sides, and
+// there OpenBLAS's threads pay.
+class OneBlasThread {
+ public:
+  OneBlasThread() : before_(blas_threads()) { set_blas_threads(1); }
+  ~OneBlasThread() { set_blas_threads(before_); }
+  OneBlasThread(const OneBlasThread&) = delete;
+  OneBlasThread& operator=(const OneBlasThread&) = delete;
+
+ private:
+  int before_;
+};
+}  // namespace
+
 HMatrixLU::HMatrixLU(const TriMesh& mesh, const RbvpBlocks& blocks, const HMatrixOptions& options)
     : impl_(std::make_unique<Impl>()) {
   validate_hmatrix_options(options, "hierarchical-matrix solver");
+  const OneBlasThread sequential;
   const int n = mesh.num_vertices();
   if (blocks.num_vertices() != n)
     throw Error(
@@ -279,6 +299,14 @@ HMatrixLU::HMatrixLU(const TriMesh& mesh, const RbvpBlocks& blocks, const HMatri
   if (factored != 0) throw Error(fmt::format("hmat-oss: the H-LU factorisation failed (code {})", factored));
   d.iface->get_info(d.matrix, &info);
   r.factor_entries = static_cast<std::int64_t>(info.compressed_size);
+  // A large model's run is hours long and prints its figures at the end: these now.
+  const auto dense = static_cast<double>(r.dense_entries);
+  notice(
+      "hierarchical-matrix solver: the system in {:.3g}% of its dense entries ({:.3g} GB), its H-LU factors in "
+      "{:.3g}% ({:.3g} GB); entries and factorisation {:.0f} s",
+      100.0 * static_cast<double>(r.assembled_entries) / dense, 8e-9 * static_cast<double>(r.assembled_entries),
+      100.0 * static_cast<double>(r.factor_entries) / dense, 8e-9 * static_cast<double>(r.factor_entries),
+      seconds_since(t0));
 }
 
 HMatrixLU::~HMatrixLU() = default;
