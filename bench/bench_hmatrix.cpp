@@ -4,6 +4,7 @@
 // difference of 64 free columns' solutions. Icosphere, cap z < -0.7 fixed, ν = 0.3, eps 1e-4.
 // At level 5 (10242 vertices) the dense LU is not run: its time is the level-4 LU's GFLOP/s
 // applied to the larger system's flops (DenseLU::factor_flops), and the columns are not compared.
+// Also: a batch of 768 right-hand sides solved on one OpenBLAS thread and on all of them.
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -72,6 +73,23 @@ void BM_HMatrixAgainstDenseLU(benchmark::State& state) {
     } else if (dense_lu_gflops > 0) {
       lu = DenseLU::factor_flops(double(m)) * 1e-9 / dense_lu_gflops;
     }
+    // A streamed batch (256 block columns, gf-precompute's default) solved with one OpenBLAS thread
+    // and with every thread OpenBLAS has: the solves' share of the second core.
+    const Eigen::MatrixXd batch = Eigen::MatrixXd::Random(m, 768);
+    const int threads = blas_threads();
+    double batch_one = 0, batch_all = 0;
+    for (int pass = 0; pass < 2; ++pass) {
+      set_blas_threads(pass == 0 ? 1 : threads);
+      Eigen::MatrixXd y = batch;
+      t0 = std::chrono::steady_clock::now();
+      h.solve_in_place(y);
+      (pass == 0 ? batch_one : batch_all) = seconds(t0);
+    }
+    set_blas_threads(threads);
+    std::printf(
+        "%d vertices: a batch of 768 right-hand sides solved in %.3g s on one OpenBLAS thread, %.3g s on %d (%.2fx)\n",
+        mesh.num_vertices(), batch_one, batch_all, threads, batch_one / batch_all);
+    state.counters["batch_speedup"] = batch_one / batch_all;
     const double dense_entries = static_cast<double>(r.dense_entries);
     std::printf(
         "%d vertices: rows sweep %.2f s; H-matrix entries %.2f s, H-LU %.2f s; stored %.3g%% of 9n^2 (factors "
