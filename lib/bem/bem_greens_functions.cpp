@@ -67,6 +67,12 @@ class BemFactor {
     residual_ = std::move(residual);
   }
   const HMatrixReport& report() const { return report_; }
+  // Another process's solves with its own copy of this factor (StreamedGreensFunctions::merge_share).
+  void merge_solves(std::int64_t right_hand_sides, double max_residual) {
+    if (!h_) return;
+    report_.solved_columns += right_hand_sides;
+    report_.max_residual = std::max(report_.max_residual, max_residual);
+  }
 
   void solve_in_place(Eigen::MatrixXd& x) {
     if (!h_) {
@@ -307,6 +313,20 @@ Eigen::MatrixXd StreamedGreensFunctions::solve_fields(const std::vector<std::int
   factor_->solve_in_place(x);
   out_.timings.solve_seconds += seconds_since(t0);
   return x;
+}
+
+StreamedGreensFunctions::Share StreamedGreensFunctions::share() const {
+  Share s;
+  if (rim_change_) s.rim = rim_change_->sums();
+  s.solved_columns = solved_;
+  if (factor_->hmatrix()) s.hmatrix_max_residual = factor_->report().max_residual;
+  return s;
+}
+
+void StreamedGreensFunctions::merge_share(const Share& other) {
+  if (rim_change_) rim_change_->merge(other.rim);
+  solved_ += other.solved_columns;
+  factor_->merge_solves(3 * other.solved_columns, other.hmatrix_max_residual);
 }
 
 StreamedGreensFunctions::~StreamedGreensFunctions() = default;

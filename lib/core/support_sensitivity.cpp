@@ -109,6 +109,12 @@ void RimReleaseChange::add(const Eigen::Ref<const Eigen::MatrixXd>& columns,
   }
 }
 
+void RimReleaseChange::merge(const Sums& other) {
+  change_ += other.change;
+  base_ += other.base;
+  any_load_ = any_load_ || other.any_load;
+}
+
 double RimReleaseChange::value() const {
   if (rim_.empty() || !any_load_) return 0.0;
   if (infinite_) return std::numeric_limits<double>::infinity();

@@ -105,7 +105,8 @@ SparseBlockColumns column_range(const SparseBlockColumns& S, std::int64_t first,
 }  // namespace
 
 StreamedSparseModel::StreamedSparseModel(const MultiresMesh& mesh, const Support& support,
-                                         std::vector<std::int32_t> column_vertices, const StreamedModelOptions& options)
+                                         std::vector<std::int32_t> column_vertices, const StreamedModelOptions& options,
+                                         ColumnRange range)
     : mesh_(mesh),
       column_vertices_(std::move(column_vertices)),
       free_column_(free_columns(column_vertices_, support)),
@@ -117,6 +118,16 @@ StreamedSparseModel::StreamedSparseModel(const MultiresMesh& mesh, const Support
   else if (!(options.sparse.epsilon >= 0) || !std::isfinite(options.sparse.epsilon))
     throw UsageError(fmt::format("--epsilon must be a finite number >= 0, not {}", options.sparse.epsilon));
   const auto c = static_cast<Eigen::Index>(column_vertices_.size());
+  if (range.first < 0 || range.first > c || range.first + std::max<Eigen::Index>(range.count, 0) > c)
+    throw Error(fmt::format("streamed model: block columns [{}, {}) of {}", range.first,
+                            range.first + std::max<Eigen::Index>(range.count, 0), c));
+  first_ = added_ = range.first;
+  end_ = range.count < 0 ? c : range.first + range.count;
+  if ((first_ > 0 || end_ < c) && options.sparse.selection == Selection::budget)
+    throw UsageError(
+        "the budget selection needs every column at once (its cut is global): a part of the columns can only be "
+        "thresholded by the paper's rule (--epsilon)");
+  if (first_ > 0 || end_ < c) error_sums_.record_terms();
   reference_max_.resize(c, 2);
   column_error_.resize(c);
   S_.scheme = W_.scheme();
@@ -133,10 +144,10 @@ StreamedSparseModel::StreamedSparseModel(const MultiresMesh& mesh, const Support
 StreamedSparseModel::~StreamedSparseModel() = default;
 
 void StreamedSparseModel::add(Eigen::Index first, Eigen::MatrixXd& columns) {
-  const Eigen::Index c = reference_max_.rows();
-  if (first != added_ || columns.rows() != W_.rows() || columns.cols() % 3 != 0 || first + columns.cols() / 3 > c)
-    throw Error(fmt::format("streamed model: a {} x {} batch at block column {}, expected {} rows from column {} of {}",
-                            columns.rows(), columns.cols(), first, W_.rows(), added_, c));
+  if (first != added_ || columns.rows() != W_.rows() || columns.cols() % 3 != 0 || first + columns.cols() / 3 > end_)
+    throw Error(fmt::format(
+        "streamed model: a {} x {} batch at block column {}, expected {} rows from column {} to at most column {}",
+        columns.rows(), columns.cols(), first, W_.rows(), added_, end_));
   const Eigen::Index k = columns.cols() / 3;
   // §7's references are the largest physical responses: taken before W acts (wavelet_transform_model).
   reference_max_.middleRows(first, k) = domain_reference_maxima(columns, W_.num_free());
@@ -174,8 +185,52 @@ void StreamedSparseModel::finish_batch(Eigen::Index first, const Eigen::Ref<cons
   append_columns(S_.fixed, batch.fixed);
 }
 
+StreamedModelPart StreamedSparseModel::take_part() {
+  if (added_ != end_)
+    throw Error(fmt::format("streamed model: the part of block columns [{}, {}) has {} of them", first_, end_,
+                            added_ - first_));
+  StreamedModelPart p;
+  p.first = first_;
+  p.count = end_ - first_;
+  p.sparse = std::move(S_);
+  p.quantized = std::move(Q_);
+  p.error_terms = error_sums_.terms();
+  p.column_error = column_error_.segment(first_, p.count);
+  p.near_field_blocks = near_field_blocks_;
+  S_ = SparseGreens{};
+  Q_ = QuantizedGreens{};
+  error_sums_ = ColumnErrorSums{};
+  near_field_blocks_ = 0;
+  return p;
+}
+
+void StreamedSparseModel::absorb(StreamedModelPart part) {
+  const Eigen::Index c = reference_max_.rows();
+  if (part.first != added_ || part.count < 0 || part.first + part.count > c ||
+      part.sparse.free.block_cols() != part.count || part.column_error.size() != part.count)
+    throw Error(fmt::format("streamed model: a part of {} block columns at column {}, expected one at column {} of {}",
+                            part.count, part.first, added_, c));
+  if (part.quantized.free.block_cols() != (options_.sparse.quantize_bits ? part.count : 0))
+    throw Error(fmt::format("streamed model: the part at block column {} is not quantized as this model ({} bits)",
+                            part.first, options_.sparse.quantize_bits));
+  add_stats(S_.free_stats, part.sparse.free_stats);
+  add_stats(S_.fixed_stats, part.sparse.fixed_stats);
+  append_columns(S_.free, part.sparse.free);
+  append_columns(S_.fixed, part.sparse.fixed);
+  if (options_.sparse.quantize_bits) {
+    append_columns(Q_.free, part.quantized.free);
+    append_columns(Q_.fixed, part.quantized.fixed);
+  }
+  for (const ColumnErrorSums::Term& t : part.error_terms) error_sums_.add(t);
+  column_error_.segment(part.first, part.count) = part.column_error;
+  near_field_blocks_ += part.near_field_blocks;
+  added_ += part.count;
+  end_ = std::max(end_, added_);
+}
+
 formats::SparseGreensFile StreamedSparseModel::finish(formats::GreensFile greens) {
   const Eigen::Index c = reference_max_.rows();
+  if (first_ != 0) throw Error(fmt::format("streamed model: the part from block column {} is not a model", first_));
   if (added_ != c) throw Error(fmt::format("streamed model: {} of {} block columns were added", added_, c));
   if (scratch_) {
     BudgetSearch search;

@@ -336,13 +336,14 @@ struct ColumnSample {
 // every one of `models` in domain order (each transforms its own copy in place), the drawn columns
 // into `sample` when given; the time spent outside the solver is added to `seconds`.
 void stream_columns(const std::vector<StreamedSparseModel*>& models, ColumnSample* sample, const StreamedRun& run,
-                    Eigen::Index columns, Eigen::Index batch, const std::string& label, bool progress_bar,
-                    double& seconds, const std::function<Eigen::MatrixXd(Eigen::Index, Eigen::Index)>& solve) {
+                    ColumnRange range, Eigen::Index batch, const std::string& label, bool progress_bar, double& seconds,
+                    const std::function<Eigen::MatrixXd(Eigen::Index, Eigen::Index)>& solve) {
   std::unique_ptr<Progress> progress;
-  if (progress_bar) progress = std::make_unique<Progress>(label, static_cast<std::size_t>(columns));
+  if (progress_bar) progress = std::make_unique<Progress>(label, static_cast<std::size_t>(range.count));
   Eigen::MatrixXd copy;
-  for (Eigen::Index first = 0; first < columns; first += batch) {
-    const Eigen::Index k = std::min<Eigen::Index>(batch, columns - first);
+  const Eigen::Index end = range.first + range.count;
+  for (Eigen::Index first = range.first; first < end; first += batch) {
+    const Eigen::Index k = std::min<Eigen::Index>(batch, end - first);
     Eigen::MatrixXd x = solve(first, k);
     const auto t0 = std::chrono::steady_clock::now();
     formats::permute_rows_to(run.row_vertices, x);
@@ -353,7 +354,7 @@ void stream_columns(const std::vector<StreamedSparseModel*>& models, ColumnSampl
     }
     models.front()->add(first, x);
     seconds += seconds_since(t0);
-    if (progress) progress->update(static_cast<std::size_t>(first + k));
+    if (progress) progress->update(static_cast<std::size_t>(first + k - range.first));
   }
   if (progress) progress->finish();
 }
@@ -378,22 +379,61 @@ formats::GreensFile finish_streamed(StreamedRun& run, formats::MeshFile mesh_fil
 }
 }  // namespace
 
+ColumnRange share_of(Eigen::Index columns, int rank, int ranks) {
+  if (ranks < 1 || rank < 0 || rank >= ranks)
+    throw Error(fmt::format("process share: rank {} of {} processes", rank, ranks));
+  const Eigen::Index base = columns / ranks, extra = columns % ranks;
+  return {rank * base + std::min<Eigen::Index>(rank, extra), base + (rank < extra ? 1 : 0)};
+}
+
 CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh_file, PrecomputeOptions options,
                                                  const StreamedCompressionOptions& compression) {
   check_streamable(mesh_file, options, compression);
+  if (const ProcessShare* share = compression.share) {
+    if (share->ranks < 1 || share->rank < 0 || share->rank >= share->ranks)
+      throw Error(fmt::format("{}: rank {} of {} processes", options.name, share->rank, share->ranks));
+    if (share->ranks > 1 && compression.model.sparse.selection == Selection::budget)
+      throw UsageError(
+          fmt::format("{}: the budget selection (--rms-target) needs every column at once (its cut is global); over "
+                      "{} processes use the paper's rule (--epsilon)",
+                      options.name, share->ranks));
+  }
   const TriMesh mesh = mesh_file.mesh.finest_mesh();
   StreamedRun run = start_streamed(mesh_file, mesh, options, compression, options.columns);
   StreamedGreensFunctions& solver = *run.solver;
   CompressedPrecomputeResult result;
   result.planned_bytes = run.planned_bytes;
-  StreamedSparseModel model(mesh_file.mesh, *mesh_file.support, solver.column_nodes(), compression.model);
+  const ProcessShare* share = compression.share;
+  const ColumnRange range =
+      share ? share_of(solver.block_columns(), share->rank, share->ranks) : ColumnRange{0, solver.block_columns()};
+  StreamedSparseModel model(mesh_file.mesh, *mesh_file.support, solver.column_nodes(), compression.model, range);
   std::optional<ColumnSample> sample;
   if (compression.sample_columns > 0)
     sample.emplace(free_columns(solver.column_nodes(), *mesh_file.support), compression);
   double compression_seconds = 0;
-  stream_columns({&model}, sample ? &*sample : nullptr, run, solver.block_columns(), compression.batch_columns,
-                 "GF columns", options.progress, compression_seconds,
+  stream_columns({&model}, sample ? &*sample : nullptr, run, range, compression.batch_columns, "GF columns",
+                 options.progress, compression_seconds,
                  [&](Eigen::Index first, Eigen::Index k) { return solver.solve(first, k); });
+  if (share && share->rank > 0) {  // this rank's part to rank 0, which writes the model
+    CompressedPart part;
+    part.model = model.take_part();
+    part.solves = solver.share();
+    if (sample) part.sampled = std::move(sample->columns);
+    GreensFunctions gfs = run.solver->finish();
+    result.timings = gfs.timings;
+    result.hmatrix = gfs.hmatrix;
+    result.compression_seconds = compression_seconds;
+    share->send(std::move(part));
+    return result;
+  }
+  if (share)
+    for (int r = 1; r < share->ranks; ++r) {
+      CompressedPart part = share->receive(r);
+      model.absorb(std::move(part.model));
+      solver.merge_share(part.solves);
+      if (sample)
+        for (Eigen::MatrixXd& x : part.sampled) sample->columns.push_back(std::move(x));
+    }
   formats::GreensFile greens = finish_streamed(run, std::move(mesh_file), options, to_string(options.columns),
                                                result.timings, result.error_estimate_seconds, result.hmatrix);
   const auto t0 = std::chrono::steady_clock::now();
@@ -406,6 +446,9 @@ CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh_file, Pr
 CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh_file, PrecomputeOptions options,
                                                           const StreamedCompressionOptions& compression) {
   check_streamable(mesh_file, options, compression);
+  if (compression.share && compression.share->ranks > 1)
+    throw UsageError(
+        fmt::format("{}: the hierarchy is not yet shared among processes; run it as one (np 1)", options.name));
   if (options.columns != GreensColumns::free_nodes)
     throw Error(fmt::format("{}: the hierarchy is made of the free vertices' columns (--columns free)", options.name));
   if (compression.sample_columns > 0 && !compression.finest_model)
@@ -455,8 +498,9 @@ CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh
     const Eigen::SparseMatrix<double> phi = l < L ? H.basis(l) : Eigen::SparseMatrix<double>();
     std::vector<StreamedSparseModel*> models{&model};
     if (l == L && finest) models.push_back(finest.get());
-    stream_columns(models, l == L && sample ? &*sample : nullptr, run, c, batch, fmt::format("level {} columns", l),
-                   options.progress, compression_seconds, [&](Eigen::Index first, Eigen::Index k) -> Eigen::MatrixXd {
+    stream_columns(models, l == L && sample ? &*sample : nullptr, run, {0, c}, batch,
+                   fmt::format("level {} columns", l), options.progress, compression_seconds,
+                   [&](Eigen::Index first, Eigen::Index k) -> Eigen::MatrixXd {
                      if (l == L) return solver.solve(first, k);
                      // The batch's traction fields φ[l,q] e_b at the free vertices where they do not vanish.
                      std::vector<std::int32_t> nodes;

@@ -193,25 +193,28 @@ double ColumnErrorSums::add(const Eigen::Ref<const Eigen::MatrixXd>& x,
   if (x.rows() != x_hat.rows() || x.cols() != 3 || x_hat.cols() != 3 || x.rows() % 3 != 0)
     throw Error(fmt::format("column errors: a {} x {} column against a {} x {} one", x.rows(), x.cols(), x_hat.rows(),
                             x_hat.cols()));
-  double e2 = 0;
+  Term t;
   for (Eigen::Index c = 0; c < 3; ++c)
     for (Eigen::Index r = 0; r < x.rows(); ++r) {
       const double a = x(r, c), d = a - x_hat(r, c);
-      den_ += a * a;
-      num_ += d * d;
-      e2 += d * d;
+      t.den += a * a;
+      t.num += d * d;
     }
   double bn = 0, bd = 0;
   for (Eigen::Index i = 0; i < x.rows(); i += 3) {
     bd = std::max(bd, x.block<3, 3>(i, 0).norm());
     bn = std::max(bn, (x.block<3, 3>(i, 0) - x_hat.block<3, 3>(i, 0)).norm());
   }
-  if (bd == 0) {
-    if (bn > 0) worst_ = std::numeric_limits<double>::infinity();
-  } else {
-    worst_ = std::max(worst_, bn / bd);
-  }
-  return e2;
+  t.worst = bd == 0 ? (bn > 0 ? std::numeric_limits<double>::infinity() : 0.0) : bn / bd;
+  add(t);
+  return t.num;
+}
+
+void ColumnErrorSums::add(const Term& t) {
+  num_ += t.num;
+  den_ += t.den;
+  worst_ = std::max(worst_, t.worst);
+  if (recording_) terms_.push_back(t);
 }
 
 double ColumnErrorSums::rms() const {

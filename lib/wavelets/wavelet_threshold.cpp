@@ -118,14 +118,21 @@ Eigen::MatrixXd reconstruct(const SurfaceWaveletTransform& W, const SparseBlockC
 double rms_error(const Eigen::Ref<const Eigen::MatrixXd>& Xi, const Eigen::Ref<const Eigen::MatrixXd>& Xi_hat) {
   if (Xi.rows() != Xi_hat.rows() || Xi.cols() != Xi_hat.cols())
     throw Error(fmt::format("rms_error: {} x {} against {} x {}", Xi.rows(), Xi.cols(), Xi_hat.rows(), Xi_hat.cols()));
-  // Plain loops: column sums, no temporary of Xi - Xi_hat.
+  // Plain loops: column sums, no temporary of Xi - Xi_hat. Each block column (3 scalar columns) is
+  // summed on its own and its sums then added to the totals, as ColumnErrorSums does, so that a
+  // model made of parts (one per MPI rank) has the same bits as the whole.
   double den = 0, num = 0;
-  for (Eigen::Index c = 0; c < Xi.cols(); ++c)
-    for (Eigen::Index r = 0; r < Xi.rows(); ++r) {
-      const double a = Xi(r, c), d = a - Xi_hat(r, c);
-      den += a * a;
-      num += d * d;
-    }
+  for (Eigen::Index j = 0; j < Xi.cols(); j += 3) {
+    double column_den = 0, column_num = 0;
+    for (Eigen::Index c = j; c < std::min<Eigen::Index>(j + 3, Xi.cols()); ++c)
+      for (Eigen::Index r = 0; r < Xi.rows(); ++r) {
+        const double a = Xi(r, c), d = a - Xi_hat(r, c);
+        column_den += a * a;
+        column_num += d * d;
+      }
+    den += column_den;
+    num += column_num;
+  }
   den = std::sqrt(den);
   num = std::sqrt(num);
   if (den == 0) return num == 0 ? 0.0 : std::numeric_limits<double>::infinity();

@@ -15,6 +15,7 @@
 #include "gf/core/error.h"
 #include "gf/models/compressed_models.h"
 #include "gf/models/hierarchical_model.h"
+#include "gf/precompute/compressed_part.h"
 #include "gf/precompute/precompute.h"
 #include "gf/studies/model_stats.h"
 #include "sphere_models.h"
@@ -292,4 +293,87 @@ TEST(StreamedCompression, HierarchyAlsoGivesTheFinestModelOfTheSameSolves) {
               precompute_compressed_hierarchy(sphere_mesh(), quiet_options(), c);
             }).find("finest level"),
             std::string::npos);
+}
+
+// A run shared among processes (gf-precompute under mpirun): each rank solves and compresses its own
+// contiguous block columns, rank 0 absorbs the others' parts in order. Here the ranks run one after
+// another in this process, the parts handed over as the bytes an MPI message carries (encode_part):
+// the model is the one-process run's, bit for bit, quantized or not, with ranks that have no columns
+// at all; its sampled errors too.
+TEST(StreamedCompression, ColumnsSharedAmongRanksGiveTheOneProcessModelBitForBit) {
+  for (const SparseModelOptions& sparse :
+       {SparseModelOptions{.selection = Selection::paper, .epsilon = 0.05},
+        SparseModelOptions{.selection = Selection::paper, .epsilon = 0.1, .quantize_bits = 8}}) {
+    StreamedCompressionOptions c;
+    c.model.sparse = sparse;
+    c.batch_columns = 9;
+    c.sample_columns = 12;
+    const CompressedPrecomputeResult one = precompute_compressed(sphere_mesh(), quiet_options(), c);
+    const Eigen::Index columns = one.sparse.sparse.free.block_cols();
+    for (int ranks : {2, 3, static_cast<int>(columns) + 2}) {
+      SCOPED_TRACE(ranks);
+      std::vector<std::vector<std::byte>> parts(static_cast<std::size_t>(ranks));
+      for (int r = ranks - 1; r >= 0; --r) {
+        ProcessShare share;
+        share.rank = r;
+        share.ranks = ranks;
+        share.send = [&](CompressedPart&& p) { parts[static_cast<std::size_t>(r)] = encode_part(p); };
+        share.receive = [&](int from) { return decode_part(parts[static_cast<std::size_t>(from)], "rank"); };
+        c.share = &share;
+        CompressedPrecomputeResult shared = precompute_compressed(sphere_mesh(), quiet_options(), c);
+        c.share = nullptr;
+        if (r > 0) {
+          const ColumnRange range = share_of(columns, r, ranks);
+          const CompressedPart part = decode_part(parts[static_cast<std::size_t>(r)], "rank");
+          EXPECT_EQ(part.model.first, range.first);
+          EXPECT_EQ(part.model.count, range.count);
+          EXPECT_EQ(part.solves.solved_columns, range.count);
+          continue;
+        }
+        expect_same_model(one.sparse, shared.sparse);
+        ASSERT_TRUE(shared.sampled.has_value());
+        EXPECT_EQ(shared.sampled->rms_error, one.sampled->rms_error);
+        EXPECT_EQ(shared.sampled->max_error, one.sampled->max_error);
+        EXPECT_EQ(shared.sampled->columns, one.sampled->columns);
+      }
+    }
+  }
+}
+
+TEST(StreamedCompression, SharedRunsRefuseTheBudgetAndRanksOutsideTheirCount) {
+  StreamedCompressionOptions c;
+  c.model.sparse = {.selection = Selection::budget, .rms_target = 0.05};
+  ProcessShare share;
+  share.rank = 0;
+  share.ranks = 2;
+  c.share = &share;
+  EXPECT_NE(test::error_message([&] {
+              precompute_compressed(sphere_mesh(), quiet_options(), c);
+            }).find("the budget selection (--rms-target) needs every column at once"),
+            std::string::npos);
+  c.model.sparse = {.selection = Selection::paper, .epsilon = 0.05};
+  share.rank = 2;
+  EXPECT_NE(test::error_message([&] {
+              precompute_compressed(sphere_mesh(), quiet_options(), c);
+            }).find("rank 2 of 2 processes"),
+            std::string::npos);
+  EXPECT_EQ(share_of(10, 0, 3).count, 4);
+  // A message that is not a whole part names its sender.
+  ProcessShare two;
+  two.rank = 1;
+  two.ranks = 2;
+  std::vector<std::byte> bytes;
+  two.send = [&](CompressedPart&& p) { bytes = encode_part(p); };
+  c.share = &two;
+  precompute_compressed(sphere_mesh(), quiet_options(), c);
+  ASSERT_GT(bytes.size(), 100u);
+  EXPECT_NO_THROW(decode_part(bytes, "rank 1"));
+  bytes.resize(bytes.size() - 5);
+  EXPECT_NE(
+      test::error_message([&] { decode_part(bytes, "rank 1"); }).find("rank 1: its part of the model is not whole"),
+      std::string::npos);
+  bytes[0] = std::byte{'x'};
+  EXPECT_NE(test::error_message([&] { decode_part(bytes, "rank 1"); }).find("magic"), std::string::npos);
+  EXPECT_EQ(share_of(10, 2, 3).first, 7);
+  EXPECT_THROW(share_of(10, 0, 0), Error);
 }

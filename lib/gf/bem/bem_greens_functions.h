@@ -85,6 +85,18 @@ class StreamedGreensFunctions {
   // integrals), factor, solve (the batches' and the others' solves).
   GreensFunctions finish();
 
+  // When processes share the block columns (MPI ranks, each solving its own with its own factor):
+  // what this process's solve() calls add to finish()'s figures, and another process's, merged here,
+  // so that finish() gives the figures of all the solves (the rim change, the H-LU's solved
+  // right-hand sides and largest sampled residual).
+  struct Share {
+    RimReleaseChange::Sums rim;       // zero when there is no rim check
+    Eigen::Index solved_columns = 0;  // block columns solved by solve()
+    double hmatrix_max_residual = 0;  // the largest sampled residual of the H-LU's solves (0: dense)
+  };
+  Share share() const;
+  void merge_share(const Share& other);
+
  private:
   TriMesh mesh_;
   std::vector<std::uint8_t> fixed_;

@@ -50,6 +50,16 @@ class RimReleaseChange {
   void add(const Eigen::Ref<const Eigen::MatrixXd>& columns, const std::vector<Eigen::Index>& load_blocks);
   double value() const;  // as rim_release_change(): 0, +infinity or the relative change
 
+  // The sums behind value(), so that processes that each added a share of the loads (MPI ranks)
+  // combine them: merge() adds another's sums to these. The figure then equals the one process's
+  // to round-off (the sums run in another order), and agrees once rounded as the files round it.
+  struct Sums {
+    double change = 0, base = 0;
+    bool any_load = false;
+  };
+  Sums sums() const { return {change_, base_, any_load_}; }
+  void merge(const Sums& other);
+
  private:
   Eigen::MatrixXd x_;  // X, 3n x 3|R|
   std::vector<std::int32_t> rim_;

@@ -76,25 +76,53 @@ struct StreamedModelOptions {
   bool error_model = true;
 };
 
+// What one part of a model holds once its columns are added (StreamedSparseModel::take_part): its
+// block columns' kept blocks, their counts, their error terms and their near field. Parts of
+// consecutive column ranges, absorbed in column order into the model of the first range, make the
+// whole model, bit for bit (the MPI runs of gf-precompute: one part per rank).
+struct StreamedModelPart {
+  Eigen::Index first = 0, count = 0;               // block columns [first, first + count) of the file's
+  SparseGreens sparse;                             // their kept blocks; free_stats / fixed_stats over them
+  QuantizedGreens quantized;                       // with quantize_bits 8 or 16
+  std::vector<ColumnErrorSums::Term> error_terms;  // the free columns', in column order
+  Eigen::VectorXd column_error;                    // count: every column's own error
+  std::int64_t near_field_blocks = 0;
+};
+
+// A range of the file's block columns: [first, first + count); count < 0 means all from first on.
+struct ColumnRange {
+  Eigen::Index first = 0, count = -1;
+};
+
 class StreamedSparseModel {
  public:
-  // `column_vertices`: the vertex of each GF block column (all of them, in file order). Throws
-  // gf::UsageError for bad options (as threshold_wavelet_model), gf::Error for a scratch file the
-  // directory cannot hold.
+  // `column_vertices`: the vertex of each GF block column (all of them, in file order); `range`: the
+  // columns this model is given by add() (all of them for a model that finish() writes; a part
+  // otherwise, whose take_part() goes to the first range's model). Throws gf::UsageError for bad
+  // options (as threshold_wavelet_model) or a part of a budget model (the budget's cut is global),
+  // gf::Error for a range outside the columns or a scratch file the directory cannot hold.
   StreamedSparseModel(const MultiresMesh& mesh, const Support& support, std::vector<std::int32_t> column_vertices,
-                      const StreamedModelOptions& options);
+                      const StreamedModelOptions& options, ColumnRange range = {});
   ~StreamedSparseModel();
   StreamedSparseModel(const StreamedSparseModel&) = delete;
   StreamedSparseModel& operator=(const StreamedSparseModel&) = delete;
 
   // The next block columns [first, first + k) of Ξ (3n x 3k, rows in DOMAIN order, untransformed,
-  // E-scaled), in ascending order; `columns` is transformed in place (W Ξ) and may be reused.
-  // Throws gf::Error for columns out of order or of the wrong shape.
+  // E-scaled), in ascending order within the range; `columns` is transformed in place (W Ξ) and may
+  // be reused. Throws gf::Error for columns out of order, outside the range or of the wrong shape.
   void add(Eigen::Index first, Eigen::MatrixXd& columns);
-  Eigen::Index added() const { return added_; }
+  Eigen::Index added() const { return added_; }  // the next column add() expects
 
-  // The file's content once every column was added: `greens` is the model without xi (rows in domain
-  // order, make_greens_file's; its body force is transformed here, its responses dropped).
+  // A part's columns once its whole range was added; the model is empty afterwards. Throws gf::Error
+  // before that.
+  StreamedModelPart take_part();
+  // The next part's columns, as if they had been added here: `part.first` must be added(). Throws
+  // gf::Error for a part out of order, beyond the columns or of another quantization.
+  void absorb(StreamedModelPart part);
+
+  // The file's content once every column was added (or absorbed): `greens` is the model without xi
+  // (rows in domain order, make_greens_file's; its body force is transformed here, its responses
+  // dropped). Throws gf::Error for a model of a part, or with columns missing.
   formats::SparseGreensFile finish(formats::GreensFile greens);
 
  private:
@@ -105,7 +133,8 @@ class StreamedSparseModel {
   std::vector<bool> free_column_;
   StreamedModelOptions options_;
   DomainWavelets W_;
-  Eigen::MatrixXd reference_max_;  // c x 2
+  Eigen::MatrixXd reference_max_;     // c x 2
+  Eigen::Index first_ = 0, end_ = 0;  // the range add() fills
   Eigen::Index added_ = 0;
   std::unique_ptr<ScratchBlockColumns> scratch_;  // budget only
   SparseGreens S_;

@@ -10,6 +10,7 @@
 // reorder buffer and HDF5's conversion buffers; the run is refused above the limit.
 #pragma once
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -20,6 +21,7 @@
 #include "formats/hier_greens_file.h"
 #include "formats/mesh_file.h"
 #include "formats/sparse_greens_file.h"
+#include "gf/bem/bem_greens_functions.h"
 #include "gf/bem/bem_hmatrix.h"
 #include "gf/core/greens_functions.h"
 #include "gf/core/material.h"
@@ -96,6 +98,28 @@ PrecomputeResult precompute(formats::MeshFile mesh, PrecomputeOptions options);
 // (StreamedSparseModel: the paper's rule per batch; the budget over a scratch file). The result is
 // the gf-sparse-greens content that gf-precompute | gf-wavelet | gf-threshold (float64 files) makes
 // with the same options, bit for bit. Peak memory: the system, one batch and the kept blocks.
+// One process's part of a run whose block columns are shared among processes (gf-precompute under
+// mpirun, gf/cluster/): what it sends to the first process, which absorbs the parts in rank order.
+struct CompressedPart {
+  StreamedModelPart model;                // its columns' kept blocks, counts, error terms, near field
+  StreamedGreensFunctions::Share solves;  // its solves' rim-change sums, columns and H-LU residual
+  std::vector<Eigen::MatrixXd> sampled;   // the drawn columns among its own, ascending (as solved)
+};
+// The processes of such a run. Every process factors the system itself (the factor must fit on one
+// node: dense LU or H-LU) and solves, transforms and thresholds the contiguous block columns of its
+// rank (share_of); the first gathers the others' parts into the model and writes it. The transport is
+// the caller's (MPI in gf::cluster), so that gf::precompute links no MPI. The model equals the
+// one-process run's bit for bit; the rim change agrees to round-off (its sums run in another order).
+struct ProcessShare {
+  int rank = 0, ranks = 1;
+  std::function<void(CompressedPart&&)> send;  // rank > 0: hands its part to rank 0
+  std::function<CompressedPart(int)> receive;  // rank 0: the part of rank r, asked for r = 1 .. ranks - 1 in order
+};
+// Block columns [first, first + count) of `columns` that rank `rank` of `ranks` solves: contiguous,
+// as equal as they can be, the first ranks taking the remainder. Throws gf::Error unless
+// 0 <= rank < ranks.
+ColumnRange share_of(Eigen::Index columns, int rank, int ranks);
+
 struct StreamedCompressionOptions {
   StreamedModelOptions model;        // scheme, selection, quantization, near field, scratch directory
   std::int64_t batch_columns = 256;  // GF block columns (3 scalar columns each) solved at a time, >= 1
@@ -108,6 +132,9 @@ struct StreamedCompressionOptions {
   // precompute_compressed_hierarchy(): also the finest level's compressed model as
   // precompute_compressed() writes it (near field, error model), from the same solves.
   bool finest_model = false;
+  // precompute_compressed(): this process's share of a run over several processes (none: all of it).
+  // The paper's rule only (the budget's cut is global). On ranks > 0 the result has no model.
+  const ProcessShare* share = nullptr;
 };
 struct CompressedPrecomputeResult {
   formats::SparseGreensFile sparse;

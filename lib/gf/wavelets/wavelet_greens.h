@@ -99,17 +99,31 @@ struct GreensFigures {
 };
 
 // Eq. 70-71 summed one block column at a time: add(x, x_hat) for each column of a block (the exact
-// and the reconstructed 3|D| x 3 column), then rms() and max(). The sums run in the order of
-// rms_error / max_error (wavelet_threshold.h) on the whole matrix, so the results are the same bits.
+// and the reconstructed 3|D| x 3 column), then rms() and max(). Each column's sums are formed on their
+// own and then added to the totals, in the order of rms_error / max_error (wavelet_threshold.h) on
+// the whole matrix, so the results are the same bits. A part of the columns (one MPI rank's) can
+// record its columns' terms, and a later part's terms, added in column order, continue the sums
+// as if the columns had been added here (StreamedSparseModel::absorb).
 class ColumnErrorSums {
  public:
+  struct Term {
+    double num = 0;    // ||x - x_hat||_F^2
+    double den = 0;    // ||x||_F^2
+    double worst = 0;  // max_i ||x_i - x_hat_i||_F / max_i ||x_i||_F (inf for an error on a zero column)
+  };
   // Returns the column's squared error ||x - x_hat||_F^2. Throws gf::Error on a shape mismatch.
   double add(const Eigen::Ref<const Eigen::MatrixXd>& x, const Eigen::Ref<const Eigen::MatrixXd>& x_hat);
+  void add(const Term& term);            // one column's terms, as add(x, x_hat) forms them
   double rms() const;                    // eq. 70: 0 / 0 is 0, e / 0 is inf
   double max() const { return worst_; }  // eq. 71: inf when a column with no response has an error
 
+  void record_terms() { recording_ = true; }  // from now on, every column's terms are kept (terms())
+  const std::vector<Term>& terms() const { return terms_; }
+
  private:
   double num_ = 0, den_ = 0, worst_ = 0;
+  bool recording_ = false;
+  std::vector<Term> terms_;
 };
 
 // Which block columns belong to free vertices (from the columns' vertices and the support).
