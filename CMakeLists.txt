@@ -68,7 +68,24 @@ set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
+# GF_MPI=ON (CMakePresets.json: mpi; docs/cluster.md): gf-precompute runs under mpirun, its ranks
+# sharing a run's GF columns. One process links one HDF5, so the whole tree then links Debian's
+# parallel HDF5 (libhdf5-openmpi-dev, found through h5pcc) and Open MPI.
+option(GF_MPI "Build gf-precompute for MPI jobs: Open MPI and the parallel HDF5 across the whole tree" OFF)
+if(GF_MPI)
+  set(HDF5_PREFER_PARALLEL TRUE)
+endif()
 find_package(HDF5 REQUIRED COMPONENTS C)
+if(GF_MPI)
+  if(NOT HDF5_IS_PARALLEL)
+    message(FATAL_ERROR "GF_MPI=ON needs the parallel HDF5 (Debian: libhdf5-openmpi-dev); found a serial one: "
+                        "${HDF5_C_LIBRARIES}")
+  endif()
+  find_package(MPI REQUIRED COMPONENTS C CXX)
+  # The parallel HDF5's headers include mpi.h: every file that includes HDF5's sees MPI's too.
+  list(APPEND HDF5_INCLUDE_DIRS ${MPI_C_INCLUDE_DIRS})
+  list(APPEND HDF5_C_LIBRARIES MPI::MPI_C)
+endif()
 find_package(CGAL REQUIRED)
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 find_package(Threads REQUIRED)
@@ -83,6 +100,10 @@ add_subdirectory(examples)  # haptic_loop, the C API's example
 if(GF_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(GF_MPI)
+  enable_testing()
+  add_subdirectory(tests/cluster)  # the shared runs under mpirun at np = 1, 2 and 4
 endif()
 if(GF_FUZZ OR GF_BUILD_TESTS)
   enable_testing()

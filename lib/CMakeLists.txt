@@ -111,9 +111,17 @@ target_include_directories(gf_studies PRIVATE ${HDF5_INCLUDE_DIRS})
 
 gf_component(capi DIRS ${src}/capi PRIVATE gf_runtime)
 
+# gf::cluster (GF_MPI=ON only): gf-precompute's runs over the ranks of an MPI job. MPI stays private
+# (its headers name no MPI type), so that a program links it through gf::cluster alone.
+if(GF_MPI)
+  gf_component(cluster DIRS ${src}/cluster PUBLIC gf_precompute PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(gf_cluster PUBLIC GF_MPI)
+endif()
+
 add_library(gf INTERFACE)
 add_library(gf::gf ALIAS gf)
-target_link_libraries(gf INTERFACE gf_runtime gf_mesh gf_bem gf_fem gf_precompute gf_studies gf_capi)
+target_link_libraries(gf INTERFACE gf_runtime gf_mesh gf_bem gf_fem gf_precompute gf_studies gf_capi
+                                   $<$<BOOL:${GF_MPI}>:gf_cluster>)
 install(TARGETS gf EXPORT gfTargets)
 set(GF_COMPONENTS ${GF_COMPONENTS} PARENT_SCOPE)
 

@@ -4,7 +4,7 @@
 Each source folder belongs to a component (lib/CMakeLists.txt); a file may include only headers
 of its own component and of the components below it:
 
-    runtime  <-  mesh, bem, fem, studies, view  <-  precompute  <-  tools
+    runtime  <-  mesh, bem, fem, studies, view  <-  precompute  <-  cluster (GF_MPI)  <-  tools
     runtime  <-  capi (the C API: lib/gf/gf.h, lib/capi/; nothing above the runtime)
 
 Inside the runtime the folders are layered too, each including only its own and lower ones:
@@ -31,6 +31,7 @@ ALLOWED = {
     "studies": {"runtime", "studies"},
     "capi": {"runtime", "capi"},
     "precompute": {"runtime", "mesh", "bem", "fem", "precompute"},
+    "cluster": {"runtime", "mesh", "bem", "fem", "precompute", "cluster"},
     "view": {"runtime", "view"},
 }
 RUNTIME_LAYERS = ["core", "mesh", "wavelets", "formats", "models", "runtime"]

@@ -23,6 +23,7 @@ packages=(
   clang-format       # the one formatter; the test Style.EveryCppFileIsClangFormatted checks every file
   libboost-dev       # gf-view's server: Boost.Beast and Asio (header-only)
   chromium           # gf-view's browser test and benchmark (headless, WebGL by SwiftShader)
+  openmpi-bin libhdf5-openmpi-dev  # the MPI build (cmake --preset mpi): mpirun, Open MPI and the parallel HDF5
 )
 # node and npm: Debian's nodejs and npm, unless a node with its own npm is installed already.
 if ! command -v node >/dev/null || ! command -v npm >/dev/null; then

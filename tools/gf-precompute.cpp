@@ -4,13 +4,19 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <optional>
 #include <string>
 #include <vector>
+
+#include <fmt/core.h>
 
 #include "formats/greens_file.h"
 #include "formats/hier_greens_file.h"
 #include "formats/mesh_file.h"
 #include "formats/sparse_greens_file.h"
+#ifdef GF_MPI
+#include "gf/cluster/shared_precompute.h"
+#endif
 #include "gf/core/atomic_file.h"
 #include "gf/core/memory.h"
 #include "gf/core/support_sensitivity.h"
@@ -369,12 +375,36 @@ int main(int argc, char** argv) {
       "  gf-precompute rabbit4.mesh.h5 --epsilon 0.05 --batch 512 -o rabbit4.paper.sparse.h5\n"
       "  gf-precompute dragon4.mesh.h5 --solver hmatrix --epsilon 0.05 --hierarchy --finest-output dragon4.sparse.h5 "
       "\\\n"
-      "      --sample-errors 200 --timings-json dragon4.precompute.json -o dragon4.hier.h5   # one solve, both models",
+      "      --sample-errors 200 --timings-json dragon4.precompute.json -o dragon4.hier.h5   # one solve, both models"
+#ifdef GF_MPI
+      "\n  mpirun -np 4 gf-precompute rabbit4.mesh.h5 --epsilon 0.05 -o rabbit4.sparse.h5   # columns shared by 4 "
+      "ranks\n"
+      "\nThis build runs under mpirun (docs/cluster.md): the ranks share the streamed compression's GF columns\n"
+      "(--epsilon), each factoring the system itself; rank 0 gathers the parts and writes the same file as one\n"
+      "process would."
+#endif
+      ,
       "gf-precompute"};
   Flags f;
   add_flags(app, f);
+#ifdef GF_MPI
+  // Made before anything else and finalised last; a rank that fails ends the job (below), since rank
+  // 0 would wait for its part.
+  gf::cluster::MpiSession mpi(argc, argv);
+  if (!mpi.is_root()) app.name(fmt::format("gf-precompute (rank {} of {})", mpi.rank(), mpi.ranks()));
+#endif
 
-  return gf::tool::run(app, argc, argv, [&] {
+  const int rc = gf::tool::run(app, argc, argv, [&] {
+#ifdef GF_MPI
+    if (!mpi.is_root()) gf::set_verbosity(gf::Verbosity::quiet);
+    if (mpi.ranks() > 1 && (!f.compressed() || f.hierarchy))
+      throw gf::UsageError(fmt::format(
+          "under mpirun the {} ranks share the streamed compression's columns (--epsilon, without --hierarchy); "
+          "the dense GFs and the hierarchy are made by one process (mpirun -np 1, or the serial build)",
+          mpi.ranks()));
+    if (mpi.ranks() > 1 && f.input == "-")
+      throw gf::UsageError("under mpirun every rank reads the mesh: give its file, not standard input (-)");
+#endif
     gf::PrecomputeOptions options = options_from_flags(app, f);
     gf::h5::Reader reader(f.input);
     reader.require_format(gf::formats::mesh_format, gf::formats::mesh_format_version);
@@ -390,7 +420,12 @@ int main(int argc, char** argv) {
     const gf::h5::JsonObject parameters = parameters_json(f, options, finest);
 
     std::string checks;
-    if (!f.check_error_estimate.empty())
+#ifdef GF_MPI
+    const bool writes = mpi.is_root();
+#else
+    const bool writes = true;
+#endif
+    if (!f.check_error_estimate.empty() && writes)
       checks = gf::error_estimate_checks_json(gf::check_error_estimates(mesh, options));
     if (f.hierarchy) {
       const gf::CompressedHierarchyResult result =
@@ -413,8 +448,17 @@ int main(int argc, char** argv) {
       return;
     }
     if (f.compressed()) {
+#ifdef GF_MPI
+      if (mpi.ranks() > 1) options.progress = options.progress && mpi.is_root();
+      const gf::CompressedPrecomputeResult result =
+          mpi.ranks() > 1 ? gf::cluster::precompute_compressed_shared(mpi, std::move(mesh), std::move(options),
+                                                                      compression_from_flags(f))
+                          : gf::precompute_compressed(std::move(mesh), std::move(options), compression_from_flags(f));
+      if (!mpi.is_root()) return;  // rank 0 writes
+#else
       const gf::CompressedPrecomputeResult result =
           gf::precompute_compressed(std::move(mesh), std::move(options), compression_from_flags(f));
+#endif
       gf::formats::write_sparse_greens_file(f.output, result.sparse,
                                             gf::tool::provenance(app, argc, argv, parameters, inputs));
       if (!f.timings_json.empty()) gf::write_file_atomic(f.timings_json, gf::compressed_timings_json(result));
@@ -431,4 +475,8 @@ int main(int argc, char** argv) {
     report_columns(result, f);
     report_hmatrix(result.hmatrix, result.greens.timings, f);
   });
+#ifdef GF_MPI
+  if (rc != 0 && mpi.ranks() > 1) mpi.abort(rc);
+#endif
+  return rc;
 }
