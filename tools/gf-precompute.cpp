@@ -397,11 +397,11 @@ int main(int argc, char** argv) {
   const int rc = gf::tool::run(app, argc, argv, [&] {
 #ifdef GF_MPI
     if (!mpi.is_root()) gf::set_verbosity(gf::Verbosity::quiet);
-    if (mpi.ranks() > 1 && (!f.compressed() || f.hierarchy))
-      throw gf::UsageError(fmt::format(
-          "under mpirun the {} ranks share the streamed compression's columns (--epsilon, without --hierarchy); "
-          "the dense GFs and the hierarchy are made by one process (mpirun -np 1, or the serial build)",
-          mpi.ranks()));
+    if (mpi.ranks() > 1 && !f.compressed())
+      throw gf::UsageError(
+          fmt::format("under mpirun the {} ranks share the streamed compression's columns (--epsilon); the dense GFs "
+                      "are made by one process (mpirun -np 1, or the serial build)",
+                      mpi.ranks()));
     if (mpi.ranks() > 1 && f.input == "-")
       throw gf::UsageError("under mpirun every rank reads the mesh: give its file, not standard input (-)");
 #endif
@@ -428,8 +428,18 @@ int main(int argc, char** argv) {
     if (!f.check_error_estimate.empty() && writes)
       checks = gf::error_estimate_checks_json(gf::check_error_estimates(mesh, options));
     if (f.hierarchy) {
+#ifdef GF_MPI
+      if (mpi.ranks() > 1) options.progress = options.progress && mpi.is_root();
+      const gf::CompressedHierarchyResult result =
+          mpi.ranks() > 1
+              ? gf::cluster::precompute_compressed_hierarchy_shared(mpi, std::move(mesh), std::move(options),
+                                                                    compression_from_flags(f))
+              : gf::precompute_compressed_hierarchy(std::move(mesh), std::move(options), compression_from_flags(f));
+      if (!mpi.is_root()) return;  // rank 0 writes
+#else
       const gf::CompressedHierarchyResult result =
           gf::precompute_compressed_hierarchy(std::move(mesh), std::move(options), compression_from_flags(f));
+#endif
       const gf::h5::Provenance provenance = gf::tool::provenance(app, argc, argv, parameters, inputs);
       gf::formats::write_hier_greens_file(f.output, result.hierarchy, provenance);
       if (result.finest) {

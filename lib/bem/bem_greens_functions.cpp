@@ -300,6 +300,7 @@ Eigen::MatrixXd StreamedGreensFunctions::solve(Eigen::Index first, Eigen::Index 
     rim_change_->add(x, loads);
   }
   solved_ += count;
+  right_hand_sides_ += x.cols();
   return x;
 }
 
@@ -312,6 +313,7 @@ Eigen::MatrixXd StreamedGreensFunctions::solve_fields(const std::vector<std::int
   t0 = std::chrono::steady_clock::now();
   factor_->solve_in_place(x);
   out_.timings.solve_seconds += seconds_since(t0);
+  right_hand_sides_ += x.cols();
   return x;
 }
 
@@ -319,6 +321,7 @@ StreamedGreensFunctions::Share StreamedGreensFunctions::share() const {
   Share s;
   if (rim_change_) s.rim = rim_change_->sums();
   s.solved_columns = solved_;
+  s.right_hand_sides = right_hand_sides_;
   if (factor_->hmatrix()) s.hmatrix_max_residual = factor_->report().max_residual;
   return s;
 }
@@ -326,7 +329,8 @@ StreamedGreensFunctions::Share StreamedGreensFunctions::share() const {
 void StreamedGreensFunctions::merge_share(const Share& other) {
   if (rim_change_) rim_change_->merge(other.rim);
   solved_ += other.solved_columns;
-  factor_->merge_solves(3 * other.solved_columns, other.hmatrix_max_residual);
+  right_hand_sides_ += other.right_hand_sides;
+  factor_->merge_solves(other.right_hand_sides, other.hmatrix_max_residual);
 }
 
 StreamedGreensFunctions::~StreamedGreensFunctions() = default;

@@ -207,6 +207,7 @@ void walk(Io& io, Part& part) {
   io.value(part.solves.rim.base);
   io.flag(part.solves.rim.any_load);
   io.index(part.solves.solved_columns);
+  io.value(part.solves.right_hand_sides);
   io.value(part.solves.hmatrix_max_residual);
   io.matrices(part.sampled);
 }

@@ -379,33 +379,44 @@ formats::GreensFile finish_streamed(StreamedRun& run, formats::MeshFile mesh_fil
 }
 }  // namespace
 
-ColumnRange share_of(Eigen::Index columns, int rank, int ranks) {
-  if (ranks < 1 || rank < 0 || rank >= ranks)
-    throw Error(fmt::format("process share: rank {} of {} processes", rank, ranks));
-  const Eigen::Index base = columns / ranks, extra = columns % ranks;
-  return {rank * base + std::min<Eigen::Index>(rank, extra), base + (rank < extra ? 1 : 0)};
+namespace {
+void check_share(const StreamedCompressionOptions& compression, const PrecomputeOptions& options) {
+  const ProcessShare* share = compression.share;
+  if (!share) return;
+  if (share->ranks < 1 || share->rank < 0 || share->rank >= share->ranks)
+    throw Error(fmt::format("{}: rank {} of {} processes", options.name, share->rank, share->ranks));
+  if (share->ranks > 1 && compression.model.sparse.selection == Selection::budget)
+    throw UsageError(
+        fmt::format("{}: the budget selection (--rms-target) needs every column at once (its cut is global); over "
+                    "{} processes use the paper's rule (--epsilon)",
+                    options.name, share->ranks));
+}
+}  // namespace
+
+ColumnRange share_of(Eigen::Index columns, int rank, int ranks, Eigen::Index batch) {
+  if (ranks < 1 || rank < 0 || rank >= ranks || batch < 1)
+    throw Error(fmt::format("process share: rank {} of {} processes, batches of {}", rank, ranks, batch));
+  const Eigen::Index batches = (columns + batch - 1) / batch;
+  const Eigen::Index base = batches / ranks, extra = batches % ranks;
+  const Eigen::Index first = rank * base + std::min<Eigen::Index>(rank, extra);
+  const Eigen::Index count = base + (rank < extra ? 1 : 0);
+  const Eigen::Index begin = std::min(columns, first * batch);
+  return {begin, std::min(columns, (first + count) * batch) - begin};
 }
 
 CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh_file, PrecomputeOptions options,
                                                  const StreamedCompressionOptions& compression) {
   check_streamable(mesh_file, options, compression);
-  if (const ProcessShare* share = compression.share) {
-    if (share->ranks < 1 || share->rank < 0 || share->rank >= share->ranks)
-      throw Error(fmt::format("{}: rank {} of {} processes", options.name, share->rank, share->ranks));
-    if (share->ranks > 1 && compression.model.sparse.selection == Selection::budget)
-      throw UsageError(
-          fmt::format("{}: the budget selection (--rms-target) needs every column at once (its cut is global); over "
-                      "{} processes use the paper's rule (--epsilon)",
-                      options.name, share->ranks));
-  }
+  check_share(compression, options);
   const TriMesh mesh = mesh_file.mesh.finest_mesh();
   StreamedRun run = start_streamed(mesh_file, mesh, options, compression, options.columns);
   StreamedGreensFunctions& solver = *run.solver;
   CompressedPrecomputeResult result;
   result.planned_bytes = run.planned_bytes;
   const ProcessShare* share = compression.share;
-  const ColumnRange range =
-      share ? share_of(solver.block_columns(), share->rank, share->ranks) : ColumnRange{0, solver.block_columns()};
+  const ColumnRange range = share
+                                ? share_of(solver.block_columns(), share->rank, share->ranks, compression.batch_columns)
+                                : ColumnRange{0, solver.block_columns()};
   StreamedSparseModel model(mesh_file.mesh, *mesh_file.support, solver.column_nodes(), compression.model, range);
   std::optional<ColumnSample> sample;
   if (compression.sample_columns > 0)
@@ -446,9 +457,7 @@ CompressedPrecomputeResult precompute_compressed(formats::MeshFile mesh_file, Pr
 CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh_file, PrecomputeOptions options,
                                                           const StreamedCompressionOptions& compression) {
   check_streamable(mesh_file, options, compression);
-  if (compression.share && compression.share->ranks > 1)
-    throw UsageError(
-        fmt::format("{}: the hierarchy is not yet shared among processes; run it as one (np 1)", options.name));
+  check_share(compression, options);
   if (options.columns != GreensColumns::free_nodes)
     throw Error(fmt::format("{}: the hierarchy is made of the free vertices' columns (--columns free)", options.name));
   if (compression.sample_columns > 0 && !compression.finest_model)
@@ -482,10 +491,18 @@ CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh
   const Eigen::Index batch = compression.batch_columns;
   double compression_seconds = 0;
   // The finest level's model as precompute_compressed() makes it, fed the same solves.
+  // Shared among processes: every level's columns split by share_of(); each rank sends its parts in
+  // the order they are made (level L, the finest model, level L - 1, ..., level 0), then its solves'
+  // figures, and rank 0 absorbs them in the same order, rank by rank.
+  const ProcessShare* share = compression.share;
+  auto range_of = [&](Eigen::Index c) {
+    return share ? share_of(c, share->rank, share->ranks, batch) : ColumnRange{0, c};
+  };
   std::unique_ptr<StreamedSparseModel> finest;
   std::optional<ColumnSample> sample;
   if (compression.finest_model) {
-    finest = std::make_unique<StreamedSparseModel>(mesh_file.mesh, support, solver.column_nodes(), compression.model);
+    finest = std::make_unique<StreamedSparseModel>(mesh_file.mesh, support, solver.column_nodes(), compression.model,
+                                                   range_of(solver.block_columns()));
     if (compression.sample_columns > 0) sample.emplace(free_columns(solver.column_nodes(), support), compression);
   }
   for (int l = L; l >= 0; --l) {
@@ -493,12 +510,12 @@ CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh
     lev.level = l;
     lev.column_vertices = H.level_vertices(l);
     lev.phi_integral = H.integrals(l, nodal_area);
-    StreamedSparseModel model(mesh_file.mesh, support, lev.column_vertices, level_options);
     const auto c = static_cast<Eigen::Index>(lev.column_vertices.size());
+    StreamedSparseModel model(mesh_file.mesh, support, lev.column_vertices, level_options, range_of(c));
     const Eigen::SparseMatrix<double> phi = l < L ? H.basis(l) : Eigen::SparseMatrix<double>();
     std::vector<StreamedSparseModel*> models{&model};
     if (l == L && finest) models.push_back(finest.get());
-    stream_columns(models, l == L && sample ? &*sample : nullptr, run, {0, c}, batch,
+    stream_columns(models, l == L && sample ? &*sample : nullptr, run, range_of(c), batch,
                    fmt::format("level {} columns", l), options.progress, compression_seconds,
                    [&](Eigen::Index first, Eigen::Index k) -> Eigen::MatrixXd {
                      if (l == L) return solver.solve(first, k);
@@ -518,6 +535,28 @@ CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh
                        }
                      return solver.solve_fields(nodes, fields);
                    });
+    if (share && share->rank > 0) {
+      CompressedPart part;
+      part.model = model.take_part();
+      share->send(std::move(part));
+      if (l == L && finest) {
+        CompressedPart f;
+        f.model = finest->take_part();
+        if (sample) f.sampled = std::move(sample->columns);
+        share->send(std::move(f));
+      }
+      continue;
+    }
+    if (share)
+      for (int r = 1; r < share->ranks; ++r) {
+        model.absorb(share->receive(r).model);
+        if (l == L && finest) {
+          CompressedPart f = share->receive(r);
+          finest->absorb(std::move(f.model));
+          if (sample)
+            for (Eigen::MatrixXd& x : f.sampled) sample->columns.push_back(std::move(x));
+        }
+      }
     const auto t0 = std::chrono::steady_clock::now();
     formats::SparseGreensFile s = model.finish(formats::GreensFile{});
     compression_seconds += seconds_since(t0);
@@ -525,6 +564,18 @@ CompressedHierarchyResult precompute_compressed_hierarchy(formats::MeshFile mesh
     lev.quantized = std::move(s.quantized);
     lev.counts = s.counts;
   }
+  if (share && share->rank > 0) {  // the solves' figures last; rank 0 writes the files
+    CompressedPart last;
+    last.solves = solver.share();
+    GreensFunctions gfs = run.solver->finish();
+    result.timings = gfs.timings;
+    result.hmatrix = gfs.hmatrix;
+    result.compression_seconds = compression_seconds;
+    share->send(std::move(last));
+    return result;
+  }
+  if (share)
+    for (int r = 1; r < share->ranks; ++r) solver.merge_share(share->receive(r).solves);
   formats::GreensFile greens = finish_streamed(run, std::move(mesh_file), options, "free", result.timings,
                                                result.error_estimate_seconds, result.hmatrix);
   if (finest) {

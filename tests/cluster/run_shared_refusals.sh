@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # run_shared_refusals.sh BUILD MPIRUN: under mpirun with 2 ranks, gf-precompute refuses what it cannot
-# share (dense GFs, the hierarchy, the budget, a mesh on standard input) with a usage message, and a
+# share (dense GFs, the budget, a mesh on standard input) with a usage message, and a
 # mesh file that is not there with the file's name; the job fails (nonzero) and no output file is
 # left behind.
 set -euo pipefail
@@ -19,8 +19,7 @@ expect_refusal() {  # expect_refusal TEXT ARGS...: the job fails, says TEXT, wri
   if [ -e "$tmp/out.h5" ]; then echo "FAIL: an output file after: $*"; exit 1; fi
   echo "refused (exit $rc): $*"
 }
-expect_refusal "the dense GFs and the hierarchy are made by one process" "$mesh"
-expect_refusal "the dense GFs and the hierarchy are made by one process" "$mesh" --epsilon 0.05 --hierarchy
+expect_refusal "the dense GFs are made by one process" "$mesh"
 expect_refusal "needs every column at once" "$mesh" --rms-target 0.05
 expect_refusal "not standard input" - --epsilon 0.05
 expect_refusal "no_such_mesh.h5" "$tmp/no_such_mesh.h5" --epsilon 0.05

@@ -323,7 +323,7 @@ TEST(StreamedCompression, ColumnsSharedAmongRanksGiveTheOneProcessModelBitForBit
         CompressedPrecomputeResult shared = precompute_compressed(sphere_mesh(), quiet_options(), c);
         c.share = nullptr;
         if (r > 0) {
-          const ColumnRange range = share_of(columns, r, ranks);
+          const ColumnRange range = share_of(columns, r, ranks, c.batch_columns);
           const CompressedPart part = decode_part(parts[static_cast<std::size_t>(r)], "rank");
           EXPECT_EQ(part.model.first, range.first);
           EXPECT_EQ(part.model.count, range.count);
@@ -336,6 +336,57 @@ TEST(StreamedCompression, ColumnsSharedAmongRanksGiveTheOneProcessModelBitForBit
         EXPECT_EQ(shared.sampled->max_error, one.sampled->max_error);
         EXPECT_EQ(shared.sampled->columns, one.sampled->columns);
       }
+    }
+  }
+}
+
+// The hierarchy shared among ranks (each sends level L, the finest model, levels L - 1 .. 0 and its
+// solves, in that order): every level, the finest model and its sampled errors are the one-process
+// run's, bit for bit.
+TEST(StreamedCompression, HierarchySharedAmongRanksGivesTheOneProcessModelsBitForBit) {
+  StreamedCompressionOptions c;
+  c.model.sparse = {.selection = Selection::paper, .epsilon = 0.05};
+  c.batch_columns = 8;
+  c.finest_model = true;
+  c.sample_columns = 10;
+  const CompressedHierarchyResult one = precompute_compressed_hierarchy(sphere_mesh(), quiet_options(), c);
+  for (int ranks : {2, 3}) {
+    SCOPED_TRACE(ranks);
+    std::vector<std::vector<std::vector<std::byte>>> sent(static_cast<std::size_t>(ranks));
+    std::vector<std::size_t> read(static_cast<std::size_t>(ranks), 0);
+    for (int r = ranks - 1; r >= 0; --r) {
+      ProcessShare share;
+      share.rank = r;
+      share.ranks = ranks;
+      share.send = [&](CompressedPart&& p) { sent[static_cast<std::size_t>(r)].push_back(encode_part(p)); };
+      share.receive = [&](int from) {
+        auto& queue = sent[static_cast<std::size_t>(from)];
+        return decode_part(queue.at(read[static_cast<std::size_t>(from)]++), "rank");
+      };
+      c.share = &share;
+      const CompressedHierarchyResult shared = precompute_compressed_hierarchy(sphere_mesh(), quiet_options(), c);
+      c.share = nullptr;
+      if (r > 0) {
+        // one part per level, the finest model's, and the solves'
+        EXPECT_EQ(sent[static_cast<std::size_t>(r)].size(), one.hierarchy.levels.size() + 2);
+        continue;
+      }
+      for (int from = 1; from < ranks; ++from)
+        EXPECT_EQ(read[static_cast<std::size_t>(from)], sent[static_cast<std::size_t>(from)].size());
+      ASSERT_TRUE(shared.finest.has_value());
+      expect_same_model(one.finest->sparse, shared.finest->sparse);
+      EXPECT_EQ(shared.finest->sampled->rms_error, one.finest->sampled->rms_error);
+      EXPECT_EQ(shared.finest->sampled->max_error, one.finest->sampled->max_error);
+      ASSERT_EQ(shared.hierarchy.levels.size(), one.hierarchy.levels.size());
+      for (std::size_t l = 0; l < one.hierarchy.levels.size(); ++l) {
+        SCOPED_TRACE(l);
+        expect_same_blocks(one.hierarchy.levels[l].sparse.free, shared.hierarchy.levels[l].sparse.free);
+        expect_same_blocks(one.hierarchy.levels[l].sparse.fixed, shared.hierarchy.levels[l].sparse.fixed);
+        EXPECT_EQ(one.hierarchy.levels[l].counts.free_free.kept_blocks,
+                  shared.hierarchy.levels[l].counts.free_free.kept_blocks);
+      }
+      EXPECT_EQ(shared.hierarchy.greens.rim_change, one.hierarchy.greens.rim_change);
+      ASSERT_EQ(shared.hmatrix.has_value(), one.hmatrix.has_value());
     }
   }
 }
@@ -375,5 +426,9 @@ TEST(StreamedCompression, SharedRunsRefuseTheBudgetAndRanksOutsideTheirCount) {
   bytes[0] = std::byte{'x'};
   EXPECT_NE(test::error_message([&] { decode_part(bytes, "rank 1"); }).find("magic"), std::string::npos);
   EXPECT_EQ(share_of(10, 2, 3).first, 7);
+  EXPECT_EQ(share_of(10, 0, 2, 4).count, 8);  // whole batches: [0, 8) and [8, 10)
+  EXPECT_EQ(share_of(10, 1, 2, 4).first, 8);
+  EXPECT_EQ(share_of(10, 1, 2, 4).count, 2);
+  EXPECT_EQ(share_of(3, 2, 3, 4).count, 0);
   EXPECT_THROW(share_of(10, 0, 0), Error);
 }

@@ -90,9 +90,10 @@ class StreamedGreensFunctions {
   // so that finish() gives the figures of all the solves (the rim change, the H-LU's solved
   // right-hand sides and largest sampled residual).
   struct Share {
-    RimReleaseChange::Sums rim;       // zero when there is no rim check
-    Eigen::Index solved_columns = 0;  // block columns solved by solve()
-    double hmatrix_max_residual = 0;  // the largest sampled residual of the H-LU's solves (0: dense)
+    RimReleaseChange::Sums rim;         // zero when there is no rim check
+    Eigen::Index solved_columns = 0;    // block columns solved by solve()
+    std::int64_t right_hand_sides = 0;  // scalar columns solved by solve() and solve_fields()
+    double hmatrix_max_residual = 0;    // the largest sampled residual of the H-LU's solves (0: dense)
   };
   Share share() const;
   void merge_share(const Share& other);
@@ -106,6 +107,7 @@ class StreamedGreensFunctions {
   std::vector<Eigen::Index> free_columns_;  // block columns whose node is free (the rim change's loads)
   std::unique_ptr<RimReleaseChange> rim_change_;
   Eigen::Index solved_ = 0;
+  std::int64_t right_hand_sides_ = 0;  // of solve() and solve_fields()
 };
 
 // Memory StreamedGreensFunctions allocates with batches of `batch_columns` block columns: A (factored

@@ -1,5 +1,5 @@
 // gf-precompute's streamed compression over the processes of an MPI job (the GF_MPI=ON build;
-// docs/cluster.md): precompute_compressed() with a ProcessShare (gf/precompute/precompute.h) whose
+// docs/cluster.md): precompute_compressed() (or its hierarchy) with a ProcessShare (gf/precompute/precompute.h) whose
 // parts travel as MPI messages (encode_part). Every rank reads the same mesh, assembles and factors
 // the system itself (dense LU or H-LU: the factor must fit on each node), solves and compresses its
 // contiguous share of the block columns; rank 0 receives the others' parts in rank order, absorbs
@@ -19,5 +19,10 @@ namespace gf::cluster {
 CompressedPrecomputeResult precompute_compressed_shared(const MpiSession& mpi, formats::MeshFile mesh,
                                                         PrecomputeOptions options,
                                                         StreamedCompressionOptions compression);
+// The same for precompute_compressed_hierarchy() (gf-precompute --hierarchy, with --finest-output and
+// --sample-errors): every level's columns shared, rank 0 returning the whole result.
+CompressedHierarchyResult precompute_compressed_hierarchy_shared(const MpiSession& mpi, formats::MeshFile mesh,
+                                                                 PrecomputeOptions options,
+                                                                 StreamedCompressionOptions compression);
 
 }  // namespace gf::cluster

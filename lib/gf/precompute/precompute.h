@@ -107,18 +107,24 @@ struct CompressedPart {
 };
 // The processes of such a run. Every process factors the system itself (the factor must fit on one
 // node: dense LU or H-LU) and solves, transforms and thresholds the contiguous block columns of its
-// rank (share_of); the first gathers the others' parts into the model and writes it. The transport is
-// the caller's (MPI in gf::cluster), so that gf::precompute links no MPI. The model equals the
-// one-process run's bit for bit; the rim change agrees to round-off (its sums run in another order).
+// rank (share_of) of every model it makes; the first gathers the others' parts into the models and
+// writes them. A rank sends its parts in the order it makes them: precompute_compressed() one part;
+// precompute_compressed_hierarchy() level L's, the finest model's (with finest_model), then levels
+// L - 1 .. 0, then one with its solves' figures; rank 0 asks for them in the same order, rank by
+// rank. The transport is the caller's (MPI in gf::cluster), so that gf::precompute links no MPI. The
+// models equal the one-process run's bit for bit; the rim change agrees to round-off (its sums run in
+// another order).
 struct ProcessShare {
   int rank = 0, ranks = 1;
   std::function<void(CompressedPart&&)> send;  // rank > 0: hands its part to rank 0
   std::function<CompressedPart(int)> receive;  // rank 0: the part of rank r, asked for r = 1 .. ranks - 1 in order
 };
-// Block columns [first, first + count) of `columns` that rank `rank` of `ranks` solves: contiguous,
-// as equal as they can be, the first ranks taking the remainder. Throws gf::Error unless
-// 0 <= rank < ranks.
-ColumnRange share_of(Eigen::Index columns, int rank, int ranks);
+// Block columns [first, first + count) of `columns` that rank `rank` of `ranks` solves: whole batches
+// of `batch` columns, contiguous, as many batches each as can be, the first ranks taking the
+// remainder, so that every rank's batches are the ones a single process solves (a coarse level's
+// batch sums its fields over the batch's vertices: other batches would round differently). Throws
+// gf::Error unless 0 <= rank < ranks and batch >= 1.
+ColumnRange share_of(Eigen::Index columns, int rank, int ranks, Eigen::Index batch = 1);
 
 struct StreamedCompressionOptions {
   StreamedModelOptions model;        // scheme, selection, quantization, near field, scratch directory
@@ -132,8 +138,8 @@ struct StreamedCompressionOptions {
   // precompute_compressed_hierarchy(): also the finest level's compressed model as
   // precompute_compressed() writes it (near field, error model), from the same solves.
   bool finest_model = false;
-  // precompute_compressed(): this process's share of a run over several processes (none: all of it).
-  // The paper's rule only (the budget's cut is global). On ranks > 0 the result has no model.
+  // This process's share of a run over several processes (none: all of it). The paper's rule only
+  // (the budget's cut is global). On ranks > 0 the result has no model.
   const ProcessShare* share = nullptr;
 };
 struct CompressedPrecomputeResult {
